@@ -1,0 +1,123 @@
+"""JSON Schema of the topology file (structure only; meaning is checked in topology.py).
+
+``soagen schema`` prints it, so that editors can offer completion and checking; the loader
+validates every file against it before building the model. docs/topology.md explains each
+field.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+JOINT_TYPES: tuple[str, ...] = ("revolute", "prismatic", "spherical", "fixed")
+
+_NAME = {"type": "string", "pattern": r"^[A-Za-z_][A-Za-z0-9_]*$"}
+_SCALAR = {
+    "type": ["number", "string"],
+    "description": "a number, a parameter name, or an arithmetic expression of parameters",
+}
+_VEC3 = {"type": "array", "items": _SCALAR, "minItems": 3, "maxItems": 3}
+_PLACEMENT = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "position": {**_VEC3, "description": "origin, in the parent frame (m)"},
+        "rpy": {
+            **_VEC3,
+            "description": "fixed roll-pitch-yaw (rad): R = Rz(yaw) Ry(pitch) Rx(roll)",
+        },
+    },
+}
+_INERTIA = {
+    "type": "object",
+    "description": "inertia about the centre of mass, in link axes (kg m^2)",
+    "additionalProperties": False,
+    "required": ["ixx", "iyy", "izz"],
+    "properties": {k: _SCALAR for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")},
+}
+_PER_DOF = {"oneOf": [_SCALAR, {"type": "array", "items": _SCALAR, "minItems": 1}]}
+_JOINT = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["type"],
+    "properties": {
+        "name": _NAME,
+        "type": {"enum": list(JOINT_TYPES)},
+        "axis": {
+            "type": "array",
+            "items": {"type": "number"},
+            "minItems": 3,
+            "maxItems": 3,
+            "description": "joint axis in the joint frame (revolute, prismatic)",
+        },
+        "sequence": {
+            "type": "string",
+            "pattern": "^[xyz]{3}$",
+            "description": "spherical: intrinsic rotation axes of its three angles, e.g. zxy",
+        },
+        "actuated": {"type": "boolean", "description": "its DOF are inputs tau"},
+        "stiffness": {**_PER_DOF, "description": "spring rate, N m/rad or N/m, per DOF"},
+        "rest": {**_PER_DOF, "description": "spring free position, rad or m, per DOF"},
+        "damping": {**_PER_DOF, "description": "damper rate, N m s/rad or N s/m, per DOF"},
+    },
+}
+_LINK = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "joint", "mass"],
+    "properties": {
+        "name": _NAME,
+        "joint": _JOINT,
+        "offset": {**_VEC3, "description": "l_{k-1,k}: from O_{k-1} to O_k, parent axes (m)"},
+        "rpy": {**_VEC3, "description": "fixed rotation of the joint frame in the parent"},
+        "mass": {**_SCALAR, "description": "kg"},
+        "com": {**_VEC3, "description": "l_{k,c}: from O_k to the centre of mass (m)"},
+        "inertia": _INERTIA,
+    },
+}
+_ARM = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "links"],
+    "properties": {
+        "name": _NAME,
+        "base": {**_PLACEMENT, "description": "base frame O_0 in the world frame"},
+        "links": {"type": "array", "items": _LINK, "minItems": 1},
+        "tip": {**_PLACEMENT, "description": "tip frame in the last link's frame"},
+    },
+}
+_PARAMETER = {
+    "oneOf": [
+        {"type": "number"},
+        {
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["value"],
+            "properties": {
+                "value": {"type": "number"},
+                "unit": {"type": "string"},
+                "description": {"type": "string"},
+            },
+        },
+    ]
+}
+
+SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "$id": "https://soagen.invalid/topology.schema.json",
+    "title": "soagen topology",
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "arms"],
+    "properties": {
+        "name": {**_NAME, "description": "model name; prefixes every generated function"},
+        "description": {"type": "string"},
+        "gravity": {**_VEC3, "description": "world frame (m/s^2), default [0, 0, -9.81]"},
+        "parameters": {
+            "type": "object",
+            "propertyNames": _NAME,
+            "additionalProperties": _PARAMETER,
+        },
+        "arms": {"type": "array", "items": _ARM, "minItems": 1},
+    },
+}
