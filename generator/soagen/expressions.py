@@ -44,10 +44,13 @@ class Expr:
         return frozenset(found - set(FUNCTIONS) - set(CONSTANTS))
 
     def evaluate(
-        self, env: Mapping[str, Any], functions: Mapping[str, Callable[..., Any]]
+        self,
+        env: Mapping[str, Any],
+        functions: Mapping[str, Callable[..., Any]],
+        constant: Callable[[float], Any] = float,
     ) -> Any:
-        """Value of the expression with names taken from ``env``, calls from ``functions``."""
-        return _eval(self.tree, env, functions)
+        """Value with names from ``env``, calls from ``functions``, numbers via ``constant``."""
+        return _eval(self.tree, _Context(env, functions, constant))
 
 
 Scalar = float | Expr
@@ -83,21 +86,28 @@ def _check_node(node: ast.AST, text: str) -> None:
             raise ExpressionError(f"{text!r}: keyword arguments are not allowed")
 
 
-def _eval(node: ast.expr, env: Mapping[str, Any], fns: Mapping[str, Callable[..., Any]]) -> Any:
+@dataclass(frozen=True)
+class _Context:
+    env: Mapping[str, Any]
+    functions: Mapping[str, Callable[..., Any]]
+    constant: Callable[[float], Any]
+
+
+def _eval(node: ast.expr, ctx: _Context) -> Any:
     if isinstance(node, ast.Constant):
-        return float(node.value)
+        return ctx.constant(float(node.value))
     if isinstance(node, ast.Name):
-        if node.id in CONSTANTS:
-            return CONSTANTS[node.id]
-        return env[node.id]
+        if node.id == "pi":
+            return ctx.functions.get("pi", lambda: ctx.constant(math.pi))()
+        return ctx.env[node.id]
     if isinstance(node, ast.BinOp):
-        return _BINARY[type(node.op)](_eval(node.left, env, fns), _eval(node.right, env, fns))
+        return _BINARY[type(node.op)](_eval(node.left, ctx), _eval(node.right, ctx))
     if isinstance(node, ast.UnaryOp):
-        value = _eval(node.operand, env, fns)
+        value = _eval(node.operand, ctx)
         return -value if isinstance(node.op, ast.USub) else value
     if isinstance(node, ast.Call):
         assert isinstance(node.func, ast.Name)
-        return fns[node.func.id](*(_eval(a, env, fns) for a in node.args))
+        return ctx.functions[node.func.id](*(_eval(a, ctx) for a in node.args))
     raise ExpressionError(f"cannot evaluate {ast.dump(node)}")  # unreachable after _check_node
 
 

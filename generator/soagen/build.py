@@ -1,0 +1,143 @@
+"""Stage 5: the model's named CasADi Functions (state space and outputs).
+
+Every function takes named inputs ``q`` (joint positions), ``qd`` (joint velocities),
+``tau`` (actuator inputs, in the order of the actuated DOF) and ``p`` (parameters, in the
+order of the topology's ``parameters``), and returns named outputs, so that MPC code can
+use them without soagen. The state is x = [q; qd], the input u = tau.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+
+from soagen.algebra import Algebra, CasadiSX, Mat
+from soagen.topology import Topology
+from soagen import tree as td
+
+Progress = Callable[[str], None]
+
+
+@dataclass
+class SymbolicModel:
+    """The symbolic inputs of a model and its expressions, for either back end."""
+
+    topology: Topology
+    alg: Algebra
+    q: Mat
+    qd: Mat
+    qdd: Mat
+    tau: Mat
+    p: Mat
+    env: dict[str, object]
+    tree: td.TreeOperators
+    exprs: dict[str, Mat] = field(default_factory=dict)
+
+
+def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
+    """Symbols for q, qd, qdd, tau, p and the tree operators at that state."""
+    names = topology.dof_names
+    q = alg.symbols("q", names)
+    qd = alg.symbols("qd", [f"{n}_d" for n in names])
+    qdd = alg.symbols("qdd", [f"{n}_dd" for n in names])
+    tau = alg.symbols("tau", [f"tau_{names[i]}" for i in topology.actuated_dofs])
+    p = alg.symbols("p", [par.name for par in topology.parameters])
+    env = {par.name: p[i] for i, par in enumerate(topology.parameters)}
+    tree = td.tree_operators(alg, topology, q, qd, env)
+    return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree)
+
+
+def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> dict[str, Mat]:
+    """The tree-dynamics quantities of issue 2, as expressions of (q, qd, qdd, tau, p)."""
+    alg, t, tree = model.alg, model.topology, model.tree
+    say = progress or (lambda _msg: None)
+    T = td.joint_forces(alg, t, model.q, model.qd, model.tau, model.env)
+    say("mass matrix (composite bodies)")
+    out: dict[str, Mat] = {"T": T, "M": td.mass_matrix(alg, tree)}
+    say("bias forces (recursive Newton-Euler)")
+    out["C"] = td.bias_forces(alg, tree)
+    say("forward dynamics (articulated body)")
+    out["qdd"] = td.forward_dynamics_aba(alg, tree, T)
+    say("inverse dynamics")
+    out["T_id"] = td.inverse_dynamics(alg, tree, model.qdd)
+    say("tip Jacobians and kinematics")
+    out["J"] = td.tip_jacobian(alg, tree)
+    out["V_tip"] = alg.vertcat([arm.V_tip for arm in tree.arms])
+    out["p_links"] = alg.horzcat([op.p for arm in tree.arms for op in arm.links])
+    out["R_links"] = alg.horzcat([op.R for arm in tree.arms for op in arm.links])
+    out["p_tips"] = alg.horzcat([arm.p_tip for arm in tree.arms])
+    out["R_tips"] = alg.horzcat([arm.R_tip for arm in tree.arms])
+    out["E_kin"] = td.kinetic_energy(alg, tree)
+    out["E_pot"] = td.potential_energy(alg, t, tree, model.q, model.env)
+    model.exprs.update(out)
+    return out
+
+
+@dataclass(frozen=True)
+class FunctionSpec:
+    """A generated function: named inputs, named outputs (each from an expression key)."""
+
+    name: str
+    inputs: tuple[str, ...]
+    outputs: tuple[tuple[str, str], ...]
+    doc: str
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.outputs)
+
+
+def _same(*names: str) -> tuple[tuple[str, str], ...]:
+    return tuple((n, n) for n in names)
+
+
+FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
+    FunctionSpec("ode", ("x", "u", "p"), (("xdot", "xdot"),),
+                 "state derivative [qd; qdd] of x = [q; qd] under inputs u = tau"),
+    FunctionSpec("fd", ("q", "qd", "tau", "p"), (("qdd", "qdd"),),
+                 "forward dynamics, articulated-body recursion"),
+    FunctionSpec("fd_composite", ("q", "qd", "tau", "p"), (("qdd", "qdd_composite"),),
+                 "forward dynamics, qdd = M^-1 (T - C) (paper 000 eq. 6)"),
+    FunctionSpec("id", ("q", "qd", "qdd", "p"), (("T", "T_id"),),
+                 "inverse dynamics: joint forces T = M qdd + C needed for qdd"),
+    FunctionSpec("mass_matrix", ("q", "p"), _same("M"),
+                 "M = H^T phi^T M phi H (paper 000 eq. 5)"),
+    FunctionSpec("bias", ("q", "qd", "p"), _same("C"),
+                 "C: Coriolis, centrifugal and gravity forces (paper 000 eq. 5)"),
+    FunctionSpec("joint_forces", ("q", "qd", "tau", "p"), _same("T"),
+                 "applied joint forces: inputs, springs and dampers"),
+    FunctionSpec("jacobian", ("q", "p"), _same("J"),
+                 "tip Jacobians J = sigma_t phi H, 6 rows [omega; v] per arm, world axes"),
+    FunctionSpec("kinematics", ("q", "qd", "p"),
+                 _same("p_links", "R_links", "p_tips", "R_tips", "V_tip"),
+                 "world poses of link frames and tips (R as 3x3 blocks side by side), "
+                 "tip spatial velocities [omega; v] per arm"),
+    FunctionSpec("energy", ("q", "qd", "p"), _same("E_kin", "E_pot"),
+                 "kinetic and potential (gravity and springs) energy, J"),
+)
+
+
+def casadi_functions(
+    topology: Topology, progress: Progress | None = None
+) -> dict[str, ca.Function]:
+    """Build every function of :data:`FUNCTION_SPECS` with the CasADi SX back end."""
+    model = symbolic_model(topology, CasadiSX())
+    exprs = tree_expressions(model, progress)
+    exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
+    exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
+    inputs = {"q": model.q, "qd": model.qd, "qdd": model.qdd, "tau": model.tau, "p": model.p,
+              "x": ca.vertcat(model.q, model.qd), "u": model.tau}
+    out: dict[str, ca.Function] = {}
+    for spec in FUNCTION_SPECS:
+        if progress:
+            progress(f"function {spec.name}")
+        out[spec.name] = ca.Function(
+            f"{topology.name}_{spec.name}",
+            [inputs[i] for i in spec.inputs],
+            [exprs[key] for _, key in spec.outputs],
+            list(spec.inputs),
+            list(spec.output_names),
+        )
+    return out

@@ -1,0 +1,134 @@
+"""Stage 6: write a model's files. No algebra happens here.
+
+``DIR/<model>_<function>.casadi`` (``casadi.Function.load``), ``DIR/<model>.c`` and
+``.h`` (CasADi's code generator), ``DIR/model.json`` (names, sizes, DOF, hashes) and
+``DIR/README.md`` (from templates/). Files are written to a temporary folder beside DIR
+and moved into place, so a failure never leaves a half-written model. Output is
+byte-deterministic: sorted keys, no timestamps, no absolute paths.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import jinja2
+
+from soagen import __version__
+from soagen.build import FUNCTION_SPECS
+from soagen.topology import Topology
+
+TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
+
+
+def render_template(name: str, **fields: Any) -> str:
+    """Render templates/``name``; a field the template uses but is not given is an error."""
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(TEMPLATE_DIR),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+    return env.get_template(name).render(**fields)
+
+
+def model_description(topology: Topology, functions: Mapping[str, ca.Function]) -> dict[str, Any]:
+    """The content of model.json: names and sizes of every input and output, DOF counts."""
+    names = topology.dof_names
+    return {
+        "name": topology.name,
+        "description": topology.description,
+        "soagen_version": __version__,
+        "casadi_version": ca.__version__,
+        "topology": {"file": Path(topology.source).name, "sha256": topology.sha256},
+        "dof": {"total": topology.nv, "independent": topology.nv, "dependent": 0, "pseudo": 0},
+        "arms": [
+            {"name": arm.name, "links": [lk.name for lk in arm.links], "dof": arm.nv}
+            for arm in topology.arms
+        ],
+        "names": {
+            "q": list(names),
+            "qd": [f"{n}_d" for n in names],
+            "tau": [f"tau_{names[i]}" for i in topology.actuated_dofs],
+            "p": [p.name for p in topology.parameters],
+            "x": [*names, *(f"{n}_d" for n in names)],
+        },
+        "parameters": {
+            p.name: {"default": p.default, "unit": p.unit, "description": p.description}
+            for p in topology.parameters
+        },
+        "sizes": {"q": topology.nv, "tau": len(topology.actuated_dofs),
+                  "p": len(topology.parameters), "x": 2 * topology.nv},
+        "functions": {
+            spec.name: {
+                "c_name": functions[spec.name].name(),
+                "file": f"{topology.name}_{spec.name}.casadi",
+                "doc": spec.doc,
+                "inputs": {n: list(functions[spec.name].size_in(n)) for n in spec.inputs},
+                "outputs": {n: list(functions[spec.name].size_out(n))
+                            for n in spec.output_names},
+                "instructions": functions[spec.name].n_instructions(),
+            }
+            for spec in FUNCTION_SPECS
+        },
+    }
+
+
+def write_model_files(
+    folder: Path,
+    topology: Topology,
+    functions: Mapping[str, ca.Function],
+    extra: Mapping[str, str] | None = None,
+    backend: str = "casadi",
+) -> None:
+    """Write every file of the model into the (new, empty) ``folder``."""
+    for name, f in functions.items():
+        f.save(str(folder / f"{topology.name}_{name}.casadi"))
+    cg = ca.CodeGenerator(f"{topology.name}.c", {"with_header": True})
+    for spec in FUNCTION_SPECS:
+        cg.add(functions[spec.name])
+    cg.generate(str(folder) + os.sep)
+    description = model_description(topology, functions)
+    _write_text(folder / "model.json", json.dumps(description, indent=2, sort_keys=True) + "\n")
+    rows = [
+        {"name": name, **{k: v for k, v in info.items() if k != "instructions"}}
+        for name, info in description["functions"].items()
+    ]
+    readme = render_template("model_README.md.j2", model=description, functions=rows,
+                             backend=backend)
+    _write_text(folder / "README.md", readme)
+    for filename, text in (extra or {}).items():
+        _write_text(folder / filename, text)
+
+
+def _write_text(path: Path, text: str) -> None:
+    with open(path, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+
+
+def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None]) -> None:
+    """Call ``fill(tmp)`` on a fresh folder beside ``out_dir``, then move it into place.
+
+    If ``fill`` raises, ``out_dir`` is left as it was and the temporary folder removed.
+    """
+    out_dir = out_dir.resolve()
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        fill(tmp)
+        old = None
+        if out_dir.exists():
+            old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+            os.replace(out_dir, old)
+        os.replace(tmp, out_dir)
+        if old is not None:
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

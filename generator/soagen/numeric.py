@@ -1,0 +1,445 @@
+"""Plain-numpy numerical solution of a topology's tree dynamics (the reference model).
+
+This module is an independent check on the symbolic pipeline: it shares only the parsed
+:class:`~soagen.topology.Topology` with it and follows Featherstone, *Rigid Body Dynamics
+Algorithms* (2008) in body coordinates — 6D Plücker transforms, the recursive
+Newton-Euler algorithm (RNEA) for inverse dynamics and the composite-rigid-body algorithm
+(CRBA) for the mass matrix.
+
+Conventions
+-----------
+* Spatial motion vectors are ``[omega; v]`` (rad/s; m/s of the point at the frame origin),
+  spatial force vectors ``[n; f]`` (N m about the frame origin; N), both in the axes of
+  the frame they are expressed in. ``X = plucker(E, r)`` maps motion vectors from frame A
+  to frame B, where ``E`` rotates A coordinates into B coordinates and ``r`` is B's origin
+  relative to A's origin in A coordinates; ``X.T`` maps force vectors from B to A.
+* Every link has its own frame (its joint frame after the joint's motion). A joint maps
+  the fixed joint frame J to the link frame: revolute ``R = Rot(axis, q)``, prismatic
+  ``p = axis q``, spherical ``R = R_a(q1) R_b(q2) R_c(q3)`` for ``sequence`` "abc", fixed
+  none. The parent of an arm's first link is the world; its tree transform contains the
+  arm's base placement. rpy means ``Rz(yaw) Ry(pitch) Rx(roll)``.
+* Gravity enters as a fictitious upward acceleration of the world (Featherstone §5.3).
+* Generalized coordinates ``q`` are ordered arm by arm, base to tip (``topology.dof_names``);
+  ``qd`` is their time derivative (for spherical joints the Euler-angle rates).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from soagen.expressions import evaluate_float
+from soagen.topology import Link, Placement, Topology
+
+__all__ = ["NumericModel", "plucker", "rot_axis", "rpy_matrix"]
+
+_UNIT = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]),
+         "z": np.array([0.0, 0.0, 1.0])}  # fmt: skip
+
+
+# --------------------------------------------------------------------------- 3D / 6D helpers
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """Cross-product matrix: ``skew(w) @ u == np.cross(w, u)``."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def rot_axis(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix of ``angle`` (rad) about the unit vector ``axis`` (Rodrigues)."""
+    k = skew(np.asarray(axis, dtype=float))
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
+    return rot_axis(_UNIT["z"], yaw) @ rot_axis(_UNIT["y"], pitch) @ rot_axis(_UNIT["x"], roll)
+
+
+def plucker(e: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Motion transform from frame A to B: ``[[E, 0], [-E skew(r), E]]`` (see module doc)."""
+    x = np.zeros((6, 6))
+    x[:3, :3] = e
+    x[3:, 3:] = e
+    x[3:, :3] = -e @ skew(r)
+    return x
+
+
+def crm(v: np.ndarray) -> np.ndarray:
+    """Spatial cross product for motion vectors: ``crm(v) @ m == v x m``."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = skew(v[:3])
+    out[3:, 3:] = skew(v[:3])
+    out[3:, :3] = skew(v[3:])
+    return out
+
+
+def crf(v: np.ndarray) -> np.ndarray:
+    """Spatial cross product for force vectors: ``crf(v) @ f == v x* f``."""
+    return -crm(v).T
+
+
+def spatial_inertia(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
+    """6x6 inertia about the frame origin from mass (kg), COM (m) and COM inertia (kg m^2)."""
+    c = skew(com)
+    out = np.zeros((6, 6))
+    out[:3, :3] = inertia_com + mass * (c @ c.T)
+    out[:3, 3:] = mass * c
+    out[3:, :3] = mass * c.T
+    out[3:, 3:] = mass * np.eye(3)
+    return out
+
+
+# --------------------------------------------------------------------------- model data
+
+
+@dataclass(frozen=True)
+class _Body:
+    """One link as a body of the tree, all scalars evaluated to floats."""
+
+    parent: int  # index of the parent body, -1 for the world
+    arm: int
+    kind: str
+    axis: np.ndarray  # joint axis in the joint frame (revolute / prismatic)
+    sequence: str  # spherical rotation axes
+    dofs: slice  # its entries of q
+    x_tree: np.ndarray  # motion transform parent frame -> joint frame
+    r_tree: np.ndarray  # rotation of the joint frame in the parent frame
+    p_tree: np.ndarray  # joint-frame origin in the parent frame (m)
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray  # spatial inertia about the link origin, link axes
+    stiffness: np.ndarray
+    rest: np.ndarray
+    damping: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Tip:
+    """An arm's tip frame: its body and its placement in that body's link frame."""
+
+    body: int
+    rotation: np.ndarray
+    position: np.ndarray
+
+
+@dataclass
+class _Kinematics:
+    """Per-body transforms of one configuration (and, optionally, velocities)."""
+
+    x_up: list[np.ndarray]  # motion transform parent frame -> link frame
+    s: list[np.ndarray]  # motion subspace (6 x n_i) in link coordinates
+    c_j: list[np.ndarray]  # velocity-product acceleration of the joint
+    v: list[np.ndarray]  # spatial velocity of the link, link coordinates
+
+
+def _floats(values: Sequence[object], env: Mapping[str, float]) -> np.ndarray:
+    return np.array([evaluate_float(v, env) for v in values], dtype=float)  # type: ignore[arg-type]
+
+
+def _placement(place: Placement, env: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    return rpy_matrix(*_floats(place.rpy, env)), _floats(place.position, env)
+
+
+# --------------------------------------------------------------------------- joints
+
+
+def _spherical_motion(
+    sequence: str, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rotation, angular subspace (3x3) and its time derivative times qd, link axes.
+
+    With ``R = R_a(q1) R_b(q2) R_c(q3)`` the link angular velocity in link axes is
+    ``R_c^T R_b^T e_a q1d + R_c^T e_b q2d + e_c q3d``.
+    """
+    ea, eb, ec = (_UNIT[c] for c in sequence)
+    ra, rb, rc = rot_axis(ea, q[0]), rot_axis(eb, q[1]), rot_axis(ec, q[2])
+    col1 = rc.T @ rb.T @ ea
+    col2 = rc.T @ eb
+    s_ang = np.column_stack([col1, col2, ec])
+    d_col1 = -np.cross(ec, col1) * qd[2] - rc.T @ np.cross(eb, rb.T @ ea) * qd[1]
+    d_col2 = -np.cross(ec, col2) * qd[2]
+    sdot_qd = d_col1 * qd[0] + d_col2 * qd[1]
+    return ra @ rb @ rc, s_ang, sdot_qd
+
+
+def _joint_motion(
+    body: _Body, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Featherstone's jcalc: (X_J joint frame -> link frame, S, c_J) in link coordinates."""
+    c_j = np.zeros(6)
+    if body.kind == "revolute":
+        x_j = plucker(rot_axis(body.axis, q[0]).T, np.zeros(3))
+        s = np.concatenate([body.axis, np.zeros(3)])[:, None]
+    elif body.kind == "prismatic":
+        x_j = plucker(np.eye(3), body.axis * q[0])
+        s = np.concatenate([np.zeros(3), body.axis])[:, None]
+    elif body.kind == "spherical":
+        rot, s_ang, sdot_qd = _spherical_motion(body.sequence, q, qd)
+        x_j = plucker(rot.T, np.zeros(3))
+        s = np.vstack([s_ang, np.zeros((3, 3))])
+        c_j[:3] = sdot_qd
+    else:  # fixed
+        x_j = np.eye(6)
+        s = np.zeros((6, 0))
+    return x_j, s, c_j
+
+
+def _joint_pose(body: _Body, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation and origin of the link frame in the joint frame (homogeneous form)."""
+    if body.kind == "revolute":
+        return rot_axis(body.axis, q[0]), np.zeros(3)
+    if body.kind == "prismatic":
+        return np.eye(3), body.axis * q[0]
+    if body.kind == "spherical":
+        rot = np.eye(3)
+        for c, angle in zip(body.sequence, q, strict=True):
+            rot = rot @ rot_axis(_UNIT[c], angle)
+        return rot, np.zeros(3)
+    return np.eye(3), np.zeros(3)
+
+
+# --------------------------------------------------------------------------- the model
+
+
+class NumericModel:
+    """Numerical tree dynamics of a :class:`Topology` at fixed parameter values.
+
+    ``params`` overrides the topology's parameter defaults (unknown names are an error).
+    Units are SI: q in rad (revolute, spherical) or m (prismatic), generalized forces in
+    N m or N, wrenches ``[torque; force]`` in N m and N, everything world-frame unless
+    stated otherwise.
+    """
+
+    def __init__(self, topology: Topology, params: Mapping[str, float] | None = None) -> None:
+        env = dict(topology.parameter_defaults)
+        unknown = sorted(set(params or {}) - set(env))
+        if unknown:
+            raise KeyError(f"unknown parameter(s) {unknown}; the topology defines {sorted(env)}")
+        env.update({k: float(v) for k, v in (params or {}).items()})
+        self.topology = topology
+        self.params: dict[str, float] = env
+        self.gravity: np.ndarray = _floats(topology.gravity, env)
+        self.bodies: list[_Body] = []
+        self.tips: list[_Tip] = []
+        self.nv: int = 0
+        for a, arm in enumerate(topology.arms):
+            base_r, base_p = _placement(arm.base, env)
+            for k, link in enumerate(arm.links):
+                parent = -1 if k == 0 else len(self.bodies) - 1
+                self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env))
+            tip_r, tip_p = _placement(arm.tip, env)
+            self.tips.append(_Tip(len(self.bodies) - 1, tip_r, tip_p))
+        self.actuated: tuple[int, ...] = topology.actuated_dofs
+        self.stiffness = np.concatenate([b.stiffness for b in self.bodies])
+        self.rest = np.concatenate([b.rest for b in self.bodies])
+        self.damping = np.concatenate([b.damping for b in self.bodies])
+
+    def _make_body(
+        self,
+        link: Link,
+        parent: int,
+        arm: int,
+        base_r: np.ndarray,
+        base_p: np.ndarray,
+        env: Mapping[str, float],
+    ) -> _Body:
+        joint = link.joint
+        r_tree = rpy_matrix(*_floats(link.rpy, env))
+        p_tree = _floats(link.offset, env)
+        if parent < 0:  # the parent frame is the world: fold in the base placement
+            r_tree, p_tree = base_r @ r_tree, base_p + base_r @ p_tree
+        mass = evaluate_float(link.mass, env)
+        com = _floats(link.com, env)
+        inertia_com = np.array([_floats(row, env) for row in link.inertia.rows()])
+        dofs = slice(self.nv, self.nv + joint.nv)
+        self.nv += joint.nv
+        return _Body(
+            parent=parent,
+            arm=arm,
+            kind=joint.kind,
+            axis=np.array(joint.axis, dtype=float),
+            sequence=joint.sequence,
+            dofs=dofs,
+            x_tree=plucker(r_tree.T, p_tree),
+            r_tree=r_tree,
+            p_tree=p_tree,
+            mass=mass,
+            com=com,
+            inertia=spatial_inertia(mass, com, inertia_com),
+            stiffness=_floats(joint.stiffness, env),
+            rest=_floats(joint.rest, env),
+            damping=_floats(joint.damping, env),
+        )
+
+    # ------------------------------------------------------------------ kinematics
+
+    def _vector(self, x: object, name: str) -> np.ndarray:
+        arr = np.asarray(x, dtype=float).reshape(-1)
+        if arr.shape != (self.nv,):
+            raise ValueError(f"{name} has {arr.size} entries, expected nv = {self.nv}")
+        return arr
+
+    def _kinematics(self, q: np.ndarray, qd: np.ndarray | None = None) -> _Kinematics:
+        """Transforms, subspaces and (if ``qd`` is given) velocities of every body."""
+        qd_ = np.zeros(self.nv) if qd is None else qd
+        kin = _Kinematics([], [], [], [])
+        for body in self.bodies:
+            x_j, s, c_j = _joint_motion(body, q[body.dofs], qd_[body.dofs])
+            x_up = x_j @ body.x_tree
+            v_parent = np.zeros(6) if body.parent < 0 else kin.v[body.parent]
+            kin.x_up.append(x_up)
+            kin.s.append(s)
+            kin.c_j.append(c_j)
+            kin.v.append(x_up @ v_parent + s @ qd_[body.dofs])
+        return kin
+
+    def body_poses(self, q: object) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World pose ``(R_W_link, p_W_link)`` of every link frame, arm by arm (m)."""
+        q_ = self._vector(q, "q")
+        poses: list[tuple[np.ndarray, np.ndarray]] = []
+        for body in self.bodies:
+            r_p, p_p = (np.eye(3), np.zeros(3)) if body.parent < 0 else poses[body.parent]
+            r_j, p_j = r_p @ body.r_tree, p_p + r_p @ body.p_tree
+            r_rel, p_rel = _joint_pose(body, q_[body.dofs])
+            poses.append((r_j @ r_rel, p_j + r_j @ p_rel))
+        return poses
+
+    def tip_poses(self, q: object) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World pose ``(R_W_tip, p_W_tip)`` of every arm's tip frame (m)."""
+        poses = self.body_poses(q)
+        out = []
+        for tip in self.tips:
+            r_n, p_n = poses[tip.body]
+            out.append((r_n @ tip.rotation, p_n + r_n @ tip.position))
+        return out
+
+    def _tip_transform(self, tip: _Tip, rotation_n: np.ndarray) -> np.ndarray:
+        """Motion transform from link-n coordinates to the tip point in world axes."""
+        return plucker(rotation_n, tip.position)
+
+    def tip_jacobian(self, q: object) -> np.ndarray:
+        """``J`` (6 n_arms x nv): rows ``[omega; v_tip]`` per arm, world axes (rad/s, m/s)."""
+        q_ = self._vector(q, "q")
+        kin = self._kinematics(q_)
+        poses = self.body_poses(q_)
+        jac = np.zeros((6 * len(self.tips), self.nv))
+        for a, tip in enumerate(self.tips):
+            x = self._tip_transform(tip, poses[tip.body][0])
+            i = tip.body
+            while i >= 0:  # x maps body-i motion vectors to the tip, world axes
+                jac[6 * a : 6 * a + 6, self.bodies[i].dofs] = x @ kin.s[i]
+                x = x @ kin.x_up[i]
+                i = self.bodies[i].parent
+        return jac
+
+    def tip_velocities(self, q: object, qd: object) -> np.ndarray:
+        """Tip twists ``(n_arms, 6)``: ``[omega; v_tip]`` in world axes (rad/s, m/s)."""
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        kin = self._kinematics(q_, qd_)
+        poses = self.body_poses(q_)
+        return np.array(
+            [self._tip_transform(t, poses[t.body][0]) @ kin.v[t.body] for t in self.tips]
+        ).reshape(len(self.tips), 6)
+
+    # ------------------------------------------------------------------ dynamics
+
+    def _rnea(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, f_ext: list[np.ndarray] | None
+    ) -> np.ndarray:
+        """Featherstone's RNEA; ``f_ext[i]`` is the force on body i in link coordinates."""
+        kin = self._kinematics(q, qd)
+        a_world = np.concatenate([np.zeros(3), -self.gravity])
+        acc: list[np.ndarray] = []
+        forces: list[np.ndarray] = []
+        for i, body in enumerate(self.bodies):
+            a_parent = a_world if body.parent < 0 else acc[body.parent]
+            v_j = kin.s[i] @ qd[body.dofs]
+            a = kin.x_up[i] @ a_parent + kin.s[i] @ qdd[body.dofs] + kin.c_j[i]
+            a = a + crm(kin.v[i]) @ v_j
+            acc.append(a)
+            f = body.inertia @ a + crf(kin.v[i]) @ body.inertia @ kin.v[i]
+            forces.append(f if f_ext is None else f - f_ext[i])
+        tau = np.zeros(self.nv)
+        for i in reversed(range(len(self.bodies))):
+            body = self.bodies[i]
+            tau[body.dofs] = kin.s[i].T @ forces[i]
+            if body.parent >= 0:
+                forces[body.parent] = forces[body.parent] + kin.x_up[i].T @ forces[i]
+        return tau
+
+    def mass_matrix(self, q: object) -> np.ndarray:
+        """Joint-space inertia ``M(q)`` (nv x nv) by the CRBA (kg m^2, kg m, kg)."""
+        kin = self._kinematics(self._vector(q, "q"))
+        composite = [b.inertia.copy() for b in self.bodies]
+        for i in reversed(range(len(self.bodies))):
+            parent = self.bodies[i].parent
+            if parent >= 0:
+                composite[parent] += kin.x_up[i].T @ composite[i] @ kin.x_up[i]
+        m = np.zeros((self.nv, self.nv))
+        for i, body in enumerate(self.bodies):
+            f = composite[i] @ kin.s[i]
+            m[body.dofs, body.dofs] = kin.s[i].T @ f
+            j = i
+            while self.bodies[j].parent >= 0:
+                f = kin.x_up[j].T @ f
+                j = self.bodies[j].parent
+                m[body.dofs, self.bodies[j].dofs] = f.T @ kin.s[j]
+                m[self.bodies[j].dofs, body.dofs] = kin.s[j].T @ f
+        return m
+
+    def bias_forces(self, q: object, qd: object) -> np.ndarray:
+        """``C(q, qd)`` (nv): Coriolis, centrifugal and gravity forces (RNEA at qdd = 0)."""
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        return self._rnea(q_, qd_, np.zeros(self.nv), None)
+
+    def joint_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """``T`` (nv): actuator inputs ``tau`` on the actuated DOF, springs and dampers."""
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        tau_ = np.asarray(tau, dtype=float).reshape(-1)
+        if tau_.shape != (len(self.actuated),):
+            raise ValueError(f"tau has {tau_.size} entries, expected {len(self.actuated)}")
+        out = -self.stiffness * (q_ - self.rest) - self.damping * qd_
+        out[list(self.actuated)] += tau_
+        return out
+
+    def forward_dynamics(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """Joint accelerations ``qdd = M^-1 (T - C)`` (rad/s^2 or m/s^2)."""
+        rhs = self.joint_forces(q, qd, tau) - self.bias_forces(q, qd)
+        return np.linalg.solve(self.mass_matrix(q), rhs)
+
+    def _tip_forces(self, q: np.ndarray, tip_wrenches: object) -> list[np.ndarray]:
+        """Link-coordinate forces of the environment on the tip bodies (``-F_t``)."""
+        wrenches = np.asarray(tip_wrenches, dtype=float).reshape(len(self.tips), 6)
+        poses = self.body_poses(q)
+        f_ext = [np.zeros(6) for _ in self.bodies]
+        for tip, wrench in zip(self.tips, wrenches, strict=True):
+            r_n, _ = poses[tip.body]
+            x = self._tip_transform(tip, r_n)  # force transform tip(world axes) -> link: x.T
+            f_ext[tip.body] = f_ext[tip.body] - x.T @ wrench
+        return f_ext
+
+    def inverse_dynamics(
+        self, q: object, qd: object, qdd: object, tip_wrenches: object | None = None
+    ) -> np.ndarray:
+        """Generalized forces ``M qdd + C + J^T F_t`` (N m or N) by the RNEA.
+
+        ``tip_wrenches`` (n_arms x 6, or flat) is ``F_t``: per arm ``[torque; force]`` at the
+        tip point in world axes that the tip applies to its environment.
+        """
+        q_, qd_, qdd_ = self._vector(q, "q"), self._vector(qd, "qd"), self._vector(qdd, "qdd")
+        f_ext = None if tip_wrenches is None else self._tip_forces(q_, tip_wrenches)
+        return self._rnea(q_, qd_, qdd_, f_ext)
+
+    def energy(self, q: object, qd: object) -> tuple[float, float]:
+        """``(kinetic, potential)`` in J; potential is gravity plus joint springs."""
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        kin = self._kinematics(q_, qd_)
+        kinetic = sum(0.5 * v @ b.inertia @ v for v, b in zip(kin.v, self.bodies, strict=True))
+        potential = 0.5 * float(np.sum(self.stiffness * (q_ - self.rest) ** 2))
+        for body, (r, p) in zip(self.bodies, self.body_poses(q_), strict=True):
+            potential -= body.mass * float(self.gravity @ (p + r @ body.com))
+        return float(kinetic), potential

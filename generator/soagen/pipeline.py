@@ -1,0 +1,35 @@
+"""The straight path from a topology file to a model folder: load -> build -> emit."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from soagen.build import casadi_functions
+from soagen.emit import replace_dir_atomically, write_model_files
+from soagen.equations import MAX_SYMPY_DOF, eom_files
+from soagen.topology import Topology, TopologyError, load_topology
+
+
+def generate(
+    topology_file: str | Path,
+    out_dir: str | Path,
+    backend: str = "casadi",
+    progress: Callable[[str], None] | None = None,
+) -> Topology:
+    """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically)."""
+    topology = load_topology(topology_file)
+    if backend == "sympy" and topology.nv > MAX_SYMPY_DOF:
+        raise TopologyError(
+            str(topology_file), None,
+            f"{topology.nv} DOF is too many for the SymPy back end (at most {MAX_SYMPY_DOF})",
+            "use --backend casadi",
+        )
+    functions = casadi_functions(topology, progress)
+    extra = eom_files(topology, progress) if backend == "sympy" else {}
+    if progress:
+        progress(f"writing {out_dir}")
+    replace_dir_atomically(
+        Path(out_dir), lambda tmp: write_model_files(tmp, topology, functions, extra, backend)
+    )
+    return topology
