@@ -284,7 +284,7 @@ class NumericModel:
         return arr
 
     def _kinematics(self, q: np.ndarray, qd: np.ndarray | None = None) -> _Kinematics:
-        """Transforms, subspaces and (if ``qd`` is given) velocities of every body."""
+        """Compute transforms, subspaces and (if ``qd`` is given) velocities of every body."""
         qd_ = np.zeros(self.nv) if qd is None else qd
         kin = _Kinematics([], [], [], [])
         for body in self.bodies:
@@ -382,13 +382,15 @@ class NumericModel:
         m = np.zeros((self.nv, self.nv))
         for i, body in enumerate(self.bodies):
             f = composite[i] @ kin.s[i]
-            m[body.dofs, body.dofs] = kin.s[i].T @ f
+            block = kin.s[i].T @ f
+            m[body.dofs, body.dofs] = 0.5 * (block + block.T)  # exactly symmetric
             j = i
             while self.bodies[j].parent >= 0:
                 f = kin.x_up[j].T @ f
                 j = self.bodies[j].parent
-                m[body.dofs, self.bodies[j].dofs] = f.T @ kin.s[j]
-                m[self.bodies[j].dofs, body.dofs] = kin.s[j].T @ f
+                block = f.T @ kin.s[j]
+                m[body.dofs, self.bodies[j].dofs] = block
+                m[self.bodies[j].dofs, body.dofs] = block.T
         return m
 
     def bias_forces(self, q: object, qd: object) -> np.ndarray:

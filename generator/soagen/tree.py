@@ -109,25 +109,19 @@ def arm_operators(
     for link in arm.links:
         kind = joint_kind(link.joint)
         dofs = slice(k, k + kind.nv)
-        q_k, qd_k = q[dofs, :] if kind.nv else None, qd[dofs, :] if kind.nv else None
+        q_k, qd_k = q[dofs, :], qd[dofs, :]
         R_fix, offset = placement(alg, Placement(link.offset, link.rpy), env)
         R_J = R_P @ R_fix
-        p = p_P + R_P @ offset
-        R = R_J
-        if kind.nv:
-            R = R_J @ kind.rotation(alg, q_k)
-            p = p + R_J @ kind.translation(alg, q_k)
-        w_axes, v_axes = kind.axes(alg, q_k) if kind.nv else (None, None)
-        H = alg.vertcat([R_J @ w_axes, R_J @ v_axes]) if kind.nv else alg.zeros(6, 0)
+        R = R_J @ kind.rotation(alg, q_k)
+        p = p_P + R_P @ offset + R_J @ kind.translation(alg, q_k)
+        w_axes, v_axes = kind.axes(alg, q_k)
+        H = alg.vertcat([R_J @ w_axes, R_J @ v_axes])
         l = p - p_P
         m = scalar(alg, link.mass, env)
         c = R @ column(alg, link.com, env)
         M = spatial_inertia(alg, m, c, R @ inertia_matrix(alg, link, env) @ R.T)
-        V = phi_times(alg, l, V_P)
-        a = alg.zeros(6, 1)
-        if kind.nv:
-            V = V + H @ qd_k  # (1)
-            a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k)
+        V = phi_times(alg, l, V_P) + H @ qd_k  # (1)
+        a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k)
         b = bias_force(alg, M, m, c, V[0:3, :])
         links.append(LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b))
         R_P, p_P, V_P = R, p, V

@@ -1,0 +1,214 @@
+"""A Pinocchio model of a soagen topology: the external reference for the numeric model.
+
+Built directly from the parsed :class:`~soagen.topology.Topology` (it does not use
+``soagen.numeric``):
+
+* revolute / prismatic joints -> ``JointModelRevoluteUnaligned`` / ``PrismaticUnaligned``
+  with the topology's axis in the joint frame;
+* spherical joints -> three ``JointModelRX/RY/RZ`` at the same point (the first two carry
+  no body), so ``q`` and ``v`` are soagen's Euler angles and rates;
+* fixed joints -> no Pinocchio joint: the link's inertia is appended to the parent joint
+  (``appendBodyToJoint``) at the accumulated fixed placement, and following joints and
+  the tip frame are placed relative to that parent joint.
+
+Pinocchio orders spatial vectors ``[linear; angular]``; the helpers here return soagen's
+``[angular; linear]`` order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from soagen.expressions import evaluate_float
+from soagen.topology import Link, Placement, Topology
+
+_SPHERICAL_AXIS = {"x": pin.JointModelRX, "y": pin.JointModelRY, "z": pin.JointModelRZ}
+
+
+def _f(value: object, env: Mapping[str, float]) -> float:
+    return evaluate_float(value, env)  # type: ignore[arg-type]
+
+
+def _vec(values: object, env: Mapping[str, float]) -> np.ndarray:
+    return np.array([_f(v, env) for v in values], dtype=float)  # type: ignore[attr-defined]
+
+
+def _rpy(rpy: np.ndarray) -> np.ndarray:
+    # pin.rpy.rpyToMatrix(r, p, y) == Rz(y) Ry(p) Rx(r)
+    return pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
+
+
+def _se3(rpy: object, position: object, env: Mapping[str, float]) -> pin.SE3:
+    return pin.SE3(_rpy(_vec(rpy, env)), _vec(position, env))
+
+
+def _placement(place: Placement, env: Mapping[str, float]) -> pin.SE3:
+    return _se3(place.rpy, place.position, env)
+
+
+@dataclass
+class PinReference:
+    """A Pinocchio model of a topology plus the bookkeeping to compare with soagen."""
+
+    model: pin.Model
+    tip_frames: list[int]
+    link_frames: list[int]
+    stiffness: np.ndarray
+    rest: np.ndarray
+    damping: np.ndarray
+    actuated: tuple[int, ...]
+    world_fixed_potential: float = 0.0  # gravity potential of links welded to the world
+    data: pin.Data = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+
+    # ------------------------------------------------------------------ quantities
+
+    def joint_forces(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``T = S_u^T tau - K (q - rest) - D qd``."""
+        out = -self.stiffness * (q - self.rest) - self.damping * qd
+        for value, i in zip(tau, self.actuated, strict=True):
+            out[i] += value
+        return out
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``pin.crba`` (upper triangle only) symmetrized."""
+        m = np.reshape(pin.crba(self.model, self.data, q), (self.model.nv, self.model.nv))
+        return np.triu(m) + np.triu(m, 1).T
+
+    def bias_forces(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``pin.nonLinearEffects``: Coriolis, centrifugal and gravity."""
+        return pin.nonLinearEffects(self.model, self.data, q, qd).copy()
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``pin.aba`` with the joint forces ``T``."""
+        return pin.aba(self.model, self.data, q, qd, self.joint_forces(q, qd, tau)).copy()
+
+    def tip_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Per arm ``[omega; v_tip]`` rows, LOCAL_WORLD_ALIGNED at the tip frame."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        blocks = []
+        for fid in self.tip_frames:
+            j = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+            j = np.reshape(j, (6, self.model.nv))  # eigenpy returns a 6x1 matrix as 1D
+            blocks.append(np.vstack([j[3:], j[:3]]))
+        return np.vstack(blocks)
+
+    def inverse_dynamics(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, tip_wrenches: np.ndarray
+    ) -> np.ndarray:
+        """``pin.rnea`` with the environment's reaction ``-F_t`` on every tip frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        fext = pin.StdVec_Force()
+        for _ in range(self.model.njoints):
+            fext.append(pin.Force.Zero())
+        for fid, wrench in zip(self.tip_frames, np.reshape(tip_wrenches, (-1, 6)), strict=True):
+            frame = self.model.frames[fid]
+            tip = self.data.oMf[fid]
+            # F_t is [torque; force] at the tip point in world axes: to the tip frame ...
+            local = pin.Force(tip.rotation.T @ wrench[3:], tip.rotation.T @ wrench[:3])
+            # ... then to the parent joint frame, and negate (the environment pushes back)
+            fext[frame.parentJoint] = fext[frame.parentJoint] - frame.placement.act(local)
+        return pin.rnea(self.model, self.data, q, qd, qdd, fext).copy()
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> tuple[float, float]:
+        """(kinetic, potential incl. springs and world-welded links), J."""
+        kinetic = pin.computeKineticEnergy(self.model, self.data, q, qd)
+        potential = pin.computePotentialEnergy(self.model, self.data, q)
+        spring = 0.5 * float(np.sum(self.stiffness * (q - self.rest) ** 2))
+        return float(kinetic), float(potential) + spring + self.world_fixed_potential
+
+    def frame_poses(self, q: np.ndarray, frames: list[int]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World ``(R, p)`` of the given frames."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return [
+            (self.data.oMf[f].rotation.copy(), self.data.oMf[f].translation.copy()) for f in frames
+        ]
+
+
+class _Builder:
+    """Adds a topology's arms to a Pinocchio model one link at a time."""
+
+    def __init__(self, topology: Topology, env: Mapping[str, float]) -> None:
+        self.env = env
+        self.model = pin.Model()
+        self.model.name = topology.name
+        self.model.gravity = pin.Motion(_vec(topology.gravity, env), np.zeros(3))
+        self.gravity = _vec(topology.gravity, env)
+        self.tip_frames: list[int] = []
+        self.link_frames: list[int] = []
+        self.world_fixed_potential = 0.0
+        self.parent = 0  # current parent joint id
+        self.placement = pin.SE3.Identity()  # current link frame in the parent joint frame
+
+    def arm(self, arm_name: str, base: Placement, links: tuple[Link, ...], tip: Placement) -> None:
+        self.parent, self.placement = 0, _placement(base, self.env)
+        for link in links:
+            self.link(link)
+        tip_placement = self.placement * _placement(tip, self.env)
+        frame = pin.Frame(f"{arm_name}_tip", self.parent, tip_placement, pin.FrameType.OP_FRAME)
+        self.tip_frames.append(self.model.addFrame(frame))
+
+    def link(self, link: Link) -> None:
+        joint_frame = self.placement * _se3(link.rpy, link.offset, self.env)
+        kind = link.joint.kind
+        if kind == "fixed":
+            self.placement = joint_frame
+        elif kind == "spherical":
+            for i, axis in enumerate(link.joint.sequence):
+                placement = joint_frame if i == 0 else pin.SE3.Identity()
+                self.add_joint(_SPHERICAL_AXIS[axis](), placement, f"{link.joint.name}_{i + 1}")
+        else:
+            axis = np.array(link.joint.axis, dtype=float)
+            joint_type = (
+                pin.JointModelRevoluteUnaligned
+                if kind == "revolute"
+                else pin.JointModelPrismaticUnaligned
+            )
+            self.add_joint(joint_type(axis), joint_frame, link.joint.name)
+        self.add_body(link)
+
+    def add_joint(self, joint: object, placement: pin.SE3, name: str) -> None:
+        self.parent = self.model.addJoint(self.parent, joint, placement, name)
+        self.placement = pin.SE3.Identity()
+
+    def add_body(self, link: Link) -> None:
+        mass = _f(link.mass, self.env)
+        com = _vec(link.com, self.env)
+        inertia = np.array([[_f(v, self.env) for v in row] for row in link.inertia.rows()])
+        body = pin.Inertia(mass, com, inertia)
+        self.model.appendBodyToJoint(self.parent, body, self.placement)
+        frame = pin.Frame(link.name, self.parent, self.placement, pin.FrameType.BODY)
+        self.link_frames.append(self.model.addFrame(frame))
+        if self.parent == 0:  # welded to the world: Pinocchio's energy ignores the universe
+            p_com = self.placement.act(com)
+            self.world_fixed_potential -= mass * float(self.gravity @ p_com)
+
+
+def build_pin_reference(
+    topology: Topology, params: Mapping[str, float] | None = None
+) -> PinReference:
+    """Build the Pinocchio model of ``topology`` with parameter overrides ``params``."""
+    env = {**topology.parameter_defaults, **(params or {})}
+    builder = _Builder(topology, env)
+    for arm in topology.arms:
+        builder.arm(arm.name, arm.base, arm.links, arm.tip)
+    joints = topology.joints
+    return PinReference(
+        model=builder.model,
+        tip_frames=builder.tip_frames,
+        link_frames=builder.link_frames,
+        stiffness=np.array([_f(v, env) for j in joints for v in j.stiffness]),
+        rest=np.array([_f(v, env) for j in joints for v in j.rest]),
+        damping=np.array([_f(v, env) for j in joints for v in j.damping]),
+        actuated=topology.actuated_dofs,
+        world_fixed_potential=builder.world_fixed_potential,
+    )
+
+
+__all__ = ["PinReference", "build_pin_reference"]
