@@ -194,22 +194,22 @@ arms:
 
 def test_single_pendulum_by_hand() -> None:
     num = NumericModel(parse_topology(PENDULUM))
-    m, l, i, g = 1.7, 0.6, 0.04, 9.81
+    m, ln, i, g = 1.7, 0.6, 0.04, 9.81
     q, qd, tau = np.array([0.7]), np.array([-1.3]), np.array([0.9])
-    assert_close(num.mass_matrix(q), [[i + m * l**2]])
-    assert_close(num.bias_forces(q, qd), [m * g * l * math.sin(0.7)])
+    assert_close(num.mass_matrix(q), [[i + m * ln**2]])
+    assert_close(num.bias_forces(q, qd), [m * g * ln * math.sin(0.7)])
     assert_close(num.joint_forces(q, qd, tau), [0.9 - 3.0 * (0.7 - 0.2) - 0.5 * -1.3])
-    # rotation about +y carries the rod (0, 0, -l) to (-l sin q, 0, -l cos q)
-    (rot, p), = num.tip_poses(q)  # fmt: skip
-    assert_close(p, [0.1 - 2 * l * math.sin(0.7), 0.2, 0.3 - 2 * l * math.cos(0.7)])
+    # rotation about +y carries the rod (0, 0, -ln) to (-ln sin q, 0, -ln cos q)
+    [(rot, p)] = num.tip_poses(q)
+    assert_close(p, [0.1 - 2 * ln * math.sin(0.7), 0.2, 0.3 - 2 * ln * math.cos(0.7)])
     assert_close(rot, rot_axis(np.array([0.0, 1.0, 0.0]), 0.7))
     twist = num.tip_velocities(q, qd)[0]
     assert_close(
-        twist, [0, -1.3, 0, -2 * l * math.cos(0.7) * -1.3, 0, 2 * l * math.sin(0.7) * -1.3]
+        twist, [0, -1.3, 0, -2 * ln * math.cos(0.7) * -1.3, 0, 2 * ln * math.sin(0.7) * -1.3]
     )
     kinetic, potential = num.energy(q, qd)
-    assert_close(kinetic, 0.5 * (i + m * l**2) * 1.3**2)
-    assert_close(potential, m * g * (0.3 - l * math.cos(0.7)) + 1.5 * 0.5**2)
+    assert_close(kinetic, 0.5 * (i + m * ln**2) * 1.3**2)
+    assert_close(potential, m * g * (0.3 - ln * math.cos(0.7)) + 1.5 * 0.5**2)
 
 
 FRAMES = """
@@ -253,7 +253,7 @@ def test_frame_conventions_by_hand() -> None:
     ):
         assert_close(r, r_ref)
         assert_close(p, p_ref)
-    (r_tip, p_tip), = num.tip_poses(q)  # fmt: skip
+    [(r_tip, p_tip)] = num.tip_poses(q)
     assert_close(r_tip, r_weld @ rot_axis(ey, 0.5))
     assert_close(p_tip, p_slider + r_weld @ [0, 0, 0.1])
     assert num.nv == 4 and num.mass_matrix(q).shape == (4, 4)

@@ -135,11 +135,18 @@ class SymPy:
         return sp.Matrix.hstack(*blocks)
 
     def constant(self, value: float) -> Sym:
-        return sp.Rational(repr(float(value)))  # 0.3 -> 3/10: exact, readable
+        exact = sp.Rational(repr(float(value)))  # 0.3 -> 3/10: exact, readable
+        return exact if exact.q <= 10**6 else sp.Float(value)
 
     def functions(self) -> Mapping[str, Callable[..., Sym]]:
-        return {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sqrt": sp.sqrt,
-                "atan2": sp.atan2, "pi": lambda: sp.pi}
+        return {
+            "sin": _numeric_if_constant(sp.sin),
+            "cos": _numeric_if_constant(sp.cos),
+            "tan": _numeric_if_constant(sp.tan),
+            "sqrt": _numeric_if_constant(sp.sqrt),
+            "atan2": _numeric_if_constant(sp.atan2),
+            "pi": lambda: sp.pi,
+        }
 
     def solve(self, A: Mat, b: Mat) -> Mat:
         if A.shape == (1, 1):
@@ -148,6 +155,22 @@ class SymPy:
 
     def simplify(self, x: Mat) -> Mat:
         return x.applyfunc(lambda e: sp.trigsimp(sp.simplify(e)))
+
+
+def _numeric_if_constant(f: Callable[..., Sym]) -> Callable[..., Sym]:
+    """``f`` that returns a Float for constant arguments it cannot evaluate exactly.
+
+    cos(2.45) of a fixed rotation stays ``cos(49/20)`` in SymPy and every product with it
+    grows; as a Float it folds into the other constants.
+    """
+
+    def g(*args: Sym) -> Sym:
+        y = f(*args)
+        if getattr(y, "is_number", False) and y.has(sp.sin, sp.cos, sp.tan, sp.atan2, sp.Pow):
+            return sp.Float(y.evalf(17), 17)
+        return y
+
+    return g
 
 
 def _cramer_or_lu(alg: Algebra, A: Mat, b: Mat) -> Mat:

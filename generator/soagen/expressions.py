@@ -2,8 +2,9 @@
 
 A topology value such as ``mass: m1`` or ``offset: [0, 0, -h/2]`` is parsed once into a
 small, safe expression tree (Python's ``ast`` restricted to numbers, names, ``+ - * / **``,
-unary minus and a few functions). It is evaluated later by whichever back end needs it:
-SymPy or CasADi symbols for the generated model, plain floats for the numeric reference.
+unary ``+``/``-``, parentheses, the constant ``pi`` and the functions of :data:`FUNCTIONS`).
+It is evaluated later by whichever back end needs it: SymPy or CasADi symbols for the
+generated model, plain floats for the numeric reference and for validation.
 """
 
 from __future__ import annotations
@@ -14,8 +15,14 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-FUNCTIONS: tuple[str, ...] = ("sin", "cos", "tan", "sqrt", "atan2")
+FUNCTION_ARITY: dict[str, int] = {"sin": 1, "cos": 1, "tan": 1, "sqrt": 1, "atan2": 2}
+"""The functions an expression may call, with their number of arguments."""
+FUNCTIONS: tuple[str, ...] = tuple(FUNCTION_ARITY)
 CONSTANTS: dict[str, float] = {"pi": math.pi}
+MAX_LENGTH = 1000
+"""Longest expression text accepted (characters)."""
+MAX_DEPTH = 50
+"""Deepest nesting of operations accepted in an expression."""
 
 _BINARY = {
     ast.Add: lambda a, b: a + b,
@@ -24,10 +31,49 @@ _BINARY = {
     ast.Div: lambda a, b: a / b,
     ast.Pow: lambda a, b: a**b,
 }
+_ALLOWED: tuple[type[ast.AST], ...] = (
+    ast.Constant,
+    ast.Name,
+    ast.BinOp,
+    ast.UnaryOp,
+    ast.Call,
+    ast.Load,
+    *_BINARY,
+    ast.USub,
+    ast.UAdd,
+)
+_OPERATOR_NAMES = {
+    "Mod": "%",
+    "FloorDiv": "//",
+    "MatMult": "@",
+    "BitAnd": "&",
+    "BitOr": "|",
+    "BitXor": "^",
+    "LShift": "<<",
+    "RShift": ">>",
+    "Invert": "~",
+    "Not": "not",
+    "Compare": "comparisons",
+    "BoolOp": "and/or",
+    "IfExp": "if/else",
+    "Attribute": "attributes (a.b)",
+    "Subscript": "indexing (a[i])",
+    "Tuple": "tuples (a, b)",
+    "List": "lists",
+    "Lambda": "lambda",
+    "Starred": "*arguments",
+}
 
 
 class ExpressionError(ValueError):
     """An expression string that is not a valid arithmetic expression."""
+
+
+def show(text: str, limit: int = 40) -> str:
+    """``repr(text)``, shortened to about ``limit`` characters for error messages."""
+    if len(text) > limit:
+        return repr(text[: limit - 3]) + "..."
+    return repr(text)
 
 
 @dataclass(frozen=True)
@@ -58,32 +104,74 @@ Scalar = float | Expr
 
 
 def parse_expression(text: str) -> Expr:
-    """Parse ``text`` into an :class:`Expr`, rejecting anything but safe arithmetic."""
+    """Parse ``text`` into an :class:`Expr`, rejecting anything but safe arithmetic.
+
+    Raises :class:`ExpressionError` (a one-line message) for anything else: syntax errors,
+    operators other than ``+ - * / **``, unknown functions or wrong argument counts,
+    non-numeric or non-finite constants, non-ASCII text, too long or too deep expressions.
+    """
+    stripped = text.strip()
+    if not stripped:
+        raise ExpressionError("an empty string is not a number or an expression")
+    if len(stripped) > MAX_LENGTH:
+        raise ExpressionError(f"expression {show(stripped)} is longer than {MAX_LENGTH} characters")
+    if not stripped.isascii() or not stripped.isprintable():
+        raise ExpressionError(
+            f"expression {show(stripped)} contains non-ASCII or control characters"
+        )
     try:
-        tree = ast.parse(text.strip(), mode="eval").body
-    except SyntaxError as exc:
-        raise ExpressionError(f"{text!r} is not an arithmetic expression") from exc
+        tree = ast.parse(stripped, mode="eval").body
+    except (SyntaxError, ValueError, MemoryError, RecursionError) as exc:
+        raise ExpressionError(
+            f"{show(stripped)} is not a number or an arithmetic expression"
+        ) from exc
+    _check_depth(tree, stripped)
+    calls = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
     for node in ast.walk(tree):
-        _check_node(node, text)
-    return Expr(text.strip(), tree)
+        _check_node(node, stripped, id(node) in calls)
+    return Expr(stripped, tree)
 
 
-def _check_node(node: ast.AST, text: str) -> None:
-    allowed = (ast.Constant, ast.Name, ast.BinOp, ast.UnaryOp, ast.Call, ast.Load)
-    allowed += tuple(_BINARY) + (ast.USub, ast.UAdd)
-    if not isinstance(node, allowed):
-        raise ExpressionError(f"{text!r}: '{type(node).__name__}' is not allowed")
-    if isinstance(node, ast.Constant) and (
-        isinstance(node.value, bool) or not isinstance(node.value, int | float)
-    ):
-        raise ExpressionError(f"{text!r}: only numbers may appear as constants")
+def _check_depth(tree: ast.AST, text: str) -> None:
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ExpressionError(f"expression {show(text)} is nested more than {MAX_DEPTH} deep")
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+
+
+def _check_node(node: ast.AST, text: str, is_callee: bool) -> None:
+    if not isinstance(node, _ALLOWED):
+        kind = type(node).__name__
+        what = _OPERATOR_NAMES.get(kind, kind)
+        raise ExpressionError(f"{show(text)}: {what} not allowed (only + - * / ** and calls)")
+    if isinstance(node, ast.Constant):
+        value = node.value
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ExpressionError(f"{show(text)}: only numbers may appear as constants")
+        try:
+            finite = math.isfinite(float(value))
+        except OverflowError:
+            finite = False
+        if not finite:
+            number = ast.get_source_segment(text, node) or str(value)
+            raise ExpressionError(f"{show(text)}: the number {show(number, 24)} is too large")
+    if isinstance(node, ast.Name) and node.id in FUNCTION_ARITY and not is_callee:
+        raise ExpressionError(f"{show(text)}: {node.id} is a function; call it as {node.id}(x)")
     if isinstance(node, ast.Call):
-        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTION_ARITY:
             raise ExpressionError(
-                f"{text!r}: unknown function; use one of {', '.join(FUNCTIONS)}"
+                f"{show(text)}: unknown function; use one of {', '.join(FUNCTIONS)}"
             )
         if node.keywords:
-            raise ExpressionError(f"{text!r}: keyword arguments are not allowed")
+            raise ExpressionError(f"{show(text)}: keyword arguments are not allowed")
+        arity = FUNCTION_ARITY[node.func.id]
+        if len(node.args) != arity:
+            plural = "s" if arity != 1 else ""
+            raise ExpressionError(
+                f"{show(text)}: {node.func.id} takes {arity} argument{plural}, got {len(node.args)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -121,7 +209,17 @@ MATH_FUNCTIONS: dict[str, Callable[..., float]] = {
 
 
 def evaluate_float(value: Scalar, env: Mapping[str, float]) -> float:
-    """Numeric value of a topology scalar with parameters taken from ``env``."""
-    if isinstance(value, Expr):
-        return float(value.evaluate(env, MATH_FUNCTIONS))
-    return float(value)
+    """Numeric value of a topology scalar with parameters taken from ``env``.
+
+    Raises ``ArithmeticError`` (division by zero, overflow) or ``ValueError`` (a math
+    domain error, or a complex result such as ``(-1)**0.5``) when there is no real value.
+    """
+    if not isinstance(value, Expr):
+        return float(value)
+    try:
+        result = value.evaluate(env, MATH_FUNCTIONS)
+    except TypeError as exc:  # a complex intermediate passed on to a real function
+        raise ValueError("the result is not a real number") from exc
+    if isinstance(result, complex):
+        raise ValueError("the result is not a real number (negative number to a fractional power)")
+    return float(result)

@@ -36,8 +36,7 @@ from soagen.topology import Link, Placement, Topology
 
 __all__ = ["NumericModel", "plucker", "rot_axis", "rpy_matrix"]
 
-_UNIT = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]),
-         "z": np.array([0.0, 0.0, 1.0])}  # fmt: skip
+_UNIT: dict[str, np.ndarray] = {c: np.eye(3)[i] for i, c in enumerate("xyz")}
 
 
 # --------------------------------------------------------------------------- 3D / 6D helpers

@@ -1,8 +1,9 @@
 """JSON Schema of the topology file (structure only; meaning is checked in topology.py).
 
-``soagen schema`` prints it, so that editors can offer completion and checking; the loader
-validates every file against it before building the model. docs/topology.md explains each
-field.
+``soagen schema`` prints it, so that editors can offer completion and checking (e.g. the
+YAML language server with ``# yaml-language-server: $schema=topology.schema.json``); the
+loader validates every file against it before building the model. docs/topology.md
+explains each field.
 """
 
 from __future__ import annotations
@@ -11,7 +12,11 @@ from typing import Any
 
 JOINT_TYPES: tuple[str, ...] = ("revolute", "prismatic", "spherical", "fixed")
 
-_NAME = {"type": "string", "pattern": r"^[A-Za-z_][A-Za-z0-9_]*$"}
+_NAME = {
+    "type": "string",
+    "pattern": r"^[A-Za-z_][A-Za-z0-9_]*$",
+    "description": "ASCII letters, digits and _, not starting with a digit",
+}
 _SCALAR = {
     "type": ["number", "string"],
     "description": "a number, a parameter name, or an arithmetic expression of parameters",
@@ -33,27 +38,37 @@ _INERTIA = {
     "description": "inertia about the centre of mass, in link axes (kg m^2)",
     "additionalProperties": False,
     "required": ["ixx", "iyy", "izz"],
-    "properties": {k: _SCALAR for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")},
+    "properties": {
+        **{k: {**_SCALAR, "description": f"{k}, kg m^2"} for k in ("ixx", "iyy", "izz")},
+        **{
+            k: {**_SCALAR, "description": f"{k}: off-diagonal tensor entry, kg m^2, default 0"}
+            for k in ("ixy", "ixz", "iyz")
+        },
+    },
 }
 _PER_DOF = {"oneOf": [_SCALAR, {"type": "array", "items": _SCALAR, "minItems": 1}]}
 _JOINT = {
     "type": "object",
+    "description": "the joint between the parent (previous link or base) and this link",
     "additionalProperties": False,
     "required": ["type"],
     "properties": {
-        "name": _NAME,
-        "type": {"enum": list(JOINT_TYPES)},
+        "name": {**_NAME, "description": "joint name (default: the link's name)"},
+        "type": {
+            "enum": list(JOINT_TYPES),
+            "description": "revolute (1 DOF), prismatic (1), spherical (3) or fixed (0)",
+        },
         "axis": {
             "type": "array",
             "items": {"type": "number"},
             "minItems": 3,
             "maxItems": 3,
-            "description": "joint axis in the joint frame (revolute, prismatic)",
+            "description": "joint axis in the joint frame (revolute, prismatic); normalised",
         },
         "sequence": {
             "type": "string",
             "pattern": "^[xyz]{3}$",
-            "description": "spherical: intrinsic rotation axes of its three angles, e.g. zxy",
+            "description": "spherical: intrinsic rotation axes of its three angles, default zxy",
         },
         "actuated": {"type": "boolean", "description": "its DOF are inputs tau"},
         "stiffness": {**_PER_DOF, "description": "spring rate, N m/rad or N/m, per DOF"},
@@ -66,7 +81,7 @@ _LINK = {
     "additionalProperties": False,
     "required": ["name", "joint", "mass"],
     "properties": {
-        "name": _NAME,
+        "name": {**_NAME, "description": "link name, unique in the model"},
         "joint": _JOINT,
         "offset": {**_VEC3, "description": "l_{k-1,k}: from O_{k-1} to O_k, parent axes (m)"},
         "rpy": {**_VEC3, "description": "fixed rotation of the joint frame in the parent"},
@@ -80,9 +95,14 @@ _ARM = {
     "additionalProperties": False,
     "required": ["name", "links"],
     "properties": {
-        "name": _NAME,
+        "name": {**_NAME, "description": "arm name, unique in the model"},
         "base": {**_PLACEMENT, "description": "base frame O_0 in the world frame"},
-        "links": {"type": "array", "items": _LINK, "minItems": 1},
+        "links": {
+            "type": "array",
+            "items": _LINK,
+            "minItems": 1,
+            "description": "links from base to tip",
+        },
         "tip": {**_PLACEMENT, "description": "tip frame in the last link's frame"},
     },
 }
@@ -94,7 +114,7 @@ _PARAMETER = {
             "additionalProperties": False,
             "required": ["value"],
             "properties": {
-                "value": {"type": "number"},
+                "value": {"type": "number", "description": "default value"},
                 "unit": {"type": "string"},
                 "description": {"type": "string"},
             },
@@ -111,13 +131,19 @@ SCHEMA: dict[str, Any] = {
     "required": ["name", "arms"],
     "properties": {
         "name": {**_NAME, "description": "model name; prefixes every generated function"},
-        "description": {"type": "string"},
+        "description": {"type": "string", "description": "free text, copied to model.json"},
         "gravity": {**_VEC3, "description": "world frame (m/s^2), default [0, 0, -9.81]"},
         "parameters": {
             "type": "object",
+            "description": "name -> default value or {value, unit, description}; input p",
             "propertyNames": _NAME,
             "additionalProperties": _PARAMETER,
         },
-        "arms": {"type": "array", "items": _ARM, "minItems": 1},
+        "arms": {
+            "type": "array",
+            "items": _ARM,
+            "minItems": 1,
+            "description": "independent serial chains, each on a fixed base",
+        },
     },
 }

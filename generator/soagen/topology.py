@@ -2,8 +2,10 @@
 
 Every problem is reported as one :class:`TopologyError` whose text reads
 ``file:line: what is wrong (how to fix)``; the CLI prints it and exits with status 2.
-Structure is checked against :data:`soagen.schema.SCHEMA`; meaning (names, references,
-physical plausibility of masses and inertias at the parameters' default values) here.
+YAML is read node by node so that every value keeps its line; structure is checked
+against :data:`soagen.schema.SCHEMA`; meaning (names, references, physical plausibility of
+masses and inertias at the parameters' default values) here. docs/topology.md is the
+reference of the format.
 
 Frames (README §Notation): each link k has its frame O_k at its joint. ``offset`` is
 l_{k-1,k} from O_{k-1} to the joint frame, in O_{k-1} axes, ``rpy`` the fixed rotation of
@@ -12,8 +14,11 @@ the joint frame in O_{k-1}; at zero joint position the link frame is the joint f
 
 from __future__ import annotations
 
+import difflib
 import hashlib
+import keyword
 import math
+import re
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,23 +28,80 @@ import jsonschema
 import numpy as np
 import yaml
 
-from soagen.expressions import FUNCTIONS, CONSTANTS, Expr, ExpressionError, Scalar
-from soagen.expressions import evaluate_float, parse_expression
+from soagen.expressions import (
+    CONSTANTS,
+    FUNCTIONS,
+    Expr,
+    ExpressionError,
+    Scalar,
+    evaluate_float,
+    parse_expression,
+    show,
+)
 from soagen.schema import SCHEMA
 
 Vec3 = tuple[Scalar, Scalar, Scalar]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 DEFAULT_GRAVITY: Vec3 = (0.0, 0.0, -9.81)
 JOINT_DOF: dict[str, int] = {"revolute": 1, "prismatic": 1, "spherical": 3, "fixed": 0}
+MAX_NESTING = 16
+"""Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
+MAX_VALUES = 100_000
+"""Most YAML values accepted after expanding aliases (guards against alias bombs)."""
+MAX_MAGNITUDE = 1e12
+"""Largest magnitude of any length, mass, inertia, rate or angle at the default values."""
+NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+RESERVED_NAMES: frozenset[str] = frozenset((*FUNCTIONS, *CONSTANTS, *keyword.kwlist))
+"""Names a parameter may not have: expression functions, constants and Python keywords."""
+
+_MAP_TAG = "tag:yaml.org,2002:map"
+_SEQ_TAG = "tag:yaml.org,2002:seq"
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+_EXPECTED = {
+    "object": "a mapping (key: value)",
+    "array": "a list [...]",
+    "string": "a string",
+    "number": "a number",
+    "boolean": "true or false",
+    "null": "nothing",
+}
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader that also reads ``1e-3`` and ``1.0e400`` as numbers.
+
+    YAML 1.1 (PyYAML) needs a dot and a signed exponent (``1.0e-3``) for a float and
+    reads ``1e-3`` as a string; YAML 1.2 and JSON read it as a number, as users expect.
+    """
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: list(resolvers) for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _one_line(text: str) -> str:
+    """``text`` with newlines and other unprintable characters written as escapes."""
+    return "".join(ch if ch.isprintable() else ascii(ch)[1:-1] for ch in text)
 
 
 class TopologyError(Exception):
-    """A topology file that cannot be turned into a model; ``str()`` is the one-line report."""
+    """A topology file that cannot be turned into a model; ``str()`` is the one-line report.
+
+    The text is ``file:line: problem (fix)``, or ``file: problem (fix)`` when no line
+    applies (e.g. the file cannot be read); it never contains a newline.
+    """
 
     def __init__(self, file: str, line: int | None, problem: str, fix: str) -> None:
-        self.file, self.line, self.problem, self.fix = file, line, problem, fix
-        where = f"{file}:{line}" if line is not None else file
-        super().__init__(f"{where}: {problem} ({fix})")
+        self.file, self.line = _one_line(str(file)), line
+        self.problem, self.fix = _one_line(problem), _one_line(fix)
+        where = f"{self.file}:{line}" if line is not None else self.file
+        super().__init__(f"{where}: {self.problem} ({self.fix})")
 
 
 @dataclass(frozen=True)
@@ -87,7 +149,7 @@ class Inertia:
     iyz: Scalar = 0.0
 
     def rows(self) -> tuple[Vec3, Vec3, Vec3]:
-        """The symmetric 3x3 tensor as rows."""
+        """Return the symmetric 3x3 tensor as rows."""
         return (
             (self.ixx, self.ixy, self.ixz),
             (self.ixy, self.iyy, self.iyz),
@@ -190,12 +252,42 @@ class Topology:
 # --------------------------------------------------------------------------- YAML with lines
 
 
+def _kind_of(value: Any) -> str:
+    """How a YAML value reads in a message: ``a mapping``, ``the number 3``, ..."""
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, int | float):
+        return f"the number {show(repr(value), 24)[1:-1]}"
+    if isinstance(value, str):
+        return f"the string {show(value)}"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, bytes):
+        return "binary data"
+    return f"a {type(value).__name__}"
+
+
+def _where(path: Sequence[Any]) -> str:
+    """Format a document path as ``arms[0].links[1].joint``."""
+    out = ""
+    for p in path:
+        part = str(p) if len(str(p)) <= 40 else str(p)[:37] + "..."
+        out += f"[{p}]" if isinstance(p, int) else (f".{part}" if out else part)
+    return out or "the top level"
+
+
 class _Located:
     """Plain data converted from a YAML node tree, with the line of every path."""
 
     def __init__(self, file: str) -> None:
         self.file = file
         self.lines: dict[tuple[Any, ...], int] = {}
+        self.count = 0
+        self._loader = _Loader("")
 
     def line(self, path: Sequence[Any]) -> int | None:
         """Line of ``path``, or of its nearest ancestor that has one."""
@@ -205,102 +297,262 @@ class _Located:
         return self.lines.get(path)
 
     def error(self, path: Sequence[Any], problem: str, fix: str) -> TopologyError:
+        """Return a :class:`TopologyError` at the line of ``path``."""
         return TopologyError(self.file, self.line(path), problem, fix)
 
+    def at(self, node: yaml.Node, problem: str, fix: str) -> TopologyError:
+        """Return a :class:`TopologyError` at the line where ``node`` starts."""
+        return TopologyError(self.file, node.start_mark.line + 1, problem, fix)
+
     def convert(self, node: yaml.Node, path: tuple[Any, ...], stack: frozenset[int]) -> Any:
+        """Plain Python data of ``node``; ``stack`` holds the ids of the enclosing nodes."""
         self.lines.setdefault(path, node.start_mark.line + 1)
+        self.count += 1
+        if self.count > MAX_VALUES:  # report it at the top-level key being expanded
+            raise self.error(
+                path[:1],
+                f"the document holds more than {MAX_VALUES} values once aliases are expanded",
+                "remove the YAML aliases (*name) that repeat large parts",
+            )
         if id(node) in stack:
             raise self.error(path, "a YAML alias refers to itself", "remove the cyclic alias")
+        if isinstance(node, yaml.ScalarNode):
+            return self.scalar(node)
+        if len(path) >= MAX_NESTING:
+            raise self.error(
+                path,
+                f"lists and mappings nested more than {MAX_NESTING} deep",
+                "check the brackets and aliases; a topology file nests 7 deep at most",
+            )
         inner = stack | {id(node)}
         if isinstance(node, yaml.MappingNode):
+            if node.tag != _MAP_TAG:
+                raise self.at(node, f"unsupported YAML tag {show(node.tag)}", "remove the tag")
             out: dict[str, Any] = {}
             for key_node, value_node in node.value:
-                key = self.convert(key_node, path, inner)
-                if not isinstance(key, str):
-                    raise self.error(path, f"key {key!r} is not a string", "quote the key")
-                if key == "<<":
-                    raise self.error(path, "YAML merge keys are not supported", "write keys out")
-                if key in out:
-                    raise TopologyError(
-                        self.file,
-                        key_node.start_mark.line + 1,
-                        f"duplicate key {key!r}",
-                        "keep one of them",
-                    )
-                self.lines[(*path, key)] = key_node.start_mark.line + 1
-                out[key] = self.convert(value_node, (*path, key), inner)
+                out_key = self.key(key_node)
+                if out_key in out:
+                    raise self.at(key_node, f"duplicate key {show(out_key)}", "keep one of them")
+                self.lines[(*path, out_key)] = key_node.start_mark.line + 1
+                out[out_key] = self.convert(value_node, (*path, out_key), inner)
             return out
-        if isinstance(node, yaml.SequenceNode):
-            return [self.convert(v, (*path, i), inner) for i, v in enumerate(node.value)]
-        return yaml.SafeLoader("").construct_object(node)
+        if node.tag != _SEQ_TAG:
+            raise self.at(node, f"unsupported YAML tag {show(node.tag)}", "remove the tag")
+        return [self.convert(v, (*path, i), inner) for i, v in enumerate(node.value)]
+
+    def key(self, node: yaml.Node) -> str:
+        """Return the text of a mapping key, which must be a plain string."""
+        if node.tag == _MERGE_TAG:
+            raise self.at(node, "YAML merge keys (<<) are not supported", "write the keys out")
+        if not isinstance(node, yaml.ScalarNode):
+            raise self.at(node, "a list or mapping is used as a key", "keys must be plain names")
+        key = self.scalar(node)
+        if not isinstance(key, str):
+            raise self.at(
+                node,
+                f"key {show(str(node.value))} is read as {_kind_of(key)}, not as a name",
+                f'quote it ("{_one_line(str(node.value))}") or use another name',
+            )
+        return key
+
+    def scalar(self, node: yaml.ScalarNode) -> Any:
+        """Return the value of a YAML scalar; numbers must be finite and fit a float."""
+        try:
+            value = self._loader.construct_object(node)
+        except (yaml.YAMLError, ValueError, OverflowError, TypeError) as exc:
+            reason = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise self.at(
+                node,
+                f"cannot read the value {show(str(node.value))}: {reason}",
+                "use plain YAML: numbers, strings, true/false, lists and mappings",
+            ) from exc
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            try:
+                problem = "" if math.isfinite(float(value)) else "is not a finite number"
+            except OverflowError:
+                problem = "is too large for a number"
+            if problem:
+                raise self.at(
+                    node,
+                    f"{show(str(node.value), 24)} {problem}",
+                    f"write a finite number of magnitude at most {MAX_MAGNITUDE:g}",
+                )
+        return value
 
 
 def _load_yaml(text: str, file: str) -> tuple[Any, _Located]:
     located = _Located(file)
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        depth = 0  # the composer recurses per level: refuse absurd nesting before composing
+        for event in yaml.parse(text, Loader=_Loader):
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_NESTING:
+                    raise TopologyError(
+                        file,
+                        event.start_mark.line + 1,
+                        f"lists and mappings nested more than {MAX_NESTING} deep",
+                        "check the brackets; a topology file nests 7 deep at most",
+                    )
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+        node = yaml.compose(text, Loader=_Loader)
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, max(exc.position, 0)) + 1
+        char = chr(exc.character) if isinstance(exc.character, int) else str(exc.character)
+        raise TopologyError(
+            file,
+            line,
+            f"not valid YAML: the character {char!a} is not allowed",
+            "remove it, or write it as an escape in a double-quoted string",
+        ) from exc
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
-        raise TopologyError(file, line, f"not valid YAML: {exc.problem}", "fix the syntax") from exc
+        context = str(exc.context or "")
+        if context and exc.context_mark is not None and exc.context_mark.line + 1 != line:
+            context += f" (started on line {exc.context_mark.line + 1})"
+        reason = ", ".join(s for s in (context, str(exc.problem or "")) if s) or "syntax error"
+        raise TopologyError(
+            file,
+            line,
+            f"not valid YAML: {reason}",
+            "fix the YAML syntax: indentation, colons, brackets, quotes",
+        ) from exc
     except yaml.YAMLError as exc:
-        raise TopologyError(file, None, f"not valid YAML: {exc}", "fix the syntax") from exc
+        raise TopologyError(file, None, f"not valid YAML: {exc}", "fix the YAML syntax") from exc
     if node is None:
         raise TopologyError(file, 1, "the file is empty", "start from examples/*.yaml")
-    try:
-        data = located.convert(node, (), frozenset())
-    except yaml.constructor.ConstructorError as exc:
-        line = exc.problem_mark.line + 1 if exc.problem_mark else None
-        raise TopologyError(file, line, f"unsupported YAML: {exc.problem}", "use plain YAML") from exc
-    return data, located
+    return located.convert(node, (), frozenset()), located
 
 
 # --------------------------------------------------------------------------- structure
 
 
+def _expected(types: Any) -> str:
+    names = types if isinstance(types, list) else [types]
+    if sorted(names) == ["number", "string"]:
+        return "a number or an expression such as 2*l"
+    return " or ".join(_EXPECTED.get(n, n) for n in names)
+
+
 def _schema_error(err: jsonschema.ValidationError, doc: _Located) -> TopologyError:
+    """Return the TopologyError for one (leaf) schema violation."""
     path = tuple(err.absolute_path)
-    where = ".".join(str(p) for p in path) or "top level"
-    if err.validator == "additionalProperties":
+    where = _where(path)
+    instance = err.instance
+    if err.validator == "additionalProperties" and isinstance(instance, dict):
         allowed = sorted(err.schema.get("properties", {}))
-        extra = sorted(set(err.instance) - set(allowed)) if isinstance(err.instance, dict) else []
+        extra = sorted(set(instance) - set(allowed))
         key = extra[0] if extra else "?"
+        close = difflib.get_close_matches(key, allowed, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
         return doc.error(
-            (*path, key), f"unknown key {key!r} in {where}", f"allowed keys: {', '.join(allowed)}"
+            (*path, key),
+            f"unknown key {show(key)} in {where}",
+            f"{hint}allowed keys: {', '.join(allowed)}",
         )
-    if err.validator == "required":
-        return doc.error(path, f"{where}: {err.message}", "add the missing key")
+    if err.validator == "required" and isinstance(instance, dict):
+        missing = [k for k in err.validator_value if k not in instance] or ["?"]
+        return doc.error(path, f"{where} has no {missing[0]!r}", f"add the key {missing[0]!r}")
     if err.validator == "enum":
         options = ", ".join(str(o) for o in err.validator_value)
-        return doc.error(path, f"{where}: {err.instance!r} is not allowed", f"use one of: {options}")
-    if err.validator == "pattern" and isinstance(err.instance, str):
+        what = "joint type" if path and path[-1] == "type" else "value"
+        return doc.error(
+            path, f"{where}: unknown {what} {show(str(instance))}", f"use one of: {options}"
+        )
+    if err.validator == "pattern" and isinstance(instance, str):
+        if "propertyNames" in err.absolute_schema_path:
+            path, where = (*path, instance), "parameter name"
+        if path and path[-1] == "sequence":
+            return doc.error(
+                path,
+                f"{where}: {show(instance)} is not a rotation sequence",
+                "use three of the letters x, y, z, e.g. zxy",
+            )
         return doc.error(
             path,
-            f"{where}: {err.instance!r} is not a valid name",
-            "use letters, digits and _, not starting with a digit"
-            if "A-Za-z" in err.validator_value
-            else f"it must match {err.validator_value}",
+            f"{where}: {show(instance)} is not a valid name",
+            "use ASCII letters, digits and _, not starting with a digit",
         )
-    if err.validator in ("minItems", "maxItems"):
-        return doc.error(path, f"{where}: wrong number of entries", err.message)
+    if err.validator in ("minItems", "maxItems") and isinstance(instance, list):
+        if err.validator_value == 3 and err.schema.get("maxItems") == 3:
+            return doc.error(
+                path, f"{where} has {len(instance)} values, not 3", "write a 3-vector [x, y, z]"
+            )
+        return doc.error(path, f"{where} is an empty list", "give at least one entry")
     if err.validator == "type":
-        expected = err.validator_value
-        expected = " or ".join(expected) if isinstance(expected, list) else expected
         return doc.error(
-            path, f"{where}: expected {expected}, got {type(err.instance).__name__}", "fix the value"
+            path,
+            f"{where}: expected {_expected(err.validator_value)}, got {_kind_of(instance)}",
+            "fix the value; see docs/topology.md",
         )
-    return doc.error(path, f"{where}: {err.message}", "see docs/topology.md")
+    return doc.error(path, f"{where}: {show(err.message, 80)}", "see docs/topology.md")
 
 
 def _check_structure(data: Any, doc: _Located) -> None:
     validator = jsonschema.Draft202012Validator(SCHEMA)
     errors = list(validator.iter_errors(data))
-    if errors:
-        best = jsonschema.exceptions.best_match(errors)
-        leaf = best
-        while leaf.context:  # descend into oneOf to the most specific explanation
-            leaf = jsonschema.exceptions.best_match(leaf.context)
-        raise _schema_error(leaf, doc)
+    if not errors:
+        return
+    leaf = jsonschema.exceptions.best_match(errors)
+    while leaf.context:  # descend into oneOf to the most specific explanation
+        same_place = [e for e in leaf.context if e.absolute_path == leaf.absolute_path]
+        if leaf.validator == "oneOf" and all(e.validator == "type" for e in same_place):
+            types = [
+                t
+                for e in same_place
+                for t in (
+                    e.validator_value
+                    if isinstance(e.validator_value, list)
+                    else [e.validator_value]
+                )
+            ]
+            if len(same_place) == len(leaf.context):  # every alternative has the wrong type
+                expected = _expected(types) if len(types) > 1 else _expected(types[0])
+                if "array" in types and "number" in types:
+                    expected = "a number, an expression, or a list of them (one per DOF)"
+                path = tuple(leaf.absolute_path)
+                raise doc.error(
+                    path,
+                    f"{_where(path)}: expected {expected}, got {_kind_of(leaf.instance)}",
+                    "fix the value; see docs/topology.md",
+                )
+        leaf = jsonschema.exceptions.best_match(leaf.context)
+    raise _schema_error(leaf, doc)
+
+
+def _check_names(data: Mapping[str, Any], doc: _Located) -> None:
+    """Names must match :data:`NAME_PATTERN` in full (JSON Schema's ``$`` allows a newline)."""
+    paths: list[tuple[Any, ...]] = [("name",)]
+    paths += [("parameters", name) for name in data.get("parameters") or {}]
+    for a, arm in enumerate(data["arms"]):
+        paths.append(("arms", a, "name"))
+        for k, link in enumerate(arm["links"]):
+            paths += [("arms", a, "links", k, "name"), ("arms", a, "links", k, "joint", "name")]
+            sequence = link["joint"].get("sequence")
+            if sequence is not None and not re.fullmatch("[xyz]{3}", sequence):
+                raise doc.error(
+                    ("arms", a, "links", k, "joint", "sequence"),
+                    f"{show(sequence)} is not a rotation sequence",
+                    "use three of the letters x, y, z, e.g. zxy",
+                )
+    for path in paths:
+        if path[0] == "parameters":
+            name: Any = path[1]
+        else:
+            node: Any = data
+            for p in path[:-1]:
+                node = node[p]
+            if path[-1] not in node:
+                continue
+            name = node[path[-1]]
+        if not NAME_PATTERN.fullmatch(name):
+            raise doc.error(
+                path,
+                f"{_where(path)}: {show(name)} is not a valid name",
+                "use ASCII letters, digits and _, not starting with a digit",
+            )
 
 
 # --------------------------------------------------------------------------- meaning
@@ -314,8 +566,11 @@ class _Builder:
         self.parameter_names = parameter_names
 
     def scalar(self, value: Any, path: tuple[Any, ...]) -> Scalar:
+        """Return a number, or an expression whose names are all parameters."""
         if isinstance(value, bool):
-            raise self.doc.error(path, f"expected a number, got {value!r}", "write a number")
+            raise self.doc.error(
+                path, f"{_where(path)}: expected a number, got {_kind_of(value)}", "write a number"
+            )
         if isinstance(value, int | float):
             if not math.isfinite(value):
                 raise self.doc.error(path, f"{value!r} is not a finite number", "write a number")
@@ -323,33 +578,48 @@ class _Builder:
         try:
             expr = parse_expression(str(value))
         except ExpressionError as exc:
-            raise self.doc.error(path, str(exc), "write a number or an expression") from exc
+            raise self.doc.error(
+                path,
+                f"{_where(path)}: {exc}",
+                "write a number, a parameter name, or arithmetic of them such as m1*l1**2/12",
+            ) from exc
         unknown = sorted(expr.names - self.parameter_names)
         if unknown:
-            known = ", ".join(sorted(self.parameter_names)) or "none defined"
+            known = sorted(self.parameter_names)
+            close = difflib.get_close_matches(unknown[0], known, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            listed = f"defined are: {', '.join(known)}" if known else "none are defined yet"
             raise self.doc.error(
-                path, f"unknown parameter {unknown[0]!r}", f"define it under parameters ({known})"
+                path,
+                f"{_where(path)}: unknown parameter {unknown[0]!r}",
+                f"{hint}define it under parameters; {listed}",
             )
         return expr
 
     def vec3(self, value: Any, path: tuple[Any, ...], default: Vec3 = ZERO3) -> Vec3:
+        """Return a 3-vector of scalars, or ``default`` when absent."""
         if value is None:
             return default
         x, y, z = (self.scalar(v, (*path, i)) for i, v in enumerate(value))
         return (x, y, z)
 
     def per_dof(self, value: Any, nv: int, path: tuple[Any, ...]) -> tuple[Scalar, ...]:
+        """One scalar per DOF: a list of ``nv`` values, or one value for every DOF."""
         if value is None:
             return (0.0,) * nv
         if isinstance(value, list):
             if len(value) != nv:
+                values = "value" if nv == 1 else "values"
                 raise self.doc.error(
-                    path, f"{len(value)} values for a {nv}-DOF joint", f"give {nv} values or one"
+                    path,
+                    f"{_where(path)} has {len(value)} values for a {nv}-DOF joint",
+                    f"give {nv} {values} in the list, or one value for every DOF",
                 )
             return tuple(self.scalar(v, (*path, i)) for i, v in enumerate(value))
         return (self.scalar(value, path),) * nv
 
     def placement(self, value: Mapping[str, Any] | None, path: tuple[Any, ...]) -> Placement:
+        """Return a fixed frame (base or tip)."""
         value = value or {}
         return Placement(
             self.vec3(value.get("position"), (*path, "position")),
@@ -357,12 +627,15 @@ class _Builder:
         )
 
     def joint(self, spec: Mapping[str, Any], link_name: str, path: tuple[Any, ...]) -> Joint:
+        """Return the joint of a link, checking the per-kind rules on its keys."""
         kind = spec["type"]
         nv = JOINT_DOF[kind]
         axis = (0.0, 0.0, 1.0)
         if kind in ("revolute", "prismatic"):
             if "axis" not in spec:
-                raise self.doc.error(path, f"{kind} joint without an axis", "add axis: [x, y, z]")
+                raise self.doc.error(
+                    path, f"{kind} joint without an axis", "add axis: [x, y, z] (joint frame)"
+                )
             axis = self.unit_axis(spec["axis"], (*path, "axis"))
         elif "axis" in spec:
             raise self.doc.error(
@@ -370,7 +643,7 @@ class _Builder:
             )
         if "sequence" in spec and kind != "spherical":
             raise self.doc.error(
-                (*path, "sequence"), "only spherical joints take a sequence", "remove it"
+                (*path, "sequence"), f"a {kind} joint takes no sequence", "remove the sequence key"
             )
         sequence = spec.get("sequence", "zxy")
         if kind == "spherical" and (sequence[0] == sequence[1] or sequence[1] == sequence[2]):
@@ -383,8 +656,11 @@ class _Builder:
             for key in ("actuated", "stiffness", "rest", "damping"):
                 if key in spec:
                     raise self.doc.error(
-                        (*path, key), f"a fixed joint has no DOF for {key!r}", "remove it"
+                        (*path, key),
+                        f"a fixed joint has no DOF for {key!r}",
+                        f"remove {key}, or use a joint type with DOF",
                     )
+        name_path = (*path, "name") if "name" in spec else (*path[:-1], "name")
         return Joint(
             name=spec.get("name", link_name),
             kind=kind,
@@ -394,23 +670,30 @@ class _Builder:
             stiffness=self.per_dof(spec.get("stiffness"), nv, (*path, "stiffness")),
             rest=self.per_dof(spec.get("rest"), nv, (*path, "rest")),
             damping=self.per_dof(spec.get("damping"), nv, (*path, "damping")),
-            line=self.doc.line(path),
+            line=self.doc.line(name_path),
         )
 
     def unit_axis(self, value: list[float], path: tuple[Any, ...]) -> tuple[float, float, float]:
+        """``value`` scaled to unit length; it must have a direction."""
         v = np.asarray(value, dtype=float)
         norm = float(np.linalg.norm(v)) if np.all(np.isfinite(v)) else math.nan
-        if not math.isfinite(norm) or norm < 1e-9 or norm > 1e12:
-            raise self.doc.error(path, f"axis {value} has no direction", "give a nonzero vector")
+        if not math.isfinite(norm) or norm < 1e-9 or norm > MAX_MAGNITUDE:
+            raise self.doc.error(
+                path,
+                f"axis {str(value)[:60]} has no direction",
+                "give a nonzero vector such as [0, 0, 1]; it is normalised",
+            )
         x, y, z = (float(c) for c in v / norm)
         return (x, y, z)
 
     def inertia(self, spec: Mapping[str, Any] | None, path: tuple[Any, ...]) -> Inertia:
+        """Return the inertia tensor (all zero when absent)."""
         if spec is None:
             return Inertia(0.0, 0.0, 0.0)
         return Inertia(**{k: self.scalar(v, (*path, k)) for k, v in spec.items()})
 
     def link(self, spec: Mapping[str, Any], path: tuple[Any, ...]) -> Link:
+        """Return one link with its joint."""
         return Link(
             name=spec["name"],
             joint=self.joint(spec["joint"], spec["name"], (*path, "joint")),
@@ -419,17 +702,18 @@ class _Builder:
             mass=self.scalar(spec["mass"], (*path, "mass")),
             com=self.vec3(spec.get("com"), (*path, "com")),
             inertia=self.inertia(spec.get("inertia"), (*path, "inertia")),
-            line=self.doc.line(path),
+            line=self.doc.line((*path, "name")),
         )
 
     def arm(self, spec: Mapping[str, Any], path: tuple[Any, ...]) -> Arm:
+        """Return one serial arm."""
         links = tuple(self.link(s, (*path, "links", i)) for i, s in enumerate(spec["links"]))
         return Arm(
             name=spec["name"],
             base=self.placement(spec.get("base"), (*path, "base")),
             links=links,
             tip=self.placement(spec.get("tip"), (*path, "tip")),
-            line=self.doc.line(path),
+            line=self.doc.line((*path, "name")),
         )
 
 
@@ -437,120 +721,184 @@ def _parameters(data: Mapping[str, Any], doc: _Located) -> tuple[Parameter, ...]
     out = []
     for name, spec in (data.get("parameters") or {}).items():
         path = ("parameters", name)
-        if name in FUNCTIONS or name in CONSTANTS:
-            raise doc.error(path, f"parameter name {name!r} is reserved", "choose another name")
+        if name in RESERVED_NAMES:
+            raise doc.error(
+                path,
+                f"parameter name {name!r} is reserved",
+                "choose another name; function names, pi and Python keywords are taken",
+            )
         spec = spec if isinstance(spec, dict) else {"value": spec}
         value = spec["value"]
         if isinstance(value, bool) or not math.isfinite(float(value)):
             raise doc.error(path, f"parameter {name!r} has no finite value", "write a number")
-        out.append(
-            Parameter(name, float(value), spec.get("unit", ""), spec.get("description", ""))
-        )
+        out.append(Parameter(name, float(value), spec.get("unit", ""), spec.get("description", "")))
     return tuple(out)
 
 
 def _iter_named(topology: Topology) -> Iterator[tuple[str, str, int | None]]:
-    for i, arm in enumerate(topology.arms):
+    for arm in topology.arms:
         yield "arm", arm.name, arm.line
         for link in arm.links:
             yield "link", link.name, link.line
             yield "joint", link.joint.name, link.joint.line
-        del i
 
 
 def _check_unique_names(topology: Topology, doc: _Located) -> None:
     seen: dict[tuple[str, str], int | None] = {}
     for kind, name, line in _iter_named(topology):
         if (kind, name) in seen:
+            first = seen[(kind, name)]
             raise TopologyError(
-                doc.file, line, f"duplicate {kind} name {name!r}", "give every one its own name"
+                doc.file,
+                line,
+                f"duplicate {kind} name {name!r}"
+                + (f" (first used on line {first})" if first else ""),
+                f"give every {kind} its own name",
             )
         seen[(kind, name)] = line
-    dof_names = topology.dof_names
-    for i, name in enumerate(dof_names):
-        if name in dof_names[:i]:
-            raise doc.error((), f"two coordinates are both named {name!r}", "rename a joint")
+    owner: dict[str, Joint] = {}
+    for joint in topology.joints:
+        for name in joint.dof_names:
+            if name in owner:
+                raise TopologyError(
+                    doc.file,
+                    joint.line,
+                    f"joints {owner[name].name!r} and {joint.name!r} both have a coordinate "
+                    f"named {name!r}",
+                    "rename one joint (a spherical joint s has coordinates s_1, s_2, s_3)",
+                )
+            owner[name] = joint
 
 
-def _check_finite(value: float, doc: _Located, path: tuple[Any, ...], what: str) -> None:
-    if not math.isfinite(value) or abs(value) > 1e12:
-        raise doc.error(path, f"{what} evaluates to {value!r}", "use a physical value")
-
-
-def _eval_or_fail(value: Scalar, env: dict[str, float], doc: _Located, path: tuple[Any, ...]) -> float:
+def _eval_or_fail(
+    value: Scalar, env: Mapping[str, float], doc: _Located, path: tuple[Any, ...]
+) -> float:
+    """Value of ``value`` at the parameters' defaults; finite and at most MAX_MAGNITUDE."""
     try:
         result = evaluate_float(value, env)
-    except (ArithmeticError, ValueError, OverflowError) as exc:
-        raise doc.error(path, f"cannot evaluate: {exc}", "check the expression") from exc
-    _check_finite(result, doc, path, "value")
+    except ZeroDivisionError as exc:
+        raise doc.error(
+            path, f"{_where(path)} divides by zero at the default values", "check the expression"
+        ) from exc
+    except OverflowError as exc:
+        raise doc.error(
+            path, f"{_where(path)} overflows at the default values", "check the expression"
+        ) from exc
+    except (ArithmeticError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise doc.error(
+            path,
+            f"{_where(path)} cannot be evaluated at the default values: {reason}",
+            "check the expression, e.g. for sqrt of a negative number",
+        ) from exc
+    if not math.isfinite(result) or abs(result) > MAX_MAGNITUDE:
+        raise doc.error(
+            path,
+            f"{_where(path)} evaluates to {result:g}",
+            f"use a physical value of magnitude at most {MAX_MAGNITUDE:g}",
+        )
     return result
 
 
+def _check_link(
+    link: Link, env: Mapping[str, float], doc: _Located, path: tuple[Any, ...]
+) -> float:
+    """Check one link's values at the defaults; return its mass."""
+    mass = _eval_or_fail(link.mass, env, doc, (*path, "mass"))
+    if mass < 0:
+        raise doc.error((*path, "mass"), f"negative mass {mass:g} kg", "use a mass >= 0")
+    for key, vec in (("offset", link.offset), ("rpy", link.rpy), ("com", link.com)):
+        for i, v in enumerate(vec):
+            _eval_or_fail(v, env, doc, (*path, key, i))
+    keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
+    rows = [
+        [_eval_or_fail(v, env, doc, (*path, "inertia", n)) for v, n in zip(row, names, strict=True)]
+        for row, names in zip(link.inertia.rows(), keys, strict=True)
+    ]
+    moments = np.linalg.eigvalsh(np.array(rows))
+    scale = max(1.0, float(np.abs(moments).max()))
+    shown = [float(f"{m:.6g}") for m in moments]
+    if moments.min() < -1e-12 * scale:
+        raise doc.error(
+            (*path, "inertia"),
+            f"inertia of link {link.name!r} is not positive semidefinite "
+            f"(principal moments {shown})",
+            "check the signs of the products of inertia ixy, ixz, iyz",
+        )
+    p1, p2, p3 = moments
+    if p1 + p2 < p3 - 1e-9 * scale:
+        raise doc.error(
+            (*path, "inertia"),
+            f"inertia of link {link.name!r} violates the triangle inequality "
+            f"(principal moments {shown})",
+            "no body has one principal moment larger than the sum of the other two",
+        )
+    if mass == 0 and moments.max() > 0:
+        raise doc.error(
+            (*path, "inertia"),
+            f"link {link.name!r} has inertia but no mass",
+            "give it a mass or remove the inertia",
+        )
+    joint = link.joint
+    for key, rates in (("stiffness", joint.stiffness), ("damping", joint.damping)):
+        for v in rates:
+            if _eval_or_fail(v, env, doc, (*path, "joint", key)) < 0:
+                raise doc.error(
+                    (*path, "joint", key),
+                    f"joint {joint.name!r} has a negative {key}",
+                    "use rates >= 0 (a negative spring or damper adds energy)",
+                )
+    for v in joint.rest:
+        _eval_or_fail(v, env, doc, (*path, "joint", "rest"))
+    return mass
+
+
 def _check_mass_properties(topology: Topology, doc: _Located) -> None:
-    """Masses >= 0; inertia symmetric positive semidefinite and obeying triangle inequality."""
+    """Check values at the parameter defaults.
+
+    Masses >= 0; inertias positive semidefinite and obeying the triangle inequality;
+    rates >= 0; every number finite and of physical size; every joint moves some mass.
+    """
     env = topology.parameter_defaults
+    masses: list[list[float]] = []
+    for a, arm in enumerate(topology.arms):
+        masses.append([])
+        for k, link in enumerate(arm.links):
+            masses[a].append(_check_link(link, env, doc, ("arms", a, "links", k)))
+        for key, place in (("base", arm.base), ("tip", arm.tip)):
+            for part, vec in (("position", place.position), ("rpy", place.rpy)):
+                for i, v in enumerate(vec):
+                    _eval_or_fail(v, env, doc, ("arms", a, key, part, i))
+    for i, g in enumerate(topology.gravity):
+        _eval_or_fail(g, env, doc, ("gravity", i))
+    if not any(m > 0 for arm_masses in masses for m in arm_masses):
+        raise doc.error(("arms",), "every link is massless", "give the links their masses")
     for a, arm in enumerate(topology.arms):
         for k, link in enumerate(arm.links):
-            path = ("arms", a, "links", k)
-            mass = _eval_or_fail(link.mass, env, doc, (*path, "mass"))
-            if mass < 0:
-                raise doc.error((*path, "mass"), f"negative mass {mass} kg", "use a mass >= 0")
-            for c, v in enumerate((*link.offset, *link.rpy, *link.com)):
-                _eval_or_fail(v, env, doc, path)
-                del c
-            rows = [[_eval_or_fail(v, env, doc, (*path, "inertia")) for v in r]
-                    for r in link.inertia.rows()]
-            moments = np.linalg.eigvalsh(np.array(rows))
-            scale = max(1.0, float(np.abs(moments).max()))
-            if moments.min() < -1e-12 * scale:
+            if link.joint.nv and not any(m > 0 for m in masses[a][k:]):
                 raise doc.error(
-                    (*path, "inertia"),
-                    f"inertia of link {link.name!r} is not positive semidefinite "
-                    f"(principal moments {np.round(moments, 6).tolist()})",
-                    "check the signs of the products of inertia",
+                    ("arms", a, "links", k, "joint"),
+                    f"joint {link.joint.name!r} moves only massless links "
+                    "(its row of the mass matrix would be zero)",
+                    f"give link {link.name!r} or a link after it a mass, or make the joint fixed",
                 )
-            p1, p2, p3 = moments
-            if p1 + p2 < p3 - 1e-9 * scale:
-                raise doc.error(
-                    (*path, "inertia"),
-                    f"inertia of link {link.name!r} violates the triangle inequality "
-                    f"(principal moments {np.round(moments, 6).tolist()})",
-                    "no physical body has one moment larger than the sum of the other two",
-                )
-            if mass == 0 and moments.max() > 0:
-                raise doc.error(
-                    (*path, "inertia"), f"link {link.name!r} has inertia but no mass",
-                    "give it a mass or remove the inertia",
-                )
-            for v in (*link.joint.stiffness, *link.joint.damping, *link.joint.rest):
-                _eval_or_fail(v, env, doc, (*path, "joint"))
-            for i, v in enumerate(link.joint.stiffness + link.joint.damping):
-                if _eval_or_fail(v, env, doc, (*path, "joint")) < 0:
-                    raise doc.error(
-                        (*path, "joint"), f"joint {link.joint.name!r} has a negative spring "
-                        "or damper rate", "use rates >= 0",
-                    )
-                del i
-        for v in (*arm.base.position, *arm.base.rpy, *arm.tip.position, *arm.tip.rpy):
-            _eval_or_fail(v, env, doc, ("arms", a))
-    if sum(_eval_or_fail(lk.mass, env, doc, ()) for arm in topology.arms for lk in arm.links) == 0:
-        raise doc.error(("arms",), "every link is massless", "give the links their masses")
-    for g in topology.gravity:
-        _eval_or_fail(g, env, doc, ("gravity",))
 
 
 def parse_topology(text: str, file: str = "<string>") -> Topology:
-    """Parse and validate topology YAML ``text``; ``file`` names it in error messages."""
+    """Parse and validate topology YAML ``text``; ``file`` names it in error messages.
+
+    Raises :class:`TopologyError` for every problem, never another exception.
+    """
     data, doc = _load_yaml(text, file)
     _check_structure(data, doc)
+    _check_names(data, doc)
     parameters = _parameters(data, doc)
-    names = {p.name for p in parameters}
-    builder = _Builder(doc, names)
+    builder = _Builder(doc, {p.name for p in parameters})
     topology = Topology(
         name=data["name"],
         description=data.get("description", ""),
         source=file,
-        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        sha256=hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest(),
         gravity=builder.vec3(data.get("gravity"), ("gravity",), DEFAULT_GRAVITY),
         parameters=parameters,
         arms=tuple(builder.arm(s, ("arms", i)) for i, s in enumerate(data["arms"])),
@@ -568,7 +916,9 @@ def load_topology(path: str | Path) -> Topology:
     except FileNotFoundError as exc:
         raise TopologyError(str(path), None, "no such file", "check the path") from exc
     except (OSError, UnicodeDecodeError) as exc:
-        raise TopologyError(str(path), None, f"cannot read: {exc}", "give a UTF-8 YAML file") from exc
+        raise TopologyError(
+            str(path), None, f"cannot read: {exc}", "give a UTF-8 YAML file"
+        ) from exc
     return parse_topology(text, str(path))
 
 
