@@ -173,16 +173,61 @@ def _mutate_text(draw: st.DrawFn, text: str) -> str:
 
 
 @st.composite
-def mutated_example(draw: st.DrawFn) -> tuple[str, str]:
-    """(file name, YAML text): an example after 1-3 data and 0-2 text mutations."""
+def mutated_example(
+    draw: st.DrawFn, data_mutations: int = 3, text_mutations: int = 2
+) -> tuple[str, str]:
+    """Draw (file name, YAML text): an example after some mutations.
+
+    1 to ``data_mutations`` mutations of its data, then up to ``text_mutations`` of its text.
+    """
     name = draw(st.sampled_from(sorted(EXAMPLES)))
     data: Any = yaml.safe_load(EXAMPLES[name])
-    for _ in range(draw(st.integers(1, 3))):
+    for _ in range(draw(st.integers(1, data_mutations))):
         data = _mutate_data(draw, data)
     text = yaml.safe_dump(data, allow_unicode=True, sort_keys=False, default_flow_style=None)
-    for _ in range(draw(st.integers(0, 2))):
+    for _ in range(draw(st.integers(0, text_mutations))):
         text = _mutate_text(draw, text)
     return name, text
+
+
+OPTIONAL_KEYS = (
+    "description", "gravity", "base", "tip", "com", "inertia", "offset", "rpy", "actuated",
+    "stiffness", "damping", "unit", "ixy",
+)  # fmt: skip
+
+
+@st.composite
+def mildly_mutated_example(draw: st.DrawFn) -> tuple[str, str]:
+    """Draw (file name, YAML text): an example changed in a way that usually stays valid.
+
+    A number scaled by a positive factor, an optional key deleted, or a link appended
+    under a new name.
+    """
+    name = draw(st.sampled_from(sorted(EXAMPLES)))
+    data: Any = yaml.safe_load(EXAMPLES[name])
+    paths = _paths(data)
+    op = draw(st.sampled_from(["scale", "delete", "append"]))
+    if op == "scale":
+        numbers = [p for p in paths if p and type(_get(data, p)) in (int, float)]
+        path = draw(st.sampled_from(numbers))
+        _get(data, path[:-1])[path[-1]] *= draw(st.sampled_from([0.5, 2.0, 3.0]))
+    elif op == "delete":
+        optional = [p for p in paths if p and p[-1] in OPTIONAL_KEYS]
+        path = draw(st.sampled_from(optional))
+        del _get(data, path[:-1])[path[-1]]
+    else:
+        links = data["arms"][0]["links"]
+        extra = copy.deepcopy(links[draw(st.integers(0, len(links) - 1))])
+        extra["name"] = "extra_link"
+        extra["joint"].pop("name", None)
+        extra["joint"]["type"] = draw(st.sampled_from(["revolute", "prismatic", "fixed"]))
+        if extra["joint"]["type"] == "fixed":
+            for key in ("axis", "actuated", "stiffness", "rest", "damping"):
+                extra["joint"].pop(key, None)
+        else:
+            extra["joint"].setdefault("axis", [0, 0, 1])
+        links.append(extra)
+    return name, yaml.safe_dump(data, allow_unicode=True, sort_keys=False)
 
 
 def check_outcome(text: str, file: str) -> Topology | TopologyError:
@@ -195,7 +240,8 @@ def check_outcome(text: str, file: str) -> Topology | TopologyError:
         match = re.match(rf"{re.escape(file)}(?::(\d+))?: (.+) \((.+)\)$", message)
         assert match, message
         if match.group(1) is not None:
-            assert 1 <= int(match.group(1)) <= text.count("\n") + 1, message
+            breaks = len(re.findall("\r\n|[\r\n\x85\u2028\u2029]", text))  # YAML's line breaks
+            assert 1 <= int(match.group(1)) <= breaks + 1, message
         assert exc.problem and exc.fix
         return exc
     assert isinstance(topology, Topology)
@@ -245,7 +291,7 @@ def test_the_examples_themselves_are_valid() -> None:
 
 
 @settings(max_examples=15, **SETTINGS)
-@given(mutated_example())
+@given(mildly_mutated_example() | mutated_example(data_mutations=1, text_mutations=1))
 def test_cli_generate_on_mutations(example: tuple[str, str]) -> None:
     name, text = example
     with tempfile.TemporaryDirectory() as tmp:

@@ -52,7 +52,7 @@ class Algebra(Protocol):
         ...
 
     def solve(self, A: Mat, b: Mat) -> Mat:
-        """x with A x = b for a small square A (a joint's D_k: 1x1 or 3x3)."""
+        """X with A x = b for a small square A (a joint's D_k: 1x1 or 3x3)."""
         ...
 
     def simplify(self, x: Mat) -> Mat:
@@ -99,8 +99,7 @@ class CasadiSX:
         return ca.SX(float(value))
 
     def functions(self) -> Mapping[str, Callable[..., Sym]]:
-        return {"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sqrt": ca.sqrt,
-                "atan2": ca.atan2}
+        return {"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sqrt": ca.sqrt, "atan2": ca.atan2}
 
     def solve(self, A: Mat, b: Mat) -> Mat:
         if A.shape == (1, 1):

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from soagen import tree as td
 from soagen.algebra import Algebra, CasadiSX, Mat
 from soagen.topology import Topology
-from soagen import tree as td
 
 Progress = Callable[[str], None]
 
@@ -94,28 +94,62 @@ def _same(*names: str) -> tuple[tuple[str, str], ...]:
 
 
 FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
-    FunctionSpec("ode", ("x", "u", "p"), (("xdot", "xdot"),),
-                 "state derivative [qd; qdd] of x = [q; qd] under inputs u = tau"),
-    FunctionSpec("fd", ("q", "qd", "tau", "p"), (("qdd", "qdd"),),
-                 "forward dynamics, articulated-body recursion"),
-    FunctionSpec("fd_composite", ("q", "qd", "tau", "p"), (("qdd", "qdd_composite"),),
-                 "forward dynamics, qdd = M^-1 (T - C) (paper 000 eq. 6)"),
-    FunctionSpec("id", ("q", "qd", "qdd", "p"), (("T", "T_id"),),
-                 "inverse dynamics: joint forces T = M qdd + C needed for qdd"),
-    FunctionSpec("mass_matrix", ("q", "p"), _same("M"),
-                 "M = H^T phi^T M phi H (paper 000 eq. 5)"),
-    FunctionSpec("bias", ("q", "qd", "p"), _same("C"),
-                 "C: Coriolis, centrifugal and gravity forces (paper 000 eq. 5)"),
-    FunctionSpec("joint_forces", ("q", "qd", "tau", "p"), _same("T"),
-                 "applied joint forces: inputs, springs and dampers"),
-    FunctionSpec("jacobian", ("q", "p"), _same("J"),
-                 "tip Jacobians J = sigma_t phi H, 6 rows [omega; v] per arm, world axes"),
-    FunctionSpec("kinematics", ("q", "qd", "p"),
-                 _same("p_links", "R_links", "p_tips", "R_tips", "V_tip"),
-                 "world poses of link frames and tips (R as 3x3 blocks side by side), "
-                 "tip spatial velocities [omega; v] per arm"),
-    FunctionSpec("energy", ("q", "qd", "p"), _same("E_kin", "E_pot"),
-                 "kinetic and potential (gravity and springs) energy, J"),
+    FunctionSpec(
+        "ode",
+        ("x", "u", "p"),
+        (("xdot", "xdot"),),
+        "state derivative [qd; qdd] of x = [q; qd] under inputs u = tau",
+    ),
+    FunctionSpec(
+        "fd",
+        ("q", "qd", "tau", "p"),
+        (("qdd", "qdd"),),
+        "forward dynamics, articulated-body recursion",
+    ),
+    FunctionSpec(
+        "fd_composite",
+        ("q", "qd", "tau", "p"),
+        (("qdd", "qdd_composite"),),
+        "forward dynamics, qdd = M^-1 (T - C) (paper 000 eq. 6)",
+    ),
+    FunctionSpec(
+        "id",
+        ("q", "qd", "qdd", "p"),
+        (("T", "T_id"),),
+        "inverse dynamics: joint forces T = M qdd + C needed for qdd",
+    ),
+    FunctionSpec("mass_matrix", ("q", "p"), _same("M"), "M = H^T phi^T M phi H (paper 000 eq. 5)"),
+    FunctionSpec(
+        "bias",
+        ("q", "qd", "p"),
+        _same("C"),
+        "C: Coriolis, centrifugal and gravity forces (paper 000 eq. 5)",
+    ),
+    FunctionSpec(
+        "joint_forces",
+        ("q", "qd", "tau", "p"),
+        _same("T"),
+        "applied joint forces: inputs, springs and dampers",
+    ),
+    FunctionSpec(
+        "jacobian",
+        ("q", "p"),
+        _same("J"),
+        "tip Jacobians J = sigma_t phi H, 6 rows [omega; v] per arm, world axes",
+    ),
+    FunctionSpec(
+        "kinematics",
+        ("q", "qd", "p"),
+        _same("p_links", "R_links", "p_tips", "R_tips", "V_tip"),
+        "world poses of link frames and tips (R as 3x3 blocks side by side), "
+        "tip spatial velocities [omega; v] per arm",
+    ),
+    FunctionSpec(
+        "energy",
+        ("q", "qd", "p"),
+        _same("E_kin", "E_pot"),
+        "kinetic and potential (gravity and springs) energy, J",
+    ),
 )
 
 
@@ -127,8 +161,15 @@ def casadi_functions(
     exprs = tree_expressions(model, progress)
     exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
     exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
-    inputs = {"q": model.q, "qd": model.qd, "qdd": model.qdd, "tau": model.tau, "p": model.p,
-              "x": ca.vertcat(model.q, model.qd), "u": model.tau}
+    inputs = {
+        "q": model.q,
+        "qd": model.qd,
+        "qdd": model.qdd,
+        "tau": model.tau,
+        "p": model.p,
+        "x": ca.vertcat(model.q, model.qd),
+        "u": model.tau,
+    }
     out: dict[str, ca.Function] = {}
     for spec in FUNCTION_SPECS:
         if progress:

@@ -29,8 +29,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if out is None:
         out = Path("generated") / load_topology(args.topology).name
     topology = generate(args.topology, out, backend=args.backend, progress=say)
-    print(f"wrote {out}/ ({topology.name}: {topology.nv} DOF) in "
-          f"{time.perf_counter() - start:.1f} s")
+    print(
+        f"wrote {out}/ ({topology.name}: {topology.nv} DOF) in {time.perf_counter() - start:.1f} s"
+    )
     return 0
 
 
@@ -41,16 +42,26 @@ def info_table(topology: Topology) -> str:
         for link in arm.links:
             j = link.joint
             passive = any(v != 0.0 for v in (*j.stiffness, *j.damping))
-            rows.append((arm.name, link.name, j.name, j.kind, str(j.nv),
-                         ", ".join(j.dof_names) or "-", "yes" if j.actuated else "no",
-                         "yes" if passive else "no"))
+            rows.append(
+                (
+                    arm.name,
+                    link.name,
+                    j.name,
+                    j.kind,
+                    str(j.nv),
+                    ", ".join(j.dof_names) or "-",
+                    "yes" if j.actuated else "no",
+                    "yes" if passive else "no",
+                )
+            )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-             for r in rows]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
-    summary = (f"{topology.name}: {len(topology.arms)} arm(s), {topology.nv} joint DOF "
-               f"(all independent: no closed chains), {len(topology.actuated_dofs)} input(s), "
-               f"{len(topology.parameters)} parameter(s)")
+    summary = (
+        f"{topology.name}: {len(topology.arms)} arm(s), {topology.nv} joint DOF "
+        f"(all independent: no closed chains), {len(topology.actuated_dofs)} input(s), "
+        f"{len(topology.parameters)} parameter(s)"
+    )
     return "\n".join([summary, "", *lines])
 
 
@@ -74,8 +85,12 @@ def parser() -> argparse.ArgumentParser:
     g = sub.add_parser("generate", help="generate a model folder from a topology file")
     g.add_argument("topology", help="topology YAML file (see docs/topology.md)")
     g.add_argument("--out", help="output folder (default: generated/<model name>)")
-    g.add_argument("--backend", choices=("casadi", "sympy"), default="casadi",
-                   help="sympy also writes the simplified equations as LaTeX and text")
+    g.add_argument(
+        "--backend",
+        choices=("casadi", "sympy"),
+        default="casadi",
+        help="sympy also writes the simplified equations as LaTeX and text",
+    )
     g.add_argument("--quiet", action="store_true", help="no progress messages")
     g.set_defaults(run=cmd_generate)
     i = sub.add_parser("info", help="print a table of arms, joints and DOF")
@@ -95,8 +110,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"soagen: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"soagen: {exc.filename or ''}: {exc.strerror or exc} (check the path and "
-              "permissions)", file=sys.stderr)
+        print(
+            f"soagen: {exc.filename or ''}: {exc.strerror or exc} (check the path and permissions)",
+            file=sys.stderr,
+        )
         return 2
 
 

@@ -38,11 +38,14 @@ def render_template(name: str, **fields: Any) -> str:
     return env.get_template(name).render(**fields)
 
 
-def model_description(topology: Topology, functions: Mapping[str, ca.Function]) -> dict[str, Any]:
+def model_description(
+    topology: Topology, functions: Mapping[str, ca.Function], backend: str
+) -> dict[str, Any]:
     """The content of model.json: names and sizes of every input and output, DOF counts."""
     names = topology.dof_names
     return {
         "name": topology.name,
+        "backend": backend,
         "description": topology.description,
         "soagen_version": __version__,
         "casadi_version": ca.__version__,
@@ -63,16 +66,19 @@ def model_description(topology: Topology, functions: Mapping[str, ca.Function]) 
             p.name: {"default": p.default, "unit": p.unit, "description": p.description}
             for p in topology.parameters
         },
-        "sizes": {"q": topology.nv, "tau": len(topology.actuated_dofs),
-                  "p": len(topology.parameters), "x": 2 * topology.nv},
+        "sizes": {
+            "q": topology.nv,
+            "tau": len(topology.actuated_dofs),
+            "p": len(topology.parameters),
+            "x": 2 * topology.nv,
+        },
         "functions": {
             spec.name: {
                 "c_name": functions[spec.name].name(),
                 "file": f"{topology.name}_{spec.name}.casadi",
                 "doc": spec.doc,
                 "inputs": {n: list(functions[spec.name].size_in(n)) for n in spec.inputs},
-                "outputs": {n: list(functions[spec.name].size_out(n))
-                            for n in spec.output_names},
+                "outputs": {n: list(functions[spec.name].size_out(n)) for n in spec.output_names},
                 "instructions": functions[spec.name].n_instructions(),
             }
             for spec in FUNCTION_SPECS
@@ -94,14 +100,15 @@ def write_model_files(
     for spec in FUNCTION_SPECS:
         cg.add(functions[spec.name])
     cg.generate(str(folder) + os.sep)
-    description = model_description(topology, functions)
+    description = model_description(topology, functions, backend)
     _write_text(folder / "model.json", json.dumps(description, indent=2, sort_keys=True) + "\n")
     rows = [
         {"name": name, **{k: v for k, v in info.items() if k != "instructions"}}
         for name, info in description["functions"].items()
     ]
-    readme = render_template("model_README.md.j2", model=description, functions=rows,
-                             backend=backend)
+    readme = render_template(
+        "model_README.md.j2", model=description, functions=rows, backend=backend
+    )
     _write_text(folder / "README.md", readme)
     for filename, text in (extra or {}).items():
         _write_text(folder / filename, text)

@@ -21,7 +21,8 @@ def generate(
     topology = load_topology(topology_file)
     if backend == "sympy" and topology.nv > MAX_SYMPY_DOF:
         raise TopologyError(
-            str(topology_file), None,
+            str(topology_file),
+            None,
             f"{topology.nv} DOF is too many for the SymPy back end (at most {MAX_SYMPY_DOF})",
             "use --backend casadi",
         )

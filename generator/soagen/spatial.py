@@ -18,14 +18,14 @@ def skew(alg: Algebra, p: Mat) -> Mat:
 
 
 def cross(alg: Algebra, a: Mat, b: Mat) -> Mat:
-    """a x b of two 3-vectors."""
+    """Cross product a x b of two 3-vectors."""
     return alg.matrix(
         [[a[1] * b[2] - a[2] * b[1]], [a[2] * b[0] - a[0] * b[2]], [a[0] * b[1] - a[1] * b[0]]]
     )
 
 
 def dot(a: Mat, b: Mat) -> Sym:
-    """a . b of two 3-vectors."""
+    """Dot product a . b of two 3-vectors."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 

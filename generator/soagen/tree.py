@@ -224,7 +224,7 @@ def mass_matrix(alg: Algebra, tree: TreeOperators) -> Mat:
 
 
 def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
-    """qdd = M^-1 (T - C) (6), solving each arm's diagonal block of M on its own."""
+    """Qdd = M^-1 (T - C) (6), solving each arm's diagonal block of M on its own."""
     Mm, C = mass_matrix(alg, tree), bias_forces(alg, tree)
     rhs = T - C
     out = []
@@ -237,7 +237,7 @@ def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat
 
 
 def forward_dynamics_aba(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
-    """qdd by the articulated-body (innovations) recursion, O(N) per arm.
+    """Qdd by the articulated-body (innovations) recursion, O(N) per arm.
 
     Tip to base, with P^+_{n+1} = 0, z^+_{n+1} = 0:
       P_k = M_k + phi^T P^+_{k+1} phi,  z_k = phi^T z^+_{k+1} + b_k

@@ -1,0 +1,77 @@
+"""The soagen command: generate, info, schema, and exit status 2 on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import jsonschema
+import yaml
+
+from soagen.cli import main
+from tests.conftest import EXAMPLES
+
+
+def test_generate_writes_the_folder_and_reports(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert (
+        main(["generate", str(EXAMPLES / "double_pendulum.yaml"), "--out", str(tmp_path / "dp")])
+        == 0
+    )
+    captured = capsys.readouterr()
+    assert "wrote" in captured.out and "double_pendulum: 2 DOF" in captured.out
+    assert "mass matrix" in captured.err  # progress per stage
+    assert (tmp_path / "dp" / "model.json").exists()
+
+
+def test_generate_default_folder_is_generated_name(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.chdir(tmp_path)
+    assert main(["generate", str(EXAMPLES / "double_pendulum.yaml"), "--quiet"]) == 0
+    assert (tmp_path / "generated" / "double_pendulum" / "double_pendulum.c").exists()
+
+
+def test_sympy_backend_refuses_large_models(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    code = main(
+        [
+            "generate",
+            str(EXAMPLES / "seven_link_arm.yaml"),
+            "--backend",
+            "sympy",
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "use --backend casadi" in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_info_table(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["info", str(EXAMPLES / "seven_link_arm.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "1 arm(s), 7 joint DOF" in out
+    assert out.count("revolute") == 7
+
+
+def test_schema_is_json_that_accepts_every_example(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    for example in EXAMPLES.glob("*.yaml"):
+        jsonschema.validate(yaml.safe_load(example.read_text()), schema)
+
+
+def test_console_script_exit_status(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        "name: x\narms:\n  - name: a\n    links:\n      - {name: l, mass: -1,"
+        " joint: {type: revolute, axis: [0, 0, 1]}}\n"
+    )
+    run = subprocess.run(
+        ["soagen", "generate", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 2
+    assert run.stderr.startswith(f"soagen: {bad}:5: negative mass")
+    assert "Traceback" not in run.stderr
+    assert not (tmp_path / "o").exists()
