@@ -19,6 +19,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+
 from soagen import cli
 from soagen.schema import SCHEMA
 from soagen.topology import Topology, TopologyError, load_topology, parse_topology

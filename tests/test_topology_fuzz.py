@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from soagen import cli
 from soagen.expressions import evaluate_float
 from soagen.topology import Topology, TopologyError, parse_topology
