@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+
 from soagen.topology import Topology
 
 JOINT_KINDS: tuple[str, ...] = ("revolute", "prismatic", "spherical", "fixed")

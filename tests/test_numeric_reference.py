@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from soagen.numeric import NumericModel, rot_axis, rpy_matrix
 from soagen.topology import Topology, load_topology, parse_topology
-
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.reference.pin_model import PinReference, build_pin_reference
 

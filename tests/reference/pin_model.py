@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+
 from soagen.expressions import evaluate_float
 from soagen.topology import Link, Placement, Topology
 
