@@ -15,6 +15,8 @@ import casadi as ca
 
 from soagen import tree as td
 from soagen.algebra import Algebra, CasadiSX, Mat
+from soagen.analysis import RankReport, closure_rank
+from soagen.constraints import closure_operators, constrained_forward_dynamics, grasp_wrenches
 from soagen.topology import Topology
 
 Progress = Callable[[str], None]
@@ -83,6 +85,8 @@ class FunctionSpec:
     inputs: tuple[str, ...]
     outputs: tuple[tuple[str, str], ...]
     doc: str
+    models: str = "all"
+    """Which models have it: ``all``, ``tree`` (no loads) or ``closed`` (with loads)."""
 
     @property
     def output_names(self) -> tuple[str, ...]:
@@ -104,13 +108,38 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "fd",
         ("q", "qd", "tau", "p"),
         (("qdd", "qdd"),),
-        "forward dynamics, articulated-body recursion",
+        "forward dynamics: articulated-body recursion; with loads, the six-step "
+        "constrained dynamics of paper 000 (steps 1-6)",
+    ),
+    FunctionSpec(
+        "fd_free",
+        ("q", "qd", "tau", "p"),
+        (("qdd", "qdd_free"),),
+        "step 1: accelerations with the loops cut (loads carried by their first grasp)",
+        models="closed",
+    ),
+    FunctionSpec(
+        "grasp_wrenches",
+        ("q", "qd", "tau", "p"),
+        _same("F_grasp"),
+        "wrench [torque; force] each grasping tip applies to its load, world axes, at the "
+        "tip point; one column per grasp in topology order; redundant rows carry none",
+        models="closed",
+    ),
+    FunctionSpec(
+        "closure",
+        ("q", "p"),
+        (("residual", "closure_residual"), ("G", "closure_G")),
+        "closure residual (orientation, position per extra grasp) and its velocity "
+        "Jacobian G: G qd = 0 on the constraint manifold",
+        models="closed",
     ),
     FunctionSpec(
         "fd_composite",
         ("q", "qd", "tau", "p"),
         (("qdd", "qdd_composite"),),
         "forward dynamics, qdd = M^-1 (T - C) (paper 000 eq. 6)",
+        models="tree",
     ),
     FunctionSpec(
         "id",
@@ -153,14 +182,25 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
 )
 
 
+@dataclass
+class BuiltModel:
+    """A model's functions by short name, and its closure analysis (None for trees)."""
+
+    functions: dict[str, ca.Function]
+    closure: RankReport | None
+
+
 def casadi_functions(
     topology: Topology, progress: Progress | None = None
 ) -> dict[str, ca.Function]:
-    """Build every function of :data:`FUNCTION_SPECS` with the CasADi SX back end."""
+    """The model's named functions (see :func:`build_model`)."""
+    return build_model(topology, progress).functions
+
+
+def build_model(topology: Topology, progress: Progress | None = None) -> BuiltModel:
+    """Build every function of :data:`FUNCTION_SPECS` that applies, with CasADi SX."""
     model = symbolic_model(topology, CasadiSX())
     exprs = tree_expressions(model, progress)
-    exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
-    exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
     inputs = {
         "q": model.q,
         "qd": model.qd,
@@ -170,8 +210,17 @@ def casadi_functions(
         "x": ca.vertcat(model.q, model.qd),
         "u": model.tau,
     }
+    report = None
+    if topology.loads:
+        report = _closed_chain_expressions(model, exprs, progress)
+    else:
+        exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
+    exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
+    kind = "closed" if topology.loads else "tree"
     out: dict[str, ca.Function] = {}
     for spec in FUNCTION_SPECS:
+        if spec.models not in ("all", kind):
+            continue
         if progress:
             progress(f"function {spec.name}")
         out[spec.name] = ca.Function(
@@ -181,4 +230,30 @@ def casadi_functions(
             list(spec.inputs),
             list(spec.output_names),
         )
-    return out
+    return BuiltModel(out, report)
+
+
+def _closed_chain_expressions(
+    model: SymbolicModel, exprs: dict[str, Mat], progress: Progress | None
+) -> RankReport:
+    """Closure operators, their rank at consistent states, six-step dynamics, wrenches."""
+    alg, topology = model.alg, model.topology
+    index = {arm.name: i for i, arm in enumerate(topology.arms)}
+    if progress:
+        progress("closure constraints")
+    closure = closure_operators(alg, model.tree, model.env, index)
+    residual = ca.Function("residual", [model.q, model.p], [closure.residual])
+    G = ca.Function("G", [model.q, model.p], [closure.G])
+    defaults = [par.default for par in topology.parameters]
+    report = closure_rank(residual, G, topology.nv, closure.labels, defaults)
+    if progress:
+        progress(f"closure rank {report.rank} of {report.n_rows} rows; six-step dynamics")
+    exprs["qdd_free"] = exprs["qdd"]
+    qdd, lam = constrained_forward_dynamics(
+        alg, model.tree, exprs["T"], exprs["qdd_free"], closure, report.rows
+    )
+    exprs["qdd"] = qdd
+    exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam)
+    exprs["closure_residual"] = closure.residual
+    exprs["closure_G"] = closure.G
+    return report

@@ -21,7 +21,8 @@ import casadi as ca
 import jinja2
 
 from soagen import __version__
-from soagen.build import FUNCTION_SPECS
+from soagen.analysis import RankReport
+from soagen.build import FUNCTION_SPECS, BuiltModel
 from soagen.topology import Topology
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
@@ -38,19 +39,40 @@ def render_template(name: str, **fields: Any) -> str:
     return env.get_template(name).render(**fields)
 
 
-def model_description(
-    topology: Topology, functions: Mapping[str, ca.Function], backend: str
-) -> dict[str, Any]:
+def closure_description(report: RankReport | None) -> dict[str, Any] | None:
+    """model.json's account of the closure rows: rank, redundant rows, self-stress."""
+    if report is None:
+        return None
+    return {
+        "rows": report.n_rows,
+        "rank": report.rank,
+        "independent_rows": list(report.rows),
+        "redundant_rows": list(report.redundant),
+        "self_stress_directions": [list(v) for v in report.self_stress],
+        "singular_values": list(report.singular_values),
+    }
+
+
+def model_description(topology: Topology, built: BuiltModel, backend: str) -> dict[str, Any]:
     """The content of model.json: names and sizes of every input and output, DOF counts."""
     names = topology.dof_names
+    functions = built.functions
+    specs = [spec for spec in FUNCTION_SPECS if spec.name in functions]
+    rank = built.closure.rank if built.closure else 0
     return {
+        "closure": closure_description(built.closure),
         "name": topology.name,
         "backend": backend,
         "description": topology.description,
         "soagen_version": __version__,
         "casadi_version": ca.__version__,
         "topology": {"file": Path(topology.source).name, "sha256": topology.sha256},
-        "dof": {"total": topology.nv, "independent": topology.nv, "dependent": 0, "pseudo": 0},
+        "dof": {
+            "total": topology.nv,
+            "independent": topology.nv - rank,
+            "dependent": rank,
+            "pseudo": 0,
+        },
         "arms": [
             {"name": arm.name, "links": [lk.name for lk in arm.links], "dof": arm.nv}
             for arm in topology.arms
@@ -81,7 +103,7 @@ def model_description(
                 "outputs": {n: list(functions[spec.name].size_out(n)) for n in spec.output_names},
                 "instructions": functions[spec.name].n_instructions(),
             }
-            for spec in FUNCTION_SPECS
+            for spec in specs
         },
     }
 
@@ -89,18 +111,19 @@ def model_description(
 def write_model_files(
     folder: Path,
     topology: Topology,
-    functions: Mapping[str, ca.Function],
+    built: BuiltModel,
     extra: Mapping[str, str] | None = None,
     backend: str = "casadi",
 ) -> None:
     """Write every file of the model into the (new, empty) ``folder``."""
+    functions = built.functions
     for name, f in functions.items():
         f.save(str(folder / f"{topology.name}_{name}.casadi"))
     cg = ca.CodeGenerator(f"{topology.name}.c", {"with_header": True})
-    for spec in FUNCTION_SPECS:
-        cg.add(functions[spec.name])
+    for f in functions.values():
+        cg.add(f)
     cg.generate(str(folder) + os.sep)
-    description = model_description(topology, functions, backend)
+    description = model_description(topology, built, backend)
     _write_text(folder / "model.json", json.dumps(description, indent=2, sort_keys=True) + "\n")
     rows = [
         {"name": name, **{k: v for k, v in info.items() if k != "instructions"}}

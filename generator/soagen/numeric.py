@@ -344,6 +344,30 @@ class NumericModel:
             [self._tip_transform(t, poses[t.body][0]) @ kin.v[t.body] for t in self.tips]
         ).reshape(len(self.tips), 6)
 
+    def tip_bias_accelerations(self, q: object, qd: object) -> np.ndarray:
+        """``Jdot qd`` per arm ``(n_arms, 6)``: tip accelerations at ``qdd = 0``, no gravity.
+
+        Each row is ``[domega/dt; a_tip]`` in world axes (rad/s^2, m/s^2), with ``a_tip`` the
+        classical (not spatial) acceleration of the tip point, so that the tip's
+        ``[domega/dt; a_tip] = J qdd + Jdot qd`` exactly. Computed by the forward
+        (velocity-product) pass of the RNEA, not by differencing.
+        """
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        kin = self._kinematics(q_, qd_)
+        acc: list[np.ndarray] = []
+        for i, body in enumerate(self.bodies):
+            a_parent = np.zeros(6) if body.parent < 0 else acc[body.parent]
+            v_j = kin.s[i] @ qd_[body.dofs]
+            acc.append(kin.x_up[i] @ a_parent + kin.c_j[i] + crm(kin.v[i]) @ v_j)
+        poses = self.body_poses(q_)
+        out = np.zeros((len(self.tips), 6))
+        for a, tip in enumerate(self.tips):
+            x = self._tip_transform(tip, poses[tip.body][0])
+            spatial, twist = x @ acc[tip.body], x @ kin.v[tip.body]
+            out[a, :3] = spatial[:3]
+            out[a, 3:] = spatial[3:] + np.cross(twist[:3], twist[3:])  # spatial -> classical
+        return out
+
     # ------------------------------------------------------------------ dynamics
 
     def _rnea(

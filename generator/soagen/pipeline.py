@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from soagen.build import casadi_functions
+from soagen.build import build_model
 from soagen.emit import replace_dir_atomically, write_model_files
 from soagen.equations import MAX_SYMPY_DOF, eom_files
 from soagen.topology import Topology, TopologyError, load_topology
@@ -26,11 +26,11 @@ def generate(
             f"{topology.nv} DOF is too many for the SymPy back end (at most {MAX_SYMPY_DOF})",
             "use --backend casadi",
         )
-    functions = casadi_functions(topology, progress)
+    built = build_model(topology, progress)
     extra = eom_files(topology, progress) if backend == "sympy" else {}
     if progress:
         progress(f"writing {out_dir}")
     replace_dir_atomically(
-        Path(out_dir), lambda tmp: write_model_files(tmp, topology, functions, extra, backend)
+        Path(out_dir), lambda tmp: write_model_files(tmp, topology, built, extra, backend)
     )
     return topology

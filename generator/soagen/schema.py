@@ -106,6 +106,34 @@ _ARM = {
         "tip": {**_PLACEMENT, "description": "tip frame in the last link's frame"},
     },
 }
+_GRASP = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["arm"],
+    "properties": {
+        "arm": {**_NAME, "description": "the arm whose tip frame holds the load"},
+        "type": {"enum": ["rigid"], "description": "rigid: the tip frame is welded to the load"},
+        "position": {**_VEC3, "description": "tip frame origin in the load frame (m)"},
+        "rpy": {**_VEC3, "description": "tip frame orientation in the load frame (rad)"},
+    },
+}
+_LOAD = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "mass", "grasps"],
+    "properties": {
+        "name": {**_NAME, "description": "load name, unique among loads"},
+        "mass": {**_SCALAR, "description": "kg"},
+        "com": {**_VEC3, "description": "centre of mass in the load frame (m)"},
+        "inertia": _INERTIA,
+        "grasps": {
+            "type": "array",
+            "items": _GRASP,
+            "minItems": 1,
+            "description": "the arm tips holding the load; two or more close kinematic loops",
+        },
+    },
+}
 _PARAMETER = {
     "oneOf": [
         {"type": "number"},
@@ -143,7 +171,12 @@ SCHEMA: dict[str, Any] = {
             "type": "array",
             "items": _ARM,
             "minItems": 1,
-            "description": "independent serial chains, each on a fixed base",
+            "description": "serial chains, each on a fixed base",
+        },
+        "loads": {
+            "type": "array",
+            "items": _LOAD,
+            "description": "common loads: rigid bodies held by arm tips (closed chains)",
         },
     },
 }

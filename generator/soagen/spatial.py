@@ -80,6 +80,8 @@ def phi(alg: Algebra, l: Mat) -> Mat:
 
 def phi_times(alg: Algebra, l: Mat, V: Mat) -> Mat:
     """phi(l) V = [omega; v + omega x l] without forming the 6x6 operator."""
+    if V.shape[1] != 1:
+        return phi(alg, l) @ V
     w, v = V[0:3, :], V[3:6, :]
     return alg.vertcat([w, v + cross(alg, w, l)])
 

@@ -196,6 +196,32 @@ class Arm:
 
 
 @dataclass(frozen=True)
+class Grasp:
+    """Arm ``arm``'s tip frame T welded to a load at ``position``/``rpy`` in the load frame L."""
+
+    arm: str
+    position: Vec3
+    rpy: Vec3
+    line: int | None
+
+
+@dataclass(frozen=True)
+class Load:
+    """A common load: a rigid body (frame L) held by the tips of its grasps' arms.
+
+    ``com`` is the centre of mass in L, ``inertia`` about it in L axes. Its pose follows
+    from its first grasp; every further grasp closes a kinematic loop (6 constraints).
+    """
+
+    name: str
+    mass: Scalar
+    com: Vec3
+    inertia: Inertia
+    grasps: tuple[Grasp, ...]
+    line: int | None
+
+
+@dataclass(frozen=True)
 class Parameter:
     """A named model parameter; it becomes an entry of the input ``p``."""
 
@@ -216,6 +242,7 @@ class Topology:
     gravity: Vec3
     parameters: tuple[Parameter, ...]
     arms: tuple[Arm, ...]
+    loads: tuple[Load, ...] = ()
 
     @property
     def nv(self) -> int:
@@ -526,6 +553,9 @@ def _check_names(data: Mapping[str, Any], doc: _Located) -> None:
     """Names must match :data:`NAME_PATTERN` in full (JSON Schema's ``$`` allows a newline)."""
     paths: list[tuple[Any, ...]] = [("name",)]
     paths += [("parameters", name) for name in data.get("parameters") or {}]
+    for i, load in enumerate(data.get("loads", [])):
+        paths.append(("loads", i, "name"))
+        paths += [("loads", i, "grasps", j, "arm") for j in range(len(load["grasps"]))]
     for a, arm in enumerate(data["arms"]):
         paths.append(("arms", a, "name"))
         for k, link in enumerate(arm["links"]):
@@ -716,6 +746,26 @@ class _Builder:
             line=self.doc.line((*path, "name")),
         )
 
+    def load(self, spec: Mapping[str, Any], path: tuple[Any, ...]) -> Load:
+        """Return one common load with its grasps."""
+        grasps = tuple(
+            Grasp(
+                arm=g["arm"],
+                position=self.vec3(g.get("position"), (*path, "grasps", i, "position")),
+                rpy=self.vec3(g.get("rpy"), (*path, "grasps", i, "rpy")),
+                line=self.doc.line((*path, "grasps", i)),
+            )
+            for i, g in enumerate(spec["grasps"])
+        )
+        return Load(
+            name=spec["name"],
+            mass=self.scalar(spec["mass"], (*path, "mass")),
+            com=self.vec3(spec.get("com"), (*path, "com")),
+            inertia=self.inertia(spec.get("inertia"), (*path, "inertia")),
+            grasps=grasps,
+            line=self.doc.line((*path, "name")),
+        )
+
 
 def _parameters(data: Mapping[str, Any], doc: _Located) -> tuple[Parameter, ...]:
     out = []
@@ -800,6 +850,44 @@ def _eval_or_fail(
     return result
 
 
+def _check_inertia(
+    what: str,
+    inertia: Inertia,
+    mass: float,
+    env: Mapping[str, float],
+    doc: _Located,
+    path: tuple[Any, ...],
+) -> None:
+    """Inertia positive semidefinite, obeying the triangle inequality, zero without mass."""
+    keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
+    rows = [
+        [_eval_or_fail(v, env, doc, (*path, "inertia", n)) for v, n in zip(row, names, strict=True)]
+        for row, names in zip(inertia.rows(), keys, strict=True)
+    ]
+    moments = np.linalg.eigvalsh(np.array(rows))
+    scale = max(1.0, float(np.abs(moments).max()))
+    shown = [float(f"{m:.6g}") for m in moments]
+    if moments.min() < -1e-12 * scale:
+        raise doc.error(
+            (*path, "inertia"),
+            f"inertia of {what} is not positive semidefinite (principal moments {shown})",
+            "check the signs of the products of inertia ixy, ixz, iyz",
+        )
+    p1, p2, p3 = moments
+    if p1 + p2 < p3 - 1e-9 * scale:
+        raise doc.error(
+            (*path, "inertia"),
+            f"inertia of {what} violates the triangle inequality (principal moments {shown})",
+            "no body has one principal moment larger than the sum of the other two",
+        )
+    if mass == 0 and moments.max() > 0:
+        raise doc.error(
+            (*path, "inertia"),
+            f"{what} has inertia but no mass",
+            "give it a mass or remove the inertia",
+        )
+
+
 def _check_link(
     link: Link, env: Mapping[str, float], doc: _Located, path: tuple[Any, ...]
 ) -> float:
@@ -810,35 +898,7 @@ def _check_link(
     for key, vec in (("offset", link.offset), ("rpy", link.rpy), ("com", link.com)):
         for i, v in enumerate(vec):
             _eval_or_fail(v, env, doc, (*path, key, i))
-    keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
-    rows = [
-        [_eval_or_fail(v, env, doc, (*path, "inertia", n)) for v, n in zip(row, names, strict=True)]
-        for row, names in zip(link.inertia.rows(), keys, strict=True)
-    ]
-    moments = np.linalg.eigvalsh(np.array(rows))
-    scale = max(1.0, float(np.abs(moments).max()))
-    shown = [float(f"{m:.6g}") for m in moments]
-    if moments.min() < -1e-12 * scale:
-        raise doc.error(
-            (*path, "inertia"),
-            f"inertia of link {link.name!r} is not positive semidefinite "
-            f"(principal moments {shown})",
-            "check the signs of the products of inertia ixy, ixz, iyz",
-        )
-    p1, p2, p3 = moments
-    if p1 + p2 < p3 - 1e-9 * scale:
-        raise doc.error(
-            (*path, "inertia"),
-            f"inertia of link {link.name!r} violates the triangle inequality "
-            f"(principal moments {shown})",
-            "no body has one principal moment larger than the sum of the other two",
-        )
-    if mass == 0 and moments.max() > 0:
-        raise doc.error(
-            (*path, "inertia"),
-            f"link {link.name!r} has inertia but no mass",
-            "give it a mass or remove the inertia",
-        )
+    _check_inertia(f"link {link.name!r}", link.inertia, mass, env, doc, path)
     joint = link.joint
     for key, rates in (("stiffness", joint.stiffness), ("damping", joint.damping)):
         for v in rates:
@@ -884,6 +944,48 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
                 )
 
 
+def _check_grasps(topology: Topology, doc: _Located) -> None:
+    """Loads: masses and inertias valid; every grasp names an arm; one load per arm tip."""
+    env = topology.parameter_defaults
+    arms = {arm.name for arm in topology.arms}
+    holder: dict[str, str] = {}
+    seen: set[str] = set()
+    for i, load in enumerate(topology.loads):
+        path = ("loads", i)
+        if load.name in seen:
+            raise TopologyError(
+                doc.file,
+                load.line,
+                f"duplicate load name {load.name!r}",
+                "give every load its own name",
+            )
+        seen.add(load.name)
+        mass = _eval_or_fail(load.mass, env, doc, (*path, "mass"))
+        if mass < 0:
+            raise doc.error((*path, "mass"), f"negative mass {mass:g} kg", "use a mass >= 0")
+        _check_inertia(f"load {load.name!r}", load.inertia, mass, env, doc, path)
+        for j, grasp in enumerate(load.grasps):
+            where = (*path, "grasps", j, "arm")
+            if grasp.arm not in arms:
+                close = difflib.get_close_matches(grasp.arm, sorted(arms), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise doc.error(
+                    where,
+                    f"grasp names unknown arm {grasp.arm!r}",
+                    f"{hint}arms are: {', '.join(sorted(arms))}",
+                )
+            if grasp.arm in holder:
+                raise doc.error(
+                    where,
+                    f"the tip of arm {grasp.arm!r} already holds {holder[grasp.arm]!r}",
+                    "an arm tip can hold one load once",
+                )
+            holder[grasp.arm] = load.name
+            for key, vec in (("position", grasp.position), ("rpy", grasp.rpy)):
+                for k, v in enumerate(vec):
+                    _eval_or_fail(v, env, doc, (*path, "grasps", j, key, k))
+
+
 def parse_topology(text: str, file: str = "<string>") -> Topology:
     """Parse and validate topology YAML ``text``; ``file`` names it in error messages.
 
@@ -902,9 +1004,11 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
         gravity=builder.vec3(data.get("gravity"), ("gravity",), DEFAULT_GRAVITY),
         parameters=parameters,
         arms=tuple(builder.arm(s, ("arms", i)) for i, s in enumerate(data["arms"])),
+        loads=tuple(builder.load(s, ("loads", i)) for i, s in enumerate(data.get("loads", []))),
     )
     _check_unique_names(topology, doc)
     _check_mass_properties(topology, doc)
+    _check_grasps(topology, doc)
     return topology
 
 
@@ -925,9 +1029,11 @@ def load_topology(path: str | Path) -> Topology:
 __all__ = [
     "Arm",
     "Expr",
+    "Grasp",
     "Inertia",
     "Joint",
     "Link",
+    "Load",
     "Parameter",
     "Placement",
     "Topology",

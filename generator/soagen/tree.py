@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from soagen.algebra import Algebra, Mat, Sym, column, scalar
 from soagen.joints import joint_kind
 from soagen.spatial import bias_force, cross, dot, phi, phi_T_times, phi_times, rpy, spatial_inertia
-from soagen.topology import Arm, Link, Placement, Topology
+from soagen.topology import Arm, Grasp, Link, Load, Placement, Topology
 
 
 @dataclass
@@ -61,12 +61,30 @@ class ArmOperators:
 
 
 @dataclass
+class LoadOperators:
+    """A common load carried by the tip of its first grasp's arm (world axes).
+
+    R, p: load frame L; c: its centre of mass (world position); m its mass. Its inertia
+    is added to the last link of ``carrier`` (index into arms), so every tree algorithm
+    sees it.
+    """
+
+    load: Load
+    carrier: int
+    R: Mat
+    p: Mat
+    c: Mat
+    m: Sym
+
+
+@dataclass
 class TreeOperators:
     """All arms' operators at the symbolic state (q, qd) and parameters ``env``."""
 
     arms: list[ArmOperators]
     nv: int
     alpha_0: Mat
+    loads: list[LoadOperators]
 
 
 def placement(alg: Algebra, place: Placement, env: Mapping[str, Sym]) -> tuple[Mat, Mat]:
@@ -141,7 +159,35 @@ def tree_operators(
         k += arm.nv
     g = column(alg, topology.gravity, env)
     alpha_0 = alg.vertcat([alg.zeros(3, 1), -g])  # (22) base accelerates at -g
-    return TreeOperators(arms, topology.nv, alpha_0)
+    index = {arm.name: i for i, arm in enumerate(topology.arms)}
+    loads = [carry_load(alg, arms, index[load.grasps[0].arm], load, env) for load in topology.loads]
+    return TreeOperators(arms, topology.nv, alpha_0, loads)
+
+
+def grasp_frame(alg: Algebra, grasp: Grasp, env: Mapping[str, Sym]) -> tuple[Mat, Mat]:
+    """(R_LT, p_LT): the holding tip frame T in the load frame L."""
+    return placement(alg, Placement(grasp.position, grasp.rpy), env)
+
+
+def carry_load(
+    alg: Algebra, arms: list[ArmOperators], carrier: int, load: Load, env: Mapping[str, Sym]
+) -> LoadOperators:
+    """Weld ``load`` to the tip of arm ``carrier``: add its M and b to the last link.
+
+    L from the first grasp: R_WL = R_WT R_LT^T, p_WL = p_T - R_WL p_LT.
+    """
+    arm = arms[carrier]
+    R_LT, p_LT = grasp_frame(alg, load.grasps[0], env)
+    R = arm.R_tip @ R_LT.T
+    p = arm.p_tip - R @ p_LT
+    c = p + R @ column(alg, load.com, env)
+    m = scalar(alg, load.mass, env)
+    last = arm.links[-1]
+    I_c = R @ alg.matrix([[scalar(alg, v, env) for v in row] for row in load.inertia.rows()])
+    M_L = spatial_inertia(alg, m, c - last.p, I_c @ R.T)
+    last.M = last.M + M_L
+    last.b = last.b + bias_force(alg, M_L, m, c - last.p, last.V[0:3, :])
+    return LoadOperators(load, carrier, R, p, c, m)
 
 
 def joint_forces(
@@ -236,6 +282,87 @@ def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat
     return _stack(alg, out, tree.nv)
 
 
+@dataclass
+class ArticulatedLink:
+    """Articulated-body quantities of one link (independent of velocities and forces)."""
+
+    P: Mat
+    PH: Mat | None
+    D: Mat | None
+    G: Mat | None
+
+
+def arm_dofs(arm: ArmOperators) -> slice:
+    """The slice of q that belongs to ``arm`` (arms own contiguous DOF)."""
+    starts = [op.dofs.start for op in arm.links]
+    return slice(starts[0], arm.links[-1].dofs.stop)
+
+
+def articulated_inertias(alg: Algebra, arm: ArmOperators) -> list[ArticulatedLink]:
+    """P_k, D_k = H_k^T P_k H_k, G_k = P_k H_k D_k^-1, tip to base (the ABA's first pass)."""
+    n = len(arm.links)
+    out: list[ArticulatedLink | None] = [None] * n
+    Pp = alg.zeros(6, 6)
+    for k in reversed(range(n)):
+        op = arm.links[k]
+        P = op.M
+        if k < n - 1:
+            P_next = phi(alg, arm.links[k + 1].l)
+            P = P + P_next.T @ Pp @ P_next
+        if op.H.shape[1]:
+            PH = P @ op.H
+            D = op.H.T @ PH
+            G = alg.solve(D, PH.T).T  # P H D^-1 (D symmetric)
+            out[k] = ArticulatedLink(P, PH, D, G)
+            Pp = P - G @ PH.T
+        else:
+            out[k] = ArticulatedLink(P, None, None, None)
+            Pp = P
+    return [a for a in out if a is not None]
+
+
+def articulated_solve(
+    alg: Algebra,
+    arm: ArmOperators,
+    arts: list[ArticulatedLink],
+    T: Mat,
+    alpha_0: Mat | None,
+) -> Mat:
+    """Qdd of one arm under joint forces T (rows of this arm; one or more columns).
+
+    With ``alpha_0`` the base acceleration (gravity), the velocity terms a_k, b_k are
+    included: this is forward dynamics. With ``alpha_0=None`` they are not, and the
+    result is M^-1 T (the inverse of the arm's mass matrix applied to T).
+    """
+    n, cols = len(arm.links), T.shape[1]
+    first = arm.links[0].dofs.start
+    nu: list[Mat | None] = [None] * n
+    zp = alg.zeros(6, cols)
+    for k in reversed(range(n)):
+        op, art = arm.links[k], arts[k]
+        z = phi_T_times(alg, arm.links[k + 1].l, zp) if k < n - 1 else alg.zeros(6, cols)
+        if alpha_0 is not None:  # forward dynamics: one column
+            z = z + op.b + art.P @ op.a
+        if art.D is not None:
+            rows = slice(op.dofs.start - first, op.dofs.stop - first)
+            eps = T[rows, :] - op.H.T @ z
+            nu[k] = alg.solve(art.D, eps)
+            zp = z + art.G @ eps
+        else:
+            zp = z
+    out: list[Mat] = []
+    alpha = alpha_0 if alpha_0 is not None else alg.zeros(6, cols)
+    for k, op in enumerate(arm.links):
+        alpha = phi_times(alg, op.l, alpha)
+        if arts[k].D is not None:
+            qdd_k = nu[k] - arts[k].G.T @ alpha
+            out.append(qdd_k)
+            alpha = alpha + op.H @ qdd_k
+        if alpha_0 is not None:
+            alpha = alpha + op.a
+    return alg.vertcat(out)
+
+
 def forward_dynamics_aba(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
     """Qdd by the articulated-body (innovations) recursion, O(N) per arm.
 
@@ -247,39 +374,24 @@ def forward_dynamics_aba(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
       qdd_k = D_k^-1 eps_k - G_k^T alpha^+_k,  alpha_k = alpha^+_k + H_k qdd_k + a_k
     Derived from (2)-(4) with F_k = P^+_k alpha^+_k + z^+_k (README §Derivations).
     """
-    out: list[Mat] = []
-    for arm in tree.arms:
-        n = len(arm.links)
-        nu: list[Mat | None] = [None] * n
-        G: list[Mat | None] = [None] * n
-        Pp, zp = alg.zeros(6, 6), alg.zeros(6, 1)
-        for k in reversed(range(n)):
-            op = arm.links[k]
-            if k < n - 1:
-                P_next = phi(alg, arm.links[k + 1].l)
-                P = op.M + P_next.T @ Pp @ P_next
-                z = phi_T_times(alg, arm.links[k + 1].l, zp) + op.b
-            else:
-                P, z = op.M, op.b
-            za = z + P @ op.a
-            if op.H.shape[1]:
-                PH = P @ op.H
-                D = op.H.T @ PH
-                eps = T[op.dofs, :] - op.H.T @ za
-                Gk = alg.solve(D, PH.T).T  # P H D^-1 (D symmetric)
-                nu[k], G[k] = alg.solve(D, eps), Gk
-                Pp, zp = P - Gk @ PH.T, za + Gk @ eps
-            else:
-                Pp, zp = P, za
-        alpha = tree.alpha_0
-        for k, op in enumerate(arm.links):
-            alpha = phi_times(alg, op.l, alpha)  # alpha^+_k
-            if op.H.shape[1]:
-                qdd_k = nu[k] - G[k].T @ alpha
-                out.append(qdd_k)
-                alpha = alpha + op.H @ qdd_k
-            alpha = alpha + op.a
+    out = [
+        articulated_solve(
+            alg, arm, articulated_inertias(alg, arm), T[arm_dofs(arm), :], tree.alpha_0
+        )
+        for arm in tree.arms
+        if arm_dofs(arm).stop > arm_dofs(arm).start
+    ]
     return _stack(alg, out, tree.nv)
+
+
+def inverse_mass_times(alg: Algebra, tree: TreeOperators, X: Mat) -> Mat:
+    """M^-1 X by the articulated-body recursion, arm by arm (M is block diagonal)."""
+    out = [
+        articulated_solve(alg, arm, articulated_inertias(alg, arm), X[arm_dofs(arm), :], None)
+        for arm in tree.arms
+        if arm_dofs(arm).stop > arm_dofs(arm).start
+    ]
+    return alg.vertcat(out) if out else alg.zeros(tree.nv, X.shape[1])
 
 
 def tip_jacobian(alg: Algebra, tree: TreeOperators) -> Mat:
@@ -298,7 +410,7 @@ def tip_jacobian(alg: Algebra, tree: TreeOperators) -> Mat:
 
 
 def kinetic_energy(alg: Algebra, tree: TreeOperators) -> Sym:
-    """Sum of V_k^T M_k V_k / 2 over all links (J)."""
+    """Sum of V_k^T M_k V_k / 2 over all links, carried loads included (J)."""
     total = alg.constant(0.0)
     for arm in tree.arms:
         for op in arm.links:
@@ -315,6 +427,8 @@ def potential_energy(
     for arm in tree.arms:
         for op in arm.links:
             total = total - op.m * dot(g, op.p + op.c)
+    for load in tree.loads:
+        total = total - load.m * dot(g, load.c)
     k = 0
     for joint in topology.joints:
         for i in range(joint.nv):

@@ -1,0 +1,88 @@
+"""Numeric analysis at generation time: assemble the closure, find its rank.
+
+The constraint rows that are independent on the constraint manifold are chosen here, at
+consistent configurations found by Newton's method on the closure residual from seeded
+random joint positions (deterministic). Rows that are combinations of others (planar
+loops modelled in 3-D, coaxial joints) are reported with the self-stress they carry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+SAMPLES = 4
+RANK_TOL = 1e-8
+
+
+class ClosureError(ValueError):
+    """The closure cannot be assembled, or its rank is not the same everywhere."""
+
+
+@dataclass(frozen=True)
+class RankReport:
+    """Rank of the closure rows at consistent configurations, and what it means."""
+
+    n_rows: int
+    rank: int
+    rows: tuple[int, ...]
+    redundant: tuple[str, ...]
+    self_stress: tuple[tuple[float, ...], ...]
+    singular_values: tuple[float, ...]
+
+
+def assemble(residual: ca.Function, q0: np.ndarray, p: list[float], iters: int = 60) -> np.ndarray:
+    """Joint positions near q0 with closure residual(q) = 0: Gauss-Newton (minimum-norm steps)."""
+    x, par = residual.mx_in(0), residual.mx_in(1)
+    jac = ca.Function("dr", [x, par], [ca.jacobian(residual(x, par), x)])
+    q = np.array(q0, dtype=float)
+    for _ in range(iters):
+        r = residual(q, p).full().ravel()
+        if np.abs(r).max() < 1e-13:
+            return q
+        q = q - np.linalg.lstsq(jac(q, p).full(), r, rcond=None)[0]
+    if np.abs(residual(q, p).full()).max() > 1e-9:
+        raise ClosureError("the closure could not be assembled from random joint positions")
+    return q
+
+
+def independent_rows(G: np.ndarray, tol: float = RANK_TOL) -> list[int]:
+    """Rows of G chosen greedily (largest remaining norm first) that span its row space."""
+    basis: list[np.ndarray] = []
+    chosen: list[int] = []
+    scale = max(1.0, float(np.abs(G).max()))
+    remaining = [G[i].astype(float) for i in range(G.shape[0])]
+    while True:
+        norms = [np.linalg.norm(r) for r in remaining]
+        i = int(np.argmax(norms))
+        if norms[i] <= tol * scale:
+            return sorted(chosen)
+        e = remaining[i] / norms[i]
+        basis.append(e)
+        chosen.append(i)
+        remaining = [r - (r @ e) * e for r in remaining]
+        remaining[i] = np.zeros_like(remaining[i])
+
+
+def closure_rank(
+    residual: ca.Function, G: ca.Function, nv: int, labels: list[str], p: list[float], seed: int = 0
+) -> RankReport:
+    """Rank and independent rows of G at SAMPLES consistent random configurations."""
+    rng = np.random.default_rng(seed)
+    samples = [G(assemble(residual, rng.uniform(-0.3, 0.3, nv), p), p).full()
+               for _ in range(SAMPLES)]
+    rows = independent_rows(samples[0])
+    for Gq in samples[1:]:
+        if np.linalg.matrix_rank(Gq, tol=RANK_TOL * max(1.0, float(np.abs(Gq).max()))) != len(rows):
+            raise ClosureError("the closure's rank differs between configurations")
+        if len(independent_rows(Gq[rows])) != len(rows):
+            raise ClosureError("the independent closure rows chosen at one configuration "
+                               "are dependent at another")
+    u, s, _ = np.linalg.svd(samples[0])
+    rank = len(rows)
+    stress = tuple(tuple(float(f"{v:.6g}") for v in u[:, k]) for k in range(rank, len(labels)))
+    return RankReport(len(labels), rank, tuple(rows),
+                      tuple(labels[i] for i in range(len(labels)) if i not in rows),
+                      stress, tuple(float(f"{v:.6g}") for v in s))

@@ -1,0 +1,187 @@
+"""Stage 4: closure constraints of common loads and the six-step constrained dynamics.
+
+A load is carried by the tip of its first grasp's arm (tree.carry_load); each further
+grasp i welds tip t_i to the load, i.e. to tip t_1 moved rigidly by l = p_ti - p_t1:
+
+(19) V_ti = phi(l) V_t1            =>  G_i qd = 0,  G_i = J_i - phi(l) J_1
+     (G_i = A~_i J with the annihilator row A~_i = [-phi(l), I] of A = [I; phi(l)])
+     G_i qdd + gamma_i = 0,  gamma_i = a_ti - phi(l) a_t1 - [0; w_t1 x (v_ti - v_t1)]
+     (a_t: tip acceleration at qdd = 0 without gravity, i.e. J_dot qd)
+
+The joint equation is M qdd + C + G^T lambda = T, where lambda_i is the wrench that tip
+t_i applies to the load (at p_ti, world axes). Paper 000 §II-C, six steps:
+
+1) qdd_f = M^-1 T_bar                 free accelerations (articulated-body recursion)
+2) alpha_f = G qdd_f + gamma          constraint violation of the free motion
+3) Lambda = G M^-1 G^T                (M^-1 G^T by the same recursion, arm by arm)
+4) lambda = Lambda^-1 alpha_f         (the paper's F_c = (A Lambda A^T)^-1 A alpha_f)
+5) qdd_e = -M^-1 G^T lambda
+6) qdd = qdd_f + qdd_e                (9)-(10)
+
+Redundant rows (e.g. the out-of-plane rows of a planar loop) make Lambda singular; the
+analysis stage picks independent rows, and only those enter steps 2-5.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from soagen.algebra import Algebra, Mat, Sym, scalar
+from soagen.spatial import bias_force, cross, phi, phi_T_times, phi_times, spatial_inertia
+from soagen.tree import ArmOperators, TreeOperators, grasp_frame, inverse_mass_times, tip_jacobian
+
+COMPONENTS = ("wx", "wy", "wz", "vx", "vy", "vz")
+
+
+@dataclass
+class ClosureOperators:
+    """All closure rows of a model: G (m x nv), gamma (m), position residual (m)."""
+
+    G: Mat
+    gamma: Mat
+    residual: Mat
+    labels: list[str]
+
+
+def tip_bias_acceleration(alg: Algebra, arm: ArmOperators) -> Mat:
+    """J_dot qd of one arm's tip: alpha_k = phi alpha_{k-1} + a_k (2) with qdd = 0, g = 0."""
+    alpha = alg.zeros(6, 1)
+    for op in arm.links:
+        alpha = phi_times(alg, op.l, alpha) + op.a
+    w = arm.links[-1].V[0:3, :]
+    return phi_times(alg, arm.l_tip, alpha) + alg.vertcat(
+        [alg.zeros(3, 1), cross(alg, w, cross(alg, w, arm.l_tip))]
+    )
+
+
+def _orientation_error(alg: Algebra, R_actual: Mat, R_wanted: Mat) -> Mat:
+    """vee(E - E^T) / 2 of E = R_actual^T R_wanted: zero when the frames agree."""
+    E = R_actual.T @ R_wanted
+    return alg.matrix(
+        [[(E[2, 1] - E[1, 2]) / 2], [(E[0, 2] - E[2, 0]) / 2], [(E[1, 0] - E[0, 1]) / 2]]
+    )
+
+
+def closure_operators(
+    alg: Algebra, tree: TreeOperators, env: Mapping[str, Sym], arm_index: Mapping[str, int]
+) -> ClosureOperators:
+    """G, gamma and the position residual of every grasp after each load's first."""
+    J_all = tip_jacobian(alg, tree)
+    G_rows, gammas, residuals, labels = [], [], [], []
+    for load in tree.loads:
+        c = load.carrier
+        arm_1 = tree.arms[c]
+        J_1 = J_all[6 * c : 6 * c + 6, :]
+        a_1 = tip_bias_acceleration(alg, arm_1)
+        for grasp in load.load.grasps[1:]:
+            i = arm_index[grasp.arm]
+            arm_i = tree.arms[i]
+            l = arm_i.p_tip - arm_1.p_tip
+            G_rows.append(J_all[6 * i : 6 * i + 6, :] - phi(alg, l) @ J_1)  # (19)
+            v_rel = arm_i.V_tip[3:6, :] - arm_1.V_tip[3:6, :]
+            w_1 = arm_1.V_tip[0:3, :]
+            gammas.append(
+                tip_bias_acceleration(alg, arm_i)
+                - phi_times(alg, l, a_1)
+                - alg.vertcat([alg.zeros(3, 1), cross(alg, w_1, v_rel)])
+            )
+            R_LT, p_LT = grasp_frame(alg, grasp, env)
+            residuals.append(
+                alg.vertcat(
+                    [
+                        _orientation_error(alg, arm_i.R_tip, load.R @ R_LT),
+                        arm_i.p_tip - (load.p + load.R @ p_LT),
+                    ]
+                )
+            )
+            labels += [f"{load.load.name}.{grasp.arm}.{k}" for k in COMPONENTS]
+    return ClosureOperators(
+        alg.vertcat(G_rows), alg.vertcat(gammas), alg.vertcat(residuals), labels
+    )
+
+
+def select_rows(alg: Algebra, X: Mat, rows: Sequence[int]) -> Mat:
+    """The rows ``rows`` of X, in that order."""
+    return alg.vertcat([X[r, :] for r in rows])
+
+
+def constrained_forward_dynamics(
+    alg: Algebra,
+    tree: TreeOperators,
+    T: Mat,
+    qdd_f: Mat,
+    closure: ClosureOperators,
+    rows: Sequence[int],
+) -> tuple[Mat, Mat]:
+    """(qdd, lambda over all rows) by the six steps; only ``rows`` are independent.
+
+    The redundant rows' multipliers are set to zero: they are indeterminate (self-stress).
+    """
+    G = select_rows(alg, closure.G, rows)
+    alpha_f = G @ qdd_f + select_rows(alg, closure.gamma, rows)  # step 2
+    Minv_GT = inverse_mass_times(alg, tree, G.T)
+    Lambda = G @ Minv_GT  # step 3
+    lam = alg.solve(Lambda, alpha_f)  # step 4
+    qdd = qdd_f - Minv_GT @ lam  # steps 5-6
+    lam_all = [alg.constant(0.0) for _ in closure.labels]
+    for k, r in enumerate(rows):
+        lam_all[r] = lam[k]
+    return qdd, alg.matrix([[v] for v in lam_all])
+
+
+def carrier_tip_acceleration(alg: Algebra, tree: TreeOperators, arm: ArmOperators, qdd: Mat) -> Mat:
+    """Alpha of the tip point, gravity included as the base acceleration (2), (22)."""
+    alpha = tree.alpha_0
+    for op in arm.links:
+        alpha = phi_times(alg, op.l, alpha) + op.a
+        if op.H.shape[1]:
+            alpha = alpha + op.H @ qdd[op.dofs, :]
+    w = arm.links[-1].V[0:3, :]
+    return phi_times(alg, arm.l_tip, alpha) + alg.vertcat(
+        [alg.zeros(3, 1), cross(alg, w, cross(alg, w, arm.l_tip))]
+    )
+
+
+def grasp_wrenches(
+    alg: Algebra,
+    tree: TreeOperators,
+    env: Mapping[str, Sym],
+    arm_index: Mapping[str, int],
+    qdd: Mat,
+    lam: Mat,
+) -> Mat:
+    """Wrench [tau; f] each grasp's tip applies to its load (at the tip, world): 6 x grasps.
+
+    Grasps after the first: lambda. The carrier's: from the load's Newton-Euler equation
+    about t_1: F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T lambda_i (26)-(27).
+    """
+    out, r = [], 0
+    for load in tree.loads:
+        arm_1 = tree.arms[load.carrier]
+        R_I = (
+            load.R
+            @ alg.matrix([[scalar(alg, v, env) for v in row] for row in load.load.inertia.rows()])
+            @ load.R.T
+        )
+        c = load.c - arm_1.p_tip
+        M_L = spatial_inertia(alg, load.m, c, R_I)
+        b_L = bias_force(alg, M_L, load.m, c, arm_1.V_tip[0:3, :])
+        F_1 = M_L @ carrier_tip_acceleration(alg, tree, arm_1, qdd) + b_L
+        others = []
+        for grasp in load.load.grasps[1:]:
+            lam_i = lam[r : r + 6, :]
+            l = tree.arms[arm_index[grasp.arm]].p_tip - arm_1.p_tip
+            F_1 = F_1 - phi_T_times(alg, l, lam_i)
+            others.append(lam_i)
+            r += 6
+        out += [F_1, *others]
+    return alg.horzcat(out)
+
+
+__all__ = [
+    "ClosureOperators",
+    "closure_operators",
+    "constrained_forward_dynamics",
+    "grasp_wrenches",
+]

@@ -1,0 +1,553 @@
+"""Plain-numpy numerical solution of closed chains: arms whose tips rigidly hold loads.
+
+An independent check on the symbolic closed-chain path: it shares only the parsed
+:class:`~soagen.topology.Topology` with it and reuses :class:`soagen.numeric.NumericModel`
+(the numpy tree-dynamics reference) for everything about the arms.
+
+Model
+-----
+Every load is a **free rigid body** with its own six velocity coordinates
+
+    ``V_c = [omega_c; v_c]``  (rad/s, m/s), world axes, reference point = the load's
+    centre of mass (so ``v_c`` is the COM velocity),
+
+and its acceleration ``a_c = dV_c/dt = [domega_c/dt; a_com]`` (classical COM
+acceleration, rad/s^2, m/s^2). Its Newton-Euler equations about the COM are
+
+    ``M_c a_c + b_c = sum_i X_i^T lambda_i``,  ``M_c = diag(I_W, m 1)``,
+    ``b_c = [omega x I_W omega; -m g]``,  ``I_W = R_WL I_L R_WL^T``,
+
+where ``lambda_i = [n_i; f_i]`` (N m, N; world axes, moment about the tip point of grasp
+``i``) is the wrench that arm ``i``'s tip applies to the load, and
+``X_i = [[1, 0], [-skew(r_i), 1]]`` (``r_i = p_Ti - p_com``) transports the load's twist
+from its COM to the tip point, so ``X_i^T`` transports the wrench back to the COM.
+
+Each grasp ``i`` welds its arm's tip frame ``T_i`` to the load: six velocity constraints
+
+    ``J_i qd - X_i V_c = 0``
+
+with ``J_i`` the arm's tip Jacobian (rows ``[omega; v_tip]``, world axes). Differentiating,
+the acceleration constraint is ``J_i qdd - X_i a_c + gamma_i = 0`` with the exact
+velocity-product term ``gamma_i = Jdot_i qd - [0; omega_c x rdot_i]``, ``rdot_i = v_Ti - v_c``
+(``Jdot_i qd`` from :meth:`NumericModel.tip_bias_accelerations`, no differencing).
+Stacking the grasps, ``G = [G_q, G_c]`` acts on ``[qd; V_c]``, and the dynamics are the
+KKT system
+
+    ``[[M, 0, G_q^T], [0, M_c, G_c^T], [G_q, G_c, 0]] [qdd; a_c; lambda]``
+    ``= [T - C; -b_c; -gamma]``,
+
+the arm rows being ``M qdd + C + J^T F_t = T`` with ``F_t = lambda`` (the convention of
+:meth:`NumericModel.inverse_dynamics`: the wrench the tip applies to its environment).
+
+Solution method
+---------------
+The KKT system is solved by the null-space method on the SVD ``G = U S V^T``: singular
+values ``<= rcond * s_max`` are treated as zero (redundant constraints), ``a`` is the
+particular solution ``-V_r S_r^-1 U_r^T gamma`` plus the null-space part that solves the
+reduced (positive definite) mass matrix ``N^T M N``, and ``lambda = U_r S_r^-1 V_r^T (f - M a)``.
+So ``lambda`` lies in ``range(G)``, orthogonal to every self-stress (``null(G^T)``): it is
+the minimum-norm multiplier, and redundant constraints leave the motion unchanged. The
+default ``rcond = 1e-10`` sits far above the rounding level at which exactly redundant
+rows appear (``~1e-15 s_max``; a state consistent to ``1e-13`` perturbs them by about as
+much) and far below the singular values of a non-singular grasp configuration
+(``~1e-2 .. 1``, lengths in m); a configuration within ``1e-10`` of a singularity is
+singular to within the accuracy claimed anyway.
+
+The load pose is not a state of its own: it follows from the **first** grasp of the load,
+``R_WL = R_WT1 R_LT1^T``, ``p_WL = p_T1 - R_WL p_LT1``, and so does ``V_c``. On consistent
+states (:meth:`ClosedChainNumeric.project_consistent`) every grasp gives the same.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from soagen.expressions import Scalar, evaluate_float
+from soagen.numeric import NumericModel, rpy_matrix, skew
+from soagen.topology import Topology
+
+__all__ = ["DEFAULT_RCOND", "ClosedChainNumeric", "so3_log"]
+
+DEFAULT_RCOND = 1e-10
+"""Relative singular-value cut-off of the constraint Jacobians (see the module doc)."""
+
+
+# --------------------------------------------------------------------------- SO(3) helpers
+
+
+def so3_log(r: np.ndarray) -> np.ndarray:
+    """Rotation vector ``phi`` (rad) with ``expm(skew(phi)) == r``, for any angle in [0, pi]."""
+    w = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])  # sin(t) a
+    cos = min(1.0, max(-1.0, 0.5 * (float(np.trace(r)) - 1.0)))
+    sin = float(np.linalg.norm(w))
+    theta = math.atan2(sin, cos)
+    if cos > -0.9:  # sin(theta) is well away from zero unless theta ~ 0, where theta/sin -> 1
+        return w if sin < 1e-300 else (theta / sin) * w
+    # near pi: the axis from the symmetric part (R + R^T)/2 = cos 1 + (1 - cos) a a^T
+    outer = (0.5 * (r + r.T) - cos * np.eye(3)) / (1.0 - cos)
+    k = int(np.argmax(np.diag(outer)))
+    axis = outer[:, k] / math.sqrt(outer[k, k])
+    if axis @ w < 0.0:
+        axis = -axis
+    return theta * axis
+
+
+def _right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
+    """``J_r^-1(phi)``: ``log(R exp(skew(e))) = phi + J_r^-1(phi) e + O(e^2)``."""
+    theta = float(np.linalg.norm(phi))
+    k = skew(phi)
+    if theta < 1e-4:
+        coeff = 1.0 / 12.0 + theta**2 / 720.0
+    else:
+        coeff = 1.0 / theta**2 - (1.0 + math.cos(theta)) / (2.0 * theta * math.sin(theta))
+    return np.eye(3) + 0.5 * k + coeff * (k @ k)
+
+
+def _transport(r: np.ndarray) -> np.ndarray:
+    """Twist transport ``[[1, 0], [-skew(r), 1]]`` to a point displaced by ``r`` (m)."""
+    x = np.eye(6)
+    x[3:, :3] = -skew(r)
+    return x
+
+
+# --------------------------------------------------------------------------- linear algebra
+
+
+def _svd_rank(a: np.ndarray, rcond: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Full SVD ``a = u diag(s) vt`` and the numerical rank at relative cut-off ``rcond``."""
+    u, s, vt = np.linalg.svd(a, full_matrices=True)
+    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0.0 else 0
+    return u, s, vt, rank
+
+
+def _solve_constrained(
+    m: np.ndarray, f: np.ndarray, g: np.ndarray, gamma: np.ndarray, rcond: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve ``M a + G^T lam = f``, ``G a = -gamma`` with the minimum-norm ``lam``.
+
+    Null-space method on the SVD of ``G`` (see the module doc). ``M`` must be positive
+    definite on ``null(G)``. Returns ``(a, lam)``.
+    """
+    n = m.shape[0]
+    if g.shape[0] == 0:
+        return np.linalg.solve(m, f), np.zeros(0)
+    u, s, vt, rank = _svd_rank(g, rcond)
+    ur, sr, vr, basis = u[:, :rank], s[:rank], vt[:rank].T, vt[rank:].T
+    a = vr @ (-(ur.T @ gamma) / sr)
+    if rank < n:
+        reduced = basis.T @ m @ basis
+        reduced = 0.5 * (reduced + reduced.T)
+        a = a + basis @ np.linalg.solve(reduced, basis.T @ (f - m @ a))
+    lam = ur @ ((vr.T @ (f - m @ a)) / sr)
+    return a, lam
+
+
+# --------------------------------------------------------------------------- model data
+
+
+@dataclass(frozen=True)
+class _Grasp:
+    """One grasp with its values evaluated: which load, which arm tip, where on the load."""
+
+    load: int
+    arm: int  # index into topology.arms (= NumericModel.tips)
+    rotation: np.ndarray  # R_LT: tip frame axes in load axes
+    position: np.ndarray  # p_LT: tip origin in the load frame (m)
+
+
+@dataclass(frozen=True)
+class _Load:
+    """One load with its values evaluated; ``grasps`` index ``ClosedChainNumeric.grasps``."""
+
+    name: str
+    mass: float  # kg
+    com: np.ndarray  # m, load frame
+    inertia: np.ndarray  # kg m^2, about the COM, load axes
+    grasps: tuple[int, ...]
+
+
+def _floats(values: Sequence[Scalar], env: Mapping[str, float]) -> np.ndarray:
+    return np.array([evaluate_float(v, env) for v in values], dtype=float)
+
+
+class ClosedChainNumeric:
+    """Numerical dynamics of a :class:`Topology` whose loads close kinematic loops.
+
+    ``params`` overrides parameter defaults as in :class:`NumericModel` (``self.tree``).
+    ``rcond`` is the relative singular-value cut-off of the constraint Jacobians.
+    Coordinates: ``q``, ``qd`` (nv) as in the tree; ``V_c`` / ``a_c`` per load
+    ``[omega; v_com]`` / ``[domega/dt; a_com]`` in world axes at the load's COM. Grasps are
+    numbered load by load in file order; wrenches are ``[torque; force]`` (N m, N) at the
+    tip point in world axes, applied by the tip to the load.
+    """
+
+    def __init__(
+        self,
+        topology: Topology,
+        params: Mapping[str, float] | None = None,
+        rcond: float = DEFAULT_RCOND,
+    ) -> None:
+        self.tree = NumericModel(topology, params)
+        self.topology = topology
+        self.rcond = rcond
+        self.nv: int = self.tree.nv
+        env = self.tree.params
+        arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
+        self.grasps: list[_Grasp] = []
+        self.loads: list[_Load] = []
+        for l_index, load in enumerate(getattr(topology, "loads", ())):
+            indices = []
+            for grasp in load.grasps:
+                indices.append(len(self.grasps))
+                self.grasps.append(
+                    _Grasp(
+                        load=l_index,
+                        arm=arm_index[grasp.arm],
+                        rotation=rpy_matrix(*_floats(grasp.rpy, env)),
+                        position=_floats(grasp.position, env),
+                    )
+                )
+            inertia = np.array([_floats(row, env) for row in load.inertia.rows()])
+            self.loads.append(
+                _Load(
+                    name=load.name,
+                    mass=evaluate_float(load.mass, env),
+                    com=_floats(load.com, env),
+                    inertia=inertia,
+                    grasps=tuple(indices),
+                )
+            )
+        self.n_load_coords: int = 6 * len(self.loads)
+        self.n_constraints: int = 6 * len(self.grasps)
+        self.n_closure: int = 6 * sum(max(0, len(ld.grasps) - 1) for ld in self.loads)
+
+    # ------------------------------------------------------------------ helpers
+
+    def _tip_kinematics(self, q: object) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+        """Tip poses (world ``R``, ``p``) and the stacked tip Jacobian ``(n_arms, 6, nv)``."""
+        poses = self.tree.tip_poses(q)
+        jac = self.tree.tip_jacobian(q).reshape(len(poses), 6, self.nv)
+        return poses, jac
+
+    def _load_poses(
+        self, tips: list[tuple[np.ndarray, np.ndarray]]
+    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per load ``(R_WL, p_WL, p_com)`` (world, m) from its first grasp's tip pose."""
+        out = []
+        for load in self.loads:
+            first = self.grasps[load.grasps[0]]
+            r_t, p_t = tips[first.arm]
+            r_wl = r_t @ first.rotation.T
+            p_wl = p_t - r_wl @ first.position
+            out.append((r_wl, p_wl, p_wl + r_wl @ load.com))
+        return out
+
+    def _load_twists(
+        self, tips: list[tuple[np.ndarray, np.ndarray]], tip_twists: np.ndarray
+    ) -> np.ndarray:
+        """Per load ``V_c = X_1^-1 V_T1`` ``(n_loads, 6)`` from its first grasp's tip twist."""
+        out = np.zeros((len(self.loads), 6))
+        for k, (load, (_, _, p_com)) in enumerate(
+            zip(self.loads, self._load_poses(tips), strict=True)
+        ):
+            first = self.grasps[load.grasps[0]]
+            omega, v_tip = tip_twists[first.arm, :3], tip_twists[first.arm, 3:]
+            out[k, :3] = omega
+            out[k, 3:] = v_tip + np.cross(omega, p_com - tips[first.arm][1])
+        return out
+
+    def _split(self, state: object, name: str) -> np.ndarray:
+        return self.tree._vector(state, name)
+
+    # ------------------------------------------------------------------ load kinematics
+
+    def load_poses(self, q: object) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World pose ``(R_WL, p_WL)`` (m) of every load frame L, from its first grasp."""
+        return [(r, p) for r, p, _ in self._load_poses(self.tree.tip_poses(q))]
+
+    def load_velocities(self, q: object, qd: object) -> np.ndarray:
+        """``V_c`` per load ``(n_loads, 6)``: ``[omega; v_com]`` (rad/s, m/s), world axes.
+
+        Taken from each load's first grasp (the tip twist transported to the COM).
+        """
+        return self._load_twists(self.tree.tip_poses(q), self.tree.tip_velocities(q, qd))
+
+    def load_mass_matrix(self, q: object) -> np.ndarray:
+        """``M_c`` (6 n_loads square): per load ``diag(I_W, m 1)`` (kg m^2, kg)."""
+        m_c = np.zeros((self.n_load_coords, self.n_load_coords))
+        for k, (load, (r_wl, _, _)) in enumerate(
+            zip(self.loads, self._load_poses(self.tree.tip_poses(q)), strict=True)
+        ):
+            m_c[6 * k : 6 * k + 3, 6 * k : 6 * k + 3] = r_wl @ load.inertia @ r_wl.T
+            m_c[6 * k + 3 : 6 * k + 6, 6 * k + 3 : 6 * k + 6] = load.mass * np.eye(3)
+        return m_c
+
+    def load_bias_forces(self, q: object, qd: object) -> np.ndarray:
+        """``b_c`` (6 n_loads): per load ``[omega x I_W omega; -m g]`` (N m, N), world, COM."""
+        m_c = self.load_mass_matrix(q)
+        v_c = self.load_velocities(q, qd)
+        b_c = np.zeros(self.n_load_coords)
+        for k, load in enumerate(self.loads):
+            omega = v_c[k, :3]
+            b_c[6 * k : 6 * k + 3] = np.cross(
+                omega, m_c[6 * k : 6 * k + 3, 6 * k : 6 * k + 3] @ omega
+            )
+            b_c[6 * k + 3 : 6 * k + 6] = -load.mass * self.tree.gravity
+        return b_c
+
+    # ------------------------------------------------------------------ constraints
+
+    def constraint_jacobian(self, q: object) -> np.ndarray:
+        """``G = [G_q, G_c]`` (6 n_grasps x (nv + 6 n_loads)) acting on ``[qd; V_c]``.
+
+        Rows of grasp ``i``: ``J_i qd - X_i V_c`` = tip twist minus the load twist at the
+        tip point, ``[omega; v]`` in world axes (rad/s, m/s).
+        """
+        tips, jac = self._tip_kinematics(q)
+        loads = self._load_poses(tips)
+        g = np.zeros((self.n_constraints, self.nv + self.n_load_coords))
+        for i, grasp in enumerate(self.grasps):
+            rows = slice(6 * i, 6 * i + 6)
+            g[rows, : self.nv] = jac[grasp.arm]
+            cols = slice(self.nv + 6 * grasp.load, self.nv + 6 * grasp.load + 6)
+            g[rows, cols] = -_transport(tips[grasp.arm][1] - loads[grasp.load][2])
+        return g
+
+    def constraint_bias(self, q: object, qd: object) -> np.ndarray:
+        """``gamma = Gdot [qd; V_c]`` (6 n_grasps), with ``V_c`` from the first grasps.
+
+        Per grasp ``Jdot_i qd - [0; omega_c x (v_Ti - v_c)]`` (rad/s^2, m/s^2), so that the
+        acceleration constraint reads ``G [qdd; a_c] + gamma = 0``.
+        """
+        tips = self.tree.tip_poses(q)
+        twists = self.tree.tip_velocities(q, qd)
+        jdot_qd = self.tree.tip_bias_accelerations(q, qd)
+        v_c = self._load_twists(tips, twists)
+        gamma = np.zeros(self.n_constraints)
+        for i, grasp in enumerate(self.grasps):
+            omega_c, v_com = v_c[grasp.load, :3], v_c[grasp.load, 3:]
+            gamma[6 * i : 6 * i + 6] = jdot_qd[grasp.arm]
+            gamma[6 * i + 3 : 6 * i + 6] -= np.cross(omega_c, twists[grasp.arm, 3:] - v_com)
+        return gamma
+
+    def constraint_rank(self, q: object) -> int:
+        """Numerical rank of ``G`` at the relative cut-off ``rcond``."""
+        g = self.constraint_jacobian(q)
+        return _svd_rank(g, self.rcond)[3] if g.size else 0
+
+    def self_stresses(self, q: object) -> np.ndarray:
+        """Orthonormal basis (6 n_grasps x (6 n_grasps - rank)) of ``null(G^T)``.
+
+        Each column is a set of grasp wrenches that loads neither the joints nor the loads
+        (an internal squeeze of a redundant closure); empty when ``G`` has full row rank.
+        """
+        g = self.constraint_jacobian(q)
+        if not g.size:
+            return np.zeros((0, 0))
+        u, _, _, rank = _svd_rank(g, self.rcond)
+        return u[:, rank:]
+
+    def acceleration_residual(
+        self, q: object, qd: object, qdd: object, load_accelerations: object
+    ) -> np.ndarray:
+        """``G [qdd; a_c] + gamma`` (6 n_grasps; rad/s^2, m/s^2): zero on the dynamics."""
+        a = np.concatenate(
+            [self._split(qdd, "qdd"), np.asarray(load_accelerations, dtype=float).reshape(-1)]
+        )
+        return self.constraint_jacobian(q) @ a + self.constraint_bias(q, qd)
+
+    # ------------------------------------------------------------------ dynamics
+
+    def forward_dynamics(
+        self, q: object, qd: object, tau: object
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Constrained forward dynamics on a consistent state ``(q, qd)``.
+
+        Returns ``(qdd, alpha_c, grasp_wrenches)``: joint accelerations (nv), load
+        accelerations ``(n_loads, 6)`` ``[domega/dt; a_com]`` (world, COM) and the
+        minimum-norm grasp wrenches ``(n_grasps, 6)`` ``[torque; force]`` at each tip point
+        (world axes) that the tip applies to the load. The minimum is taken over all
+        grasps (the load is a free body); redundant constraints do not change ``qdd``.
+        """
+        q_, qd_ = self._split(q, "q"), self._split(qd, "qd")
+        f = self.tree.joint_forces(q_, qd_, tau) - self.tree.bias_forces(q_, qd_)
+        nv, nc = self.nv, self.n_load_coords
+        m = np.zeros((nv + nc, nv + nc))
+        m[:nv, :nv] = self.tree.mass_matrix(q_)
+        m[nv:, nv:] = self.load_mass_matrix(q_)
+        rhs = np.concatenate([f, -self.load_bias_forces(q_, qd_)])
+        a, lam = _solve_constrained(
+            m, rhs, self.constraint_jacobian(q_), self.constraint_bias(q_, qd_), self.rcond
+        )
+        return a[:nv], a[nv:].reshape(-1, 6), lam.reshape(-1, 6)
+
+    def forward_dynamics_welded(
+        self, q: object, qd: object, tau: object
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`forward_dynamics`, with each load welded to its first grasp's tip.
+
+        The loads are eliminated (``V_c = X_1^-1 J_1 qd``) and the minimum norm is taken
+        over the wrenches of the *further* grasps only; the first grasp's wrench then
+        follows from the load's Newton-Euler equations. This is the convention of a tree
+        model that carries the load on the first arm and closes the other grasps with
+        loop constraints (Pinocchio's ``constraintDynamics``). ``qdd`` and ``alpha_c`` are
+        the same as :meth:`forward_dynamics`'s; the wrenches agree whenever ``G`` has
+        full row rank.
+        """
+        q_, qd_ = self._split(q, "q"), self._split(qd, "qd")
+        tips, jac = self._tip_kinematics(q_)
+        loads = self._load_poses(tips)
+        gamma = self.constraint_bias(q_, qd_)
+        m_c = self.load_mass_matrix(q_)
+        b_c = self.load_bias_forces(q_, qd_)
+        # a_c = E qdd + e per load, from its first grasp's constraint
+        e_map = np.zeros((self.n_load_coords, self.nv))
+        e_off = np.zeros(self.n_load_coords)
+        lever = [tips[g.arm][1] - loads[g.load][2] for g in self.grasps]  # r_i, m
+        x_inv = [_transport(-r) for r in lever]  # X_i^-1
+        for k, load in enumerate(self.loads):
+            first = load.grasps[0]
+            rows = slice(6 * k, 6 * k + 6)
+            e_map[rows] = x_inv[first] @ jac[self.grasps[first].arm]
+            e_off[rows] = x_inv[first] @ gamma[6 * first : 6 * first + 6]
+        further = [i for load in self.loads for i in load.grasps[1:]]
+        a_mat = np.zeros((6 * len(further), self.nv))
+        a_gamma = np.zeros(6 * len(further))
+        for j, i in enumerate(further):
+            grasp = self.grasps[i]
+            x_i = _transport(lever[i])
+            rows = slice(6 * grasp.load, 6 * grasp.load + 6)
+            a_mat[6 * j : 6 * j + 6] = jac[grasp.arm] - x_i @ e_map[rows]
+            a_gamma[6 * j : 6 * j + 6] = gamma[6 * i : 6 * i + 6] - x_i @ e_off[rows]
+        m = self.tree.mass_matrix(q_) + e_map.T @ m_c @ e_map
+        f = self.tree.joint_forces(q_, qd_, tau) - self.tree.bias_forces(q_, qd_)
+        f = f - e_map.T @ (m_c @ e_off + b_c)
+        qdd, mu = _solve_constrained(m, f, a_mat, a_gamma, self.rcond)
+        alpha = e_map @ qdd + e_off
+        wrenches = np.zeros((len(self.grasps), 6))
+        for j, i in enumerate(further):
+            wrenches[i] = mu[6 * j : 6 * j + 6]
+        for k, load in enumerate(self.loads):
+            rows = slice(6 * k, 6 * k + 6)
+            net = m_c[rows, rows] @ alpha[rows] + b_c[rows]  # = sum_i X_i^T lambda_i
+            for i in load.grasps[1:]:
+                net = net - _transport(lever[i]).T @ wrenches[i]
+            wrenches[load.grasps[0]] = x_inv[load.grasps[0]].T @ net
+        return qdd, alpha.reshape(-1, 6), wrenches
+
+    # ------------------------------------------------------------------ closure
+
+    def closure_residual(self, q: object) -> np.ndarray:
+        """Position-level closure error (6 per further grasp, load by load).
+
+        With the load pose from its first grasp, grasp ``i``'s desired tip pose is
+        ``R_des = R_WL R_LTi``, ``p_des = p_WL + R_WL p_LTi``; the residual is
+        ``[log(R_WTi^T R_des)^vee (rad, tip-i axes); p_Ti - p_des (m, world)]``.
+        """
+        return self._closure(q, jacobian=False)[0]
+
+    def closure_jacobian(self, q: object) -> np.ndarray:
+        """Exact ``d closure_residual / dq`` (n_closure x nv), including ``J_r^-1`` of the log."""
+        return self._closure(q, jacobian=True)[1]
+
+    def _closure(self, q: object, jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
+        tips = self.tree.tip_poses(q)
+        jac = self.tree.tip_jacobian(q).reshape(len(tips), 6, self.nv) if jacobian else None
+        loads = self._load_poses(tips)
+        res = np.zeros(self.n_closure)
+        d_res = np.zeros((self.n_closure, self.nv))
+        row = 0
+        for load, (r_wl, p_wl, _) in zip(self.loads, loads, strict=True):
+            first = self.grasps[load.grasps[0]]
+            p_1 = tips[first.arm][1]
+            for i in load.grasps[1:]:
+                grasp = self.grasps[i]
+                r_i, p_i = tips[grasp.arm]
+                r_des, p_des = r_wl @ grasp.rotation, p_wl + r_wl @ grasp.position
+                phi = so3_log(r_i.T @ r_des)
+                res[row : row + 3] = phi
+                res[row + 3 : row + 6] = p_i - p_des
+                if jac is not None:
+                    j_1, j_i = jac[first.arm], jac[grasp.arm]
+                    d_res[row : row + 3] = (
+                        _right_jacobian_inverse(phi) @ r_des.T @ (j_1[:3] - j_i[:3])
+                    )
+                    d_res[row + 3 : row + 6] = j_i[3:] - j_1[3:] + skew(p_des - p_1) @ j_1[:3]
+                row += 6
+        return res, d_res
+
+    def velocity_constraint(self, q: object) -> np.ndarray:
+        """Load-eliminated velocity constraint ``A`` (n_closure x nv): ``A qd = 0``.
+
+        Rows of a further grasp ``i``: its tip twist minus the first grasp's tip twist
+        transported to tip ``i`` (``[omega; v]``, world axes).
+        """
+        tips, jac = self._tip_kinematics(q)
+        out = np.zeros((self.n_closure, self.nv))
+        row = 0
+        for load in self.loads:
+            first = self.grasps[load.grasps[0]]
+            for i in load.grasps[1:]:
+                grasp = self.grasps[i]
+                x = _transport(tips[grasp.arm][1] - tips[first.arm][1])
+                out[row : row + 6] = jac[grasp.arm] - x @ jac[first.arm]
+                row += 6
+        return out
+
+    def project_consistent(
+        self, q0: object, qd0: object | None = None, tol: float = 1e-13, max_iter: int = 50
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A consistent state near ``(q0, qd0)``.
+
+        ``q``: Newton iterations with minimum-norm steps (pseudo-inverse of the exact
+        :meth:`closure_jacobian` at ``rcond``) until ``max |closure_residual| <= tol``;
+        ``qd``: the orthogonal projection of ``qd0`` (zero if None) onto ``null(A)``,
+        :meth:`velocity_constraint`. Raises ``RuntimeError`` if Newton does not converge.
+        """
+        q = self._split(q0, "q0").copy()
+        qd = np.zeros(self.nv) if qd0 is None else self._split(qd0, "qd0").copy()
+        for _ in range(max_iter):
+            res, d_res = self._closure(q, jacobian=True)
+            if res.size == 0 or float(np.max(np.abs(res))) <= tol:
+                break
+            q = q - self._pinv(d_res) @ res
+        else:
+            res = self.closure_residual(q)
+            if res.size and float(np.max(np.abs(res))) > tol:
+                raise RuntimeError(
+                    f"closure Newton did not reach {tol:g} in {max_iter} iterations "
+                    f"(residual {np.max(np.abs(res)):.3g}); start closer to a closed pose"
+                )
+        a_mat = self.velocity_constraint(q)
+        if a_mat.size:
+            qd = qd - self._pinv(a_mat) @ (a_mat @ qd)
+        return q, qd
+
+    def _pinv(self, a: np.ndarray) -> np.ndarray:
+        """Pseudo-inverse with the relative cut-off ``rcond``."""
+        u, s, vt, rank = _svd_rank(a, self.rcond)
+        return vt[:rank].T @ ((u[:, :rank].T) / s[:rank, None])
+
+    # ------------------------------------------------------------------ energy
+
+    def energy(self, q: object, qd: object) -> tuple[float, float]:
+        """``(kinetic, potential)`` (J) of the arms (as NumericModel) plus the loads.
+
+        A load's kinetic energy is ``1/2 omega^T I_W omega + 1/2 m |v_com|^2`` with its
+        twist from its first grasp, its potential ``-m g . p_com``.
+        """
+        kinetic, potential = self.tree.energy(q, qd)
+        tips = self.tree.tip_poses(q)
+        twists = self._load_twists(tips, self.tree.tip_velocities(q, qd))
+        for load, (r_wl, _, p_com), v_c in zip(
+            self.loads, self._load_poses(tips), twists, strict=True
+        ):
+            omega, v = v_c[:3], v_c[3:]
+            kinetic += 0.5 * float(omega @ r_wl @ load.inertia @ r_wl.T @ omega)
+            kinetic += 0.5 * load.mass * float(v @ v)
+            potential -= load.mass * float(self.tree.gravity @ p_com)
+        return kinetic, potential
