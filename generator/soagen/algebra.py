@@ -67,6 +67,17 @@ def scalar(alg: Algebra, value: Scalar, env: Mapping[str, Sym]) -> Sym:
     return alg.constant(value)
 
 
+def pick(
+    alg: Algebra, X: Mat, rows: Sequence[int] | None = None, cols: Sequence[int] | None = None
+) -> Mat:
+    """The sub-matrix of X at ``rows`` and ``cols`` (all when None), in the given order."""
+    if rows is not None:
+        X = alg.vertcat([X[r, :] for r in rows]) if rows else alg.zeros(0, X.shape[1])
+    if cols is not None:
+        X = alg.horzcat([X[:, c] for c in cols]) if cols else alg.zeros(X.shape[0], 0)
+    return X
+
+
 def column(alg: Algebra, values: Sequence[Scalar], env: Mapping[str, Sym]) -> Mat:
     """A column vector from topology scalars."""
     return alg.matrix([[scalar(alg, v, env)] for v in values])

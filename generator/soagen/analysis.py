@@ -48,41 +48,71 @@ def assemble(residual: ca.Function, q0: np.ndarray, p: list[float], iters: int =
     return q
 
 
-def independent_rows(G: np.ndarray, tol: float = RANK_TOL) -> list[int]:
-    """Rows of G chosen greedily (largest remaining norm first) that span its row space."""
-    basis: list[np.ndarray] = []
-    chosen: list[int] = []
+def independent_rows(G: np.ndarray, first: int = 0, tol: float = RANK_TOL) -> list[int]:
+    """Rows of G that span its row space.
+
+    Rows [0, first) are taken first, in order (pseudo-joint locks, whose torques should be
+    determinate), then the others greedily by largest norm after projecting out those
+    already taken.
+    """
     scale = max(1.0, float(np.abs(G).max()))
-    remaining = [G[i].astype(float) for i in range(G.shape[0])]
-    while True:
-        norms = [np.linalg.norm(r) for r in remaining]
-        i = int(np.argmax(norms))
-        if norms[i] <= tol * scale:
-            return sorted(chosen)
-        e = remaining[i] / norms[i]
-        basis.append(e)
+    remaining = {i: G[i].astype(float) for i in range(G.shape[0])}
+    chosen: list[int] = []
+
+    def take(i: int) -> None:
+        e = remaining.pop(i)
+        e = e / np.linalg.norm(e)
         chosen.append(i)
-        remaining = [r - (r @ e) * e for r in remaining]
-        remaining[i] = np.zeros_like(remaining[i])
+        for k in remaining:
+            remaining[k] = remaining[k] - (remaining[k] @ e) * e
+
+    for i in range(first):
+        if np.linalg.norm(remaining[i]) > tol * scale:
+            take(i)
+        else:
+            remaining.pop(i)
+    while remaining:
+        i = max(remaining, key=lambda k: np.linalg.norm(remaining[k]))
+        if np.linalg.norm(remaining[i]) <= tol * scale:
+            break
+        take(i)
+    return sorted(chosen)
 
 
 def closure_rank(
-    residual: ca.Function, G: ca.Function, nv: int, labels: list[str], p: list[float], seed: int = 0
+    residual: ca.Function,
+    G: ca.Function,
+    n_state: int,
+    labels: list[str],
+    p: list[float],
+    first: int = 0,
+    seed: int = 0,
 ) -> RankReport:
-    """Rank and independent rows of G at SAMPLES consistent random configurations."""
+    """Rank and independent rows of G at SAMPLES consistent random configurations.
+
+    G's rows [0, first) are preferred (pseudo-joint locks).
+    """
     rng = np.random.default_rng(seed)
-    samples = [G(assemble(residual, rng.uniform(-0.3, 0.3, nv), p), p).full()
-               for _ in range(SAMPLES)]
-    rows = independent_rows(samples[0])
+    samples = [
+        G(assemble(residual, rng.uniform(-0.3, 0.3, n_state), p), p).full() for _ in range(SAMPLES)
+    ]
+    rows = independent_rows(samples[0], first)
     for Gq in samples[1:]:
-        if np.linalg.matrix_rank(Gq, tol=RANK_TOL * max(1.0, float(np.abs(Gq).max()))) != len(rows):
+        tol = RANK_TOL * max(1.0, float(np.abs(Gq).max()))
+        if np.linalg.matrix_rank(Gq, tol=tol) != len(rows):
             raise ClosureError("the closure's rank differs between configurations")
-        if len(independent_rows(Gq[rows])) != len(rows):
-            raise ClosureError("the independent closure rows chosen at one configuration "
-                               "are dependent at another")
+        if np.linalg.matrix_rank(Gq[rows], tol=tol) != len(rows):
+            raise ClosureError(
+                "the independent closure rows chosen at one configuration are dependent at another"
+            )
     u, s, _ = np.linalg.svd(samples[0])
     rank = len(rows)
     stress = tuple(tuple(float(f"{v:.6g}") for v in u[:, k]) for k in range(rank, len(labels)))
-    return RankReport(len(labels), rank, tuple(rows),
-                      tuple(labels[i] for i in range(len(labels)) if i not in rows),
-                      stress, tuple(float(f"{v:.6g}") for v in s))
+    return RankReport(
+        len(labels),
+        rank,
+        tuple(rows),
+        tuple(labels[i] for i in range(len(labels)) if i not in rows),
+        stress,
+        tuple(float(f"{v:.6g}") for v in s),
+    )

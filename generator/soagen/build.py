@@ -14,9 +14,14 @@ from dataclasses import dataclass, field
 import casadi as ca
 
 from soagen import tree as td
-from soagen.algebra import Algebra, CasadiSX, Mat
+from soagen.algebra import Algebra, CasadiSX, Mat, pick
 from soagen.analysis import RankReport, closure_rank
-from soagen.constraints import closure_operators, constrained_forward_dynamics, grasp_wrenches
+from soagen.constraints import (
+    closure_operators,
+    constrained_forward_dynamics,
+    grasp_wrenches,
+    with_pseudo_locks,
+)
 from soagen.topology import Topology
 
 Progress = Callable[[str], None]
@@ -35,44 +40,67 @@ class SymbolicModel:
     p: Mat
     env: dict[str, object]
     tree: td.TreeOperators
+    q_tree: Mat
+    qd_tree: Mat
+    qdd_tree: Mat
     exprs: dict[str, Mat] = field(default_factory=dict)
 
 
+def tree_coordinates(alg: Algebra, topology: Topology, x: Mat) -> Mat:
+    """The tree's coordinates from state entries ``x``: pseudo joints held at zero."""
+    values: list[object] = [alg.constant(0.0)] * topology.nv
+    for i, k in enumerate(topology.state_dofs):
+        values[k] = x[i]
+    return alg.matrix([[v] for v in values])
+
+
 def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
-    """Symbols for q, qd, qdd, tau, p and the tree operators at that state."""
-    names = topology.dof_names
+    """Symbols for q, qd, qdd, tau, p and the tree operators at that state.
+
+    q, qd, qdd are the real joints' coordinates (``topology.state_names``); the tree is
+    built on the tree coordinates, where pseudo joints are held at zero.
+    """
+    names = topology.state_names
     q = alg.symbols("q", names)
     qd = alg.symbols("qd", [f"{n}_d" for n in names])
     qdd = alg.symbols("qdd", [f"{n}_dd" for n in names])
-    tau = alg.symbols("tau", [f"tau_{names[i]}" for i in topology.actuated_dofs])
+    tau = alg.symbols("tau", [f"tau_{topology.dof_names[i]}" for i in topology.actuated_dofs])
     p = alg.symbols("p", [par.name for par in topology.parameters])
     env = {par.name: p[i] for i, par in enumerate(topology.parameters)}
-    tree = td.tree_operators(alg, topology, q, qd, env)
-    return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree)
+    q_t, qd_t, qdd_t = (tree_coordinates(alg, topology, x) for x in (q, qd, qdd))
+    tree = td.tree_operators(alg, topology, q_t, qd_t, env)
+    return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
 
 
 def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> dict[str, Mat]:
-    """The tree-dynamics quantities of issue 2, as expressions of (q, qd, qdd, tau, p)."""
+    """The tree-dynamics quantities, as expressions of (q, qd, qdd, tau, p).
+
+    ``*_tree`` entries are over the tree coordinates (pseudo joints included); the others
+    over the real joints q.
+    """
     alg, t, tree = model.alg, model.topology, model.tree
     say = progress or (lambda _msg: None)
-    T = td.joint_forces(alg, t, model.q, model.qd, model.tau, model.env)
+    s = t.state_dofs
+    T = td.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env)
     say("mass matrix (composite bodies)")
-    out: dict[str, Mat] = {"T": T, "M": td.mass_matrix(alg, tree)}
+    M = td.mass_matrix(alg, tree)
     say("bias forces (recursive Newton-Euler)")
-    out["C"] = td.bias_forces(alg, tree)
+    C = td.bias_forces(alg, tree)
     say("forward dynamics (articulated body)")
-    out["qdd"] = td.forward_dynamics_aba(alg, tree, T)
+    out: dict[str, Mat] = {"T_tree": T, "qdd_tree": td.forward_dynamics_aba(alg, tree, T)}
+    out["qdd"] = pick(alg, out["qdd_tree"], rows=s)
+    out["M"], out["C"], out["T"] = pick(alg, M, s, s), pick(alg, C, s), pick(alg, T, s)
     say("inverse dynamics")
-    out["T_id"] = td.inverse_dynamics(alg, tree, model.qdd)
+    out["T_id"] = pick(alg, td.inverse_dynamics(alg, tree, model.qdd_tree), rows=s)
     say("tip Jacobians and kinematics")
-    out["J"] = td.tip_jacobian(alg, tree)
+    out["J"] = pick(alg, td.tip_jacobian(alg, tree), cols=s)
     out["V_tip"] = alg.vertcat([arm.V_tip for arm in tree.arms])
     out["p_links"] = alg.horzcat([op.p for arm in tree.arms for op in arm.links])
     out["R_links"] = alg.horzcat([op.R for arm in tree.arms for op in arm.links])
     out["p_tips"] = alg.horzcat([arm.p_tip for arm in tree.arms])
     out["R_tips"] = alg.horzcat([arm.R_tip for arm in tree.arms])
     out["E_kin"] = td.kinetic_energy(alg, tree)
-    out["E_pot"] = td.potential_energy(alg, t, tree, model.q, model.env)
+    out["E_pot"] = td.potential_energy(alg, t, tree, model.q_tree, model.env)
     model.exprs.update(out)
     return out
 
@@ -124,6 +152,14 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         _same("F_grasp"),
         "wrench [torque; force] each grasping tip applies to its load, world axes, at the "
         "tip point; one column per grasp in topology order; redundant rows carry none",
+        models="closed",
+    ),
+    FunctionSpec(
+        "pseudo_torques",
+        ("q", "qd", "tau", "p"),
+        _same("T_pseudo"),
+        "torque (force) each pseudo joint must carry to stay at zero: the internal torque "
+        "at that place (paper 000 eqs. 15-17)",
         models="closed",
     ),
     FunctionSpec(
@@ -210,13 +246,12 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
         "x": ca.vertcat(model.q, model.qd),
         "u": model.tau,
     }
-    report = None
-    if topology.loads:
-        report = _closed_chain_expressions(model, exprs, progress)
-    else:
+    closed = bool(topology.loads or topology.pseudo_dofs)
+    report = _closed_chain_expressions(model, exprs, progress) if closed else None
+    if not closed:
         exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
     exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
-    kind = "closed" if topology.loads else "tree"
+    kind = "closed" if closed else "tree"
     out: dict[str, ca.Function] = {}
     for spec in FUNCTION_SPECS:
         if spec.models not in ("all", kind):
@@ -236,24 +271,28 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
 def _closed_chain_expressions(
     model: SymbolicModel, exprs: dict[str, Mat], progress: Progress | None
 ) -> RankReport:
-    """Closure operators, their rank at consistent states, six-step dynamics, wrenches."""
+    """Closure and pseudo-joint rows and their rank; six-step dynamics; wrenches; torques."""
     alg, topology = model.alg, model.topology
     index = {arm.name: i for i, arm in enumerate(topology.arms)}
     if progress:
         progress("closure constraints")
     closure = closure_operators(alg, model.tree, model.env, index)
+    n_locks = len(topology.pseudo_dofs)
+    rows = with_pseudo_locks(alg, closure, topology.pseudo_dofs, topology.dof_names, topology.nv)
     residual = ca.Function("residual", [model.q, model.p], [closure.residual])
-    G = ca.Function("G", [model.q, model.p], [closure.G])
+    G = ca.Function("G", [model.q, model.p], [rows.G])
     defaults = [par.default for par in topology.parameters]
-    report = closure_rank(residual, G, topology.nv, closure.labels, defaults)
+    report = closure_rank(residual, G, len(topology.state_dofs), rows.labels, defaults, n_locks)
     if progress:
         progress(f"closure rank {report.rank} of {report.n_rows} rows; six-step dynamics")
     exprs["qdd_free"] = exprs["qdd"]
     qdd, lam = constrained_forward_dynamics(
-        alg, model.tree, exprs["T"], exprs["qdd_free"], closure, report.rows
+        alg, model.tree, exprs["T_tree"], exprs["qdd_tree"], rows, report.rows
     )
-    exprs["qdd"] = qdd
-    exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam)
+    exprs["qdd"] = pick(alg, qdd, rows=topology.state_dofs)
+    lam_closure = lam[n_locks:, :]
+    exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam_closure)
+    exprs["T_pseudo"] = -lam[:n_locks, :]
     exprs["closure_residual"] = closure.residual
-    exprs["closure_G"] = closure.G
+    exprs["closure_G"] = pick(alg, closure.G, cols=topology.state_dofs)
     return report

@@ -27,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, scalar
+from soagen.algebra import Algebra, Mat, Sym, pick, scalar
 from soagen.spatial import bias_force, cross, phi, phi_T_times, phi_times, spatial_inertia
 from soagen.tree import ArmOperators, TreeOperators, grasp_frame, inverse_mass_times, tip_jacobian
 
@@ -69,6 +69,9 @@ def closure_operators(
     """G, gamma and the position residual of every grasp after each load's first."""
     J_all = tip_jacobian(alg, tree)
     G_rows, gammas, residuals, labels = [], [], [], []
+    if not any(len(load.load.grasps) > 1 for load in tree.loads):
+        empty = alg.zeros(0, 1)
+        return ClosureOperators(alg.zeros(0, tree.nv), empty, empty, [])
     for load in tree.loads:
         c = load.carrier
         arm_1 = tree.arms[c]
@@ -101,9 +104,32 @@ def closure_operators(
     )
 
 
-def select_rows(alg: Algebra, X: Mat, rows: Sequence[int]) -> Mat:
-    """The rows ``rows`` of X, in that order."""
-    return alg.vertcat([X[r, :] for r in rows])
+def with_pseudo_locks(
+    alg: Algebra,
+    closure: ClosureOperators,
+    pseudo_dofs: Sequence[int],
+    names: Sequence[str],
+    nv: int,
+) -> ClosureOperators:
+    """Prepend one row e_k^T qdd = 0 per pseudo joint k: it is held at zero.
+
+    Eliminating these rows with their multipliers is the Schur complement of paper 000
+    (15)-(17): qdd = (d1 - d2 d4^-1 d3) T_bar, with the pseudo-joint torques
+    T_p = -d4^-1 d3 T_bar = -lambda_lock (the torque that holds each pseudo joint).
+    """
+    if not pseudo_dofs:
+        return closure
+    E = alg.zeros(len(pseudo_dofs), nv)
+    for i, k in enumerate(pseudo_dofs):
+        E[i, k] = 1
+    rows = [E] + ([closure.G] if closure.labels else [])
+    gam = [alg.zeros(len(pseudo_dofs), 1)] + ([closure.gamma] if closure.labels else [])
+    return ClosureOperators(
+        alg.vertcat(rows),
+        alg.vertcat(gam),
+        closure.residual,
+        [f"pseudo.{names[k]}" for k in pseudo_dofs] + closure.labels,
+    )
 
 
 def constrained_forward_dynamics(
@@ -118,8 +144,8 @@ def constrained_forward_dynamics(
 
     The redundant rows' multipliers are set to zero: they are indeterminate (self-stress).
     """
-    G = select_rows(alg, closure.G, rows)
-    alpha_f = G @ qdd_f + select_rows(alg, closure.gamma, rows)  # step 2
+    G = pick(alg, closure.G, rows=rows)
+    alpha_f = G @ qdd_f + pick(alg, closure.gamma, rows=rows)  # step 2
     Minv_GT = inverse_mass_times(alg, tree, G.T)
     Lambda = G @ Minv_GT  # step 3
     lam = alg.solve(Lambda, alpha_f)  # step 4

@@ -90,11 +90,33 @@ class Fixed(JointKind):
     """No motion: link k is welded to link k-1 at the joint frame."""
 
 
+class Pseudo(JointKind):
+    """A revolute or prismatic joint (``motion``) held at zero (paper 000 §III-B).
+
+    In the tree it moves like its ``motion``; its coordinate is fixed at zero and the
+    constraint stage solves the torque that holds it there (the internal torque).
+    """
+
+    @property
+    def model(self) -> JointKind:
+        return (Revolute if self.joint.motion == "revolute" else Prismatic)(self.joint)
+
+    def rotation(self, alg: Algebra, q: Mat) -> Mat:
+        return self.model.rotation(alg, q)
+
+    def translation(self, alg: Algebra, q: Mat) -> Mat:
+        return self.model.translation(alg, q)
+
+    def axes(self, alg: Algebra, q: Mat) -> tuple[Mat, Mat]:
+        return self.model.axes(alg, q)
+
+
 JOINT_KINDS: dict[str, type[JointKind]] = {
     "revolute": Revolute,
     "prismatic": Prismatic,
     "spherical": Spherical,
     "fixed": Fixed,
+    "pseudo": Pseudo,
 }
 
 

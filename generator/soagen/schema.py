@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-JOINT_TYPES: tuple[str, ...] = ("revolute", "prismatic", "spherical", "fixed")
+JOINT_TYPES: tuple[str, ...] = ("revolute", "prismatic", "spherical", "fixed", "pseudo")
 
 _NAME = {
     "type": "string",
@@ -64,6 +64,10 @@ _JOINT = {
             "minItems": 3,
             "maxItems": 3,
             "description": "joint axis in the joint frame (revolute, prismatic); normalised",
+        },
+        "motion": {
+            "enum": ["revolute", "prismatic"],
+            "description": "pseudo joints: the motion they stand for (default revolute)",
         },
         "sequence": {
             "type": "string",

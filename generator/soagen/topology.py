@@ -43,7 +43,13 @@ from soagen.schema import SCHEMA
 Vec3 = tuple[Scalar, Scalar, Scalar]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 DEFAULT_GRAVITY: Vec3 = (0.0, 0.0, -9.81)
-JOINT_DOF: dict[str, int] = {"revolute": 1, "prismatic": 1, "spherical": 3, "fixed": 0}
+JOINT_DOF: dict[str, int] = {
+    "revolute": 1,
+    "prismatic": 1,
+    "spherical": 3,
+    "fixed": 0,
+    "pseudo": 1,
+}
 MAX_NESTING = 16
 """Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
 MAX_VALUES = 100_000
@@ -111,7 +117,8 @@ class Joint:
     ``axis`` is a unit vector in the joint frame (revolute: rotation axis, prismatic:
     sliding direction). A spherical joint is three rotations about the joint-frame axes
     named by ``sequence`` (intrinsic, q1 about the first). ``stiffness``, ``rest`` and
-    ``damping`` hold one value per DOF.
+    ``damping`` hold one value per DOF. A pseudo joint (paper 000 §III-B) is a revolute
+    or prismatic (``motion``) joint held at zero: not a state, its torque an output.
     """
 
     name: str
@@ -123,6 +130,7 @@ class Joint:
     rest: tuple[Scalar, ...]
     damping: tuple[Scalar, ...]
     line: int | None
+    motion: str = "revolute"
 
     @property
     def nv(self) -> int:
@@ -258,6 +266,27 @@ class Topology:
     def dof_names(self) -> tuple[str, ...]:
         """Name of every entry of q, in order."""
         return tuple(n for joint in self.joints for n in joint.dof_names)
+
+    @property
+    def pseudo_dofs(self) -> tuple[int, ...]:
+        """Indices into the tree coordinates of the pseudo joints (held at zero)."""
+        out, k = [], 0
+        for joint in self.joints:
+            if joint.kind == "pseudo":
+                out.append(k)
+            k += joint.nv
+        return tuple(out)
+
+    @property
+    def state_dofs(self) -> tuple[int, ...]:
+        """Indices into the tree coordinates of the real joints: the entries of q."""
+        pseudo = set(self.pseudo_dofs)
+        return tuple(k for k in range(self.nv) if k not in pseudo)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the entries of q (real joints only)."""
+        return tuple(self.dof_names[k] for k in self.state_dofs)
 
     @property
     def actuated_dofs(self) -> tuple[int, ...]:
@@ -661,7 +690,7 @@ class _Builder:
         kind = spec["type"]
         nv = JOINT_DOF[kind]
         axis = (0.0, 0.0, 1.0)
-        if kind in ("revolute", "prismatic"):
+        if kind in ("revolute", "prismatic", "pseudo"):
             if "axis" not in spec:
                 raise self.doc.error(
                     path, f"{kind} joint without an axis", "add axis: [x, y, z] (joint frame)"
@@ -682,14 +711,19 @@ class _Builder:
                 f"sequence {sequence!r} repeats an axis in adjacent rotations",
                 "use three axes with no neighbours equal, e.g. zxy",
             )
-        if kind == "fixed":
+        if kind in ("fixed", "pseudo"):
             for key in ("actuated", "stiffness", "rest", "damping"):
                 if key in spec:
                     raise self.doc.error(
                         (*path, key),
-                        f"a fixed joint has no DOF for {key!r}",
+                        f"a {kind} joint has no {'DOF' if kind == 'fixed' else 'motion'} "
+                        f"for {key!r}",
                         f"remove {key}, or use a joint type with DOF",
                     )
+        if "motion" in spec and kind != "pseudo":
+            raise self.doc.error(
+                (*path, "motion"), f"a {kind} joint takes no motion", "remove the motion key"
+            )
         name_path = (*path, "name") if "name" in spec else (*path[:-1], "name")
         return Joint(
             name=spec.get("name", link_name),
@@ -701,6 +735,7 @@ class _Builder:
             rest=self.per_dof(spec.get("rest"), nv, (*path, "rest")),
             damping=self.per_dof(spec.get("damping"), nv, (*path, "damping")),
             line=self.doc.line(name_path),
+            motion=spec.get("motion", "revolute"),
         )
 
     def unit_axis(self, value: list[float], path: tuple[Any, ...]) -> tuple[float, float, float]:

@@ -212,4 +212,116 @@ def build_pin_reference(
     )
 
 
-__all__ = ["PinReference", "build_pin_reference"]
+@dataclass
+class PinClosedChain:
+    """A Pinocchio loop-closure model of a topology with loads.
+
+    ``reference`` is the tree with every load appended rigidly (a fixed placement) to the
+    body of its first grasp's arm tip; every further grasp is a ``CONTACT_6D`` rigid
+    constraint (``LOCAL``) between that grasp's tip frame (joint 1) and the grasp frame on
+    the load (joint 2). ``grasps[k]`` is the ``(load index, grasp index)`` of constraint k.
+    """
+
+    reference: PinReference
+    constraint_models: pin.StdVec_RigidConstraintModel
+    grasps: list[tuple[int, int]]
+    load_frames: list[int]
+    data: pin.Data = field(init=False)  # its own Data: never shared with pin.aba & co
+    constraint_datas: pin.StdVec_RigidConstraintData = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.reference.model.createData()
+        self.constraint_datas = pin.StdVec_RigidConstraintData()
+        for cm in self.constraint_models:
+            self.constraint_datas.append(cm.createData())
+        pin.initConstraintDynamics(
+            self.reference.model, self.data, self.constraint_models, self.constraint_datas
+        )
+
+    def forward_dynamics(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        tau: np.ndarray,
+        mu: float = 0.0,
+        max_iter: int = 1,
+        accuracy: float = 1e-12,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``pin.constraintDynamics`` with the joint forces ``T``: ``(qdd, wrenches)``.
+
+        ``wrenches[k]`` is constraint k's force in soagen's convention: ``[torque; force]``
+        (N m, N) at the tip point in world axes, applied by the tip to the load, i.e. minus
+        Pinocchio's ``lambda_c`` (the force on joint 1, ``[linear; angular]`` in LOCAL axes
+        of the tip frame), rotated to world axes.
+        """
+        model = self.reference.model
+        settings = pin.ProximalSettings(accuracy, mu, max_iter)
+        tau_j = self.reference.joint_forces(q, qd, tau)
+        ddq = pin.constraintDynamics(
+            model, self.data, q, qd, tau_j, self.constraint_models, self.constraint_datas, settings
+        ).copy()
+        lam = np.asarray(self.data.lambda_c, dtype=float).reshape(-1, 6)
+        pin.framesForwardKinematics(model, self.data, q)
+        wrenches = np.zeros_like(lam)
+        for k, cm in enumerate(self.constraint_models):
+            o_m = self.data.oMi[cm.joint1_id] * cm.joint1_placement
+            rot = o_m.rotation
+            wrenches[k, :3] = -rot @ lam[k, 3:]
+            wrenches[k, 3:] = -rot @ lam[k, :3]
+        return ddq, wrenches
+
+
+def build_pin_closed_chain(
+    topology: Topology, params: Mapping[str, float] | None = None
+) -> PinClosedChain:
+    """Pinocchio loop-closure model of ``topology`` (see :class:`PinClosedChain`)."""
+    env = {**topology.parameter_defaults, **(params or {})}
+    builder = _Builder(topology, env)
+    for arm in topology.arms:
+        builder.arm(arm.name, arm.base, arm.links, arm.tip)
+    model = builder.model
+    arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
+    constraints = pin.StdVec_RigidConstraintModel()
+    grasps: list[tuple[int, int]] = []
+    load_frames: list[int] = []
+    for l_index, load in enumerate(topology.loads):
+        first = load.grasps[0]
+        tip = model.frames[builder.tip_frames[arm_index[first.arm]]]
+        # load frame L in the tip body's joint frame: (joint <- T1) (T1 <- L)
+        placement_l = tip.placement * _se3(first.rpy, first.position, env).inverse()
+        mass, com = _f(load.mass, env), _vec(load.com, env)
+        inertia = np.array([[_f(v, env) for v in row] for row in load.inertia.rows()])
+        model.appendBodyToJoint(tip.parentJoint, pin.Inertia(mass, com, inertia), placement_l)
+        frame = pin.Frame(load.name, tip.parentJoint, placement_l, pin.FrameType.BODY)
+        load_frames.append(model.addFrame(frame))
+        if tip.parentJoint == 0:
+            builder.world_fixed_potential -= mass * float(builder.gravity @ placement_l.act(com))
+        for g_index, grasp in enumerate(load.grasps[1:], start=1):
+            other = model.frames[builder.tip_frames[arm_index[grasp.arm]]]
+            constraints.append(
+                pin.RigidConstraintModel(
+                    pin.ContactType.CONTACT_6D,
+                    model,
+                    other.parentJoint,
+                    other.placement,
+                    tip.parentJoint,
+                    placement_l * _se3(grasp.rpy, grasp.position, env),
+                    pin.ReferenceFrame.LOCAL,
+                )
+            )
+            grasps.append((l_index, g_index))
+    joints = topology.joints
+    reference = PinReference(
+        model=model,
+        tip_frames=builder.tip_frames,
+        link_frames=builder.link_frames,
+        stiffness=np.array([_f(v, env) for j in joints for v in j.stiffness]),
+        rest=np.array([_f(v, env) for j in joints for v in j.rest]),
+        damping=np.array([_f(v, env) for j in joints for v in j.damping]),
+        actuated=topology.actuated_dofs,
+        world_fixed_potential=builder.world_fixed_potential,
+    )
+    return PinClosedChain(reference, constraints, grasps, load_frames)
+
+
+__all__ = ["PinClosedChain", "PinReference", "build_pin_closed_chain", "build_pin_reference"]
