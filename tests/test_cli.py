@@ -19,7 +19,10 @@ def test_generate_writes_the_folder_and_reports(tmp_path: Path, capsys) -> None:
         == 0
     )
     captured = capsys.readouterr()
-    assert "wrote" in captured.out and "double_pendulum: 2 DOF" in captured.out
+    assert (
+        "wrote" in captured.out
+        and "double_pendulum: 2 joint DOF, 2 independent, 0 pseudo" in captured.out
+    )
     assert "mass matrix" in captured.err  # progress per stage
     assert (tmp_path / "dp" / "model.json").exists()
 

@@ -14,11 +14,18 @@ import casadi as ca
 import numpy as np
 
 SAMPLES = 4
-RANK_TOL = 1e-8
+RANK_TOL = 1e-9
+"""Singular values below RANK_TOL (relative to the largest entry of G) count as zero."""
+WELL_POSED = 1e-5
+"""Kept rows whose smallest singular value lies below this make the rank ambiguous."""
 
 
 class ClosureError(ValueError):
-    """The closure cannot be assembled, or its rank is not the same everywhere."""
+    """The closure cannot be assembled, or its rank is ill-defined; ``fix`` says what to do."""
+
+    def __init__(self, problem: str, fix: str) -> None:
+        super().__init__(problem)
+        self.fix = fix
 
 
 @dataclass(frozen=True)
@@ -44,7 +51,10 @@ def assemble(residual: ca.Function, q0: np.ndarray, p: list[float], iters: int =
             return q
         q = q - np.linalg.lstsq(jac(q, p).full(), r, rcond=None)[0]
     if np.abs(residual(q, p).full()).max() > 1e-9:
-        raise ClosureError("the closure could not be assembled from random joint positions")
+        raise ClosureError(
+            "the closure could not be assembled from joint positions near zero",
+            "place bases, links and grasps so that the loops close near q = 0",
+        )
     return q
 
 
@@ -100,10 +110,22 @@ def closure_rank(
     for Gq in samples[1:]:
         tol = RANK_TOL * max(1.0, float(np.abs(Gq).max()))
         if np.linalg.matrix_rank(Gq, tol=tol) != len(rows):
-            raise ClosureError("the closure's rank differs between configurations")
+            raise ClosureError(
+                "the closure's rank differs between consistent configurations",
+                "move the mechanism's rest pose away from singular configurations",
+            )
         if np.linalg.matrix_rank(Gq[rows], tol=tol) != len(rows):
             raise ClosureError(
                 "the independent closure rows chosen at one configuration are dependent at another"
+            )
+    for Gq in samples:
+        kept = np.linalg.svd(Gq[rows], compute_uv=False)
+        if kept.min() < WELL_POSED * max(1.0, float(np.abs(Gq).max())):
+            raise ClosureError(
+                f"the closure is singular or nearly so at consistent configurations (smallest "
+                f"singular value {kept.min():.1e} of the independent rows): the mechanism sits "
+                "at a bifurcation, or two arms can only make the same kind of motion",
+                "change the geometry or the axes of one arm, or the pseudo joints' axes",
             )
     u, s, _ = np.linalg.svd(samples[0])
     rank = len(rows)

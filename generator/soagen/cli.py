@@ -28,9 +28,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
     say = _progress(start) if not args.quiet else None
     if out is None:
         out = Path("generated") / load_topology(args.topology).name
-    topology = generate(args.topology, out, backend=args.backend, progress=say)
+    generate(args.topology, out, backend=args.backend, progress=say)
+    info = json.loads((out / "model.json").read_text(encoding="utf-8"))
+    dof = info["dof"]
     print(
-        f"wrote {out}/ ({topology.name}: {topology.nv} DOF) in {time.perf_counter() - start:.1f} s"
+        f"wrote {out}/ ({info['name']}: {dof['joints']} joint DOF, {dof['independent']} "
+        f"independent, {dof['pseudo']} pseudo) in {time.perf_counter() - start:.1f} s"
     )
     return 0
 
@@ -58,15 +61,69 @@ def info_table(topology: Topology) -> str:
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     summary = (
-        f"{topology.name}: {len(topology.arms)} arm(s), {topology.nv} joint DOF "
-        f"(all independent: no closed chains), {len(topology.actuated_dofs)} input(s), "
+        f"{topology.name}: {len(topology.arms)} arm(s), {len(topology.loads)} load(s), "
+        f"{topology.nv} joint DOF"
+        + ("" if topology.loads or topology.pseudo_dofs else " (all independent: a tree)")
+        + f", {len(topology.actuated_dofs)} input(s), "
         f"{len(topology.parameters)} parameter(s)"
     )
     return "\n".join([summary, "", *lines])
 
 
+def closure_summary(topology: Topology) -> str:
+    """Rank analysis of the closure rows, DOF counts, and kinematically deficient arms."""
+    from soagen.analysis import ClosureError
+    from soagen.build import build_model
+    from soagen.emit import dof_counts
+
+    try:
+        built = build_model(topology)
+    except ClosureError as exc:
+        raise TopologyError(topology.source, None, str(exc), exc.fix) from exc
+    report = built.closure
+    assert report is not None
+    dof = dof_counts(topology, report)
+    lines = [
+        f"closure: {report.n_rows} rows ({len(topology.pseudo_dofs)} pseudo-joint locks), "
+        f"rank {report.rank} at consistent configurations",
+        f"DOF: {dof['joints']} joints + {dof['pseudo']} pseudo; {dof['dependent']} dependent, "
+        f"{dof['independent']} independent",
+    ]
+    if report.redundant:
+        lines.append(
+            f"redundant rows (indeterminate forces, self-stress): {', '.join(report.redundant)}"
+        )
+    lines += deficient_arms(topology, built.functions["jacobian"])
+    return "\n".join(lines)
+
+
+def deficient_arms(topology: Topology, jacobian) -> list[str]:  # type: ignore[no-untyped-def]
+    """Arms whose tip cannot move in all six directions, with pseudo-joint suggestions."""
+    import numpy as np
+
+    p = [par.default for par in topology.parameters]
+    q = np.random.default_rng(0).uniform(-0.3, 0.3, len(topology.state_dofs))
+    J = jacobian(q, p).full()
+    out = []
+    for i, arm in enumerate(topology.arms):
+        rank = int(np.linalg.matrix_rank(J[6 * i : 6 * i + 6], tol=1e-9))
+        pseudo = sum(1 for link in arm.links if link.joint.kind == "pseudo")
+        if rank < 6:
+            have = f"; it has {pseudo}" if pseudo else ""
+            out.append(
+                f"arm {arm.name!r} is kinematically deficient (real joints' tip Jacobian rank "
+                f"{rank} < 6): the paper's per-arm method needs {6 - rank} pseudo joint(s) "
+                f"there{have} (type: pseudo); soagen's closure solve works without them"
+            )
+    return out
+
+
 def cmd_info(args: argparse.Namespace) -> int:
-    print(info_table(load_topology(args.topology)))
+    topology = load_topology(args.topology)
+    print(info_table(topology))
+    if topology.loads or topology.pseudo_dofs:
+        print()
+        print(closure_summary(topology))
     return 0
 
 

@@ -39,6 +39,20 @@ def render_template(name: str, **fields: Any) -> str:
     return env.get_template(name).render(**fields)
 
 
+def dof_counts(topology: Topology, closure: RankReport | None) -> dict[str, int]:
+    """Tree coordinates, real joints, pseudo joints, dependent and independent DOF."""
+    n_joints = len(topology.state_dofs)
+    locks = sum(1 for r in closure.rows if r < len(topology.pseudo_dofs)) if closure else 0
+    dependent = (closure.rank - locks) if closure else 0
+    return {
+        "total": topology.nv,
+        "joints": n_joints,
+        "pseudo": len(topology.pseudo_dofs),
+        "dependent": dependent,
+        "independent": n_joints - dependent,
+    }
+
+
 def closure_description(report: RankReport | None) -> dict[str, Any] | None:
     """model.json's account of the closure rows: rank, redundant rows, self-stress."""
     if report is None:
@@ -55,10 +69,11 @@ def closure_description(report: RankReport | None) -> dict[str, Any] | None:
 
 def model_description(topology: Topology, built: BuiltModel, backend: str) -> dict[str, Any]:
     """The content of model.json: names and sizes of every input and output, DOF counts."""
-    names = topology.dof_names
+    names = topology.state_names
+    all_names = topology.dof_names
     functions = built.functions
     specs = [spec for spec in FUNCTION_SPECS if spec.name in functions]
-    rank = built.closure.rank if built.closure else 0
+    dof = dof_counts(topology, built.closure)
     return {
         "closure": closure_description(built.closure),
         "name": topology.name,
@@ -67,12 +82,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
         "soagen_version": __version__,
         "casadi_version": ca.__version__,
         "topology": {"file": Path(topology.source).name, "sha256": topology.sha256},
-        "dof": {
-            "total": topology.nv,
-            "independent": topology.nv - rank,
-            "dependent": rank,
-            "pseudo": 0,
-        },
+        "dof": dof,
         "arms": [
             {"name": arm.name, "links": [lk.name for lk in arm.links], "dof": arm.nv}
             for arm in topology.arms
@@ -80,7 +90,8 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
         "names": {
             "q": list(names),
             "qd": [f"{n}_d" for n in names],
-            "tau": [f"tau_{names[i]}" for i in topology.actuated_dofs],
+            "tau": [f"tau_{all_names[i]}" for i in topology.actuated_dofs],
+            "pseudo": [all_names[i] for i in topology.pseudo_dofs],
             "p": [p.name for p in topology.parameters],
             "x": [*names, *(f"{n}_d" for n in names)],
         },
@@ -89,10 +100,10 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
             for p in topology.parameters
         },
         "sizes": {
-            "q": topology.nv,
+            "q": len(names),
             "tau": len(topology.actuated_dofs),
             "p": len(topology.parameters),
-            "x": 2 * topology.nv,
+            "x": 2 * len(names),
         },
         "functions": {
             spec.name: {

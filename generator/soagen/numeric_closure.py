@@ -199,7 +199,7 @@ class ClosedChainNumeric:
         arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
         self.grasps: list[_Grasp] = []
         self.loads: list[_Load] = []
-        for l_index, load in enumerate(getattr(topology, "loads", ())):
+        for l_index, load in enumerate(topology.loads):
             indices = []
             for grasp in load.grasps:
                 indices.append(len(self.grasps))

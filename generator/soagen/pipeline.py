@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from soagen.analysis import ClosureError
 from soagen.build import build_model
 from soagen.emit import replace_dir_atomically, write_model_files
 from soagen.equations import MAX_SYMPY_DOF, eom_files
@@ -19,6 +20,14 @@ def generate(
 ) -> Topology:
     """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically)."""
     topology = load_topology(topology_file)
+    if backend == "sympy" and (topology.loads or topology.pseudo_dofs):
+        raise TopologyError(
+            str(topology_file),
+            None,
+            "the SymPy back end writes the equations of trees only (this model has loads "
+            "or pseudo joints)",
+            "use --backend casadi",
+        )
     if backend == "sympy" and topology.nv > MAX_SYMPY_DOF:
         raise TopologyError(
             str(topology_file),
@@ -26,7 +35,10 @@ def generate(
             f"{topology.nv} DOF is too many for the SymPy back end (at most {MAX_SYMPY_DOF})",
             "use --backend casadi",
         )
-    built = build_model(topology, progress)
+    try:
+        built = build_model(topology, progress)
+    except ClosureError as exc:
+        raise TopologyError(str(topology_file), None, str(exc), exc.fix) from exc
     extra = eom_files(topology, progress) if backend == "sympy" else {}
     if progress:
         progress(f"writing {out_dir}")
