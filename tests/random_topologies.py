@@ -179,6 +179,7 @@ def random_state(
     topology: Topology, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Random ``(q, qd, tau)``; spherical middle angles stay away from singularities."""
+    topology = topology.pseudo_joints_welded()  # pseudo joints are no coordinates
     ranges = _angle_ranges(topology)
     q = np.array([rng.uniform(lo, hi) for lo, hi in ranges])
     qd = rng.normal(0.0, 1.0, topology.nv)

@@ -52,7 +52,7 @@ def test_sympy_backend_refuses_large_models(tmp_path: Path, capsys) -> None:  # 
 def test_info_table(capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["info", str(EXAMPLES / "seven_link_arm.yaml")]) == 0
     out = capsys.readouterr().out
-    assert "1 arm(s), 7 joint DOF" in out
+    assert "1 arm(s), 0 load(s), 7 joint DOF (all independent: a tree)" in out
     assert out.count("revolute") == 7
 
 

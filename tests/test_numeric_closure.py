@@ -490,19 +490,13 @@ EXAMPLES_WITH_LOADS = [
 @pytest.mark.parametrize("path", EXAMPLES_WITH_LOADS, ids=lambda p: p.stem)
 def test_examples_with_loads_match_pinocchio(path: Path) -> None:
     """Every example with loads (near its zero pose) against Pinocchio, mu = 1e-2."""
-    topology = load_topology(path)
-    kinds = {joint.kind for joint in topology.joints}
-    if not kinds <= {"revolute", "prismatic", "spherical", "fixed"}:
-        pytest.skip(f"joint kinds {sorted(kinds)} not modelled by soagen.numeric")
+    topology = load_topology(path)  # pseudo joints: both references weld them
     chain, ref = ClosedChainNumeric(topology), build_pin_closed_chain(topology)
     rng = np.random.default_rng(19)
     for _ in range(3):
-        try:
-            q, qd = chain.project_consistent(
-                0.05 * rng.normal(size=chain.nv), rng.normal(size=chain.nv)
-            )
-        except RuntimeError:
-            pytest.skip("the zero pose is not close to a closed pose")
+        q, qd = chain.project_consistent(
+            0.05 * rng.normal(size=chain.nv), rng.normal(size=chain.nv)
+        )
         tau = rng.normal(size=len(chain.tree.actuated))
         qdd, _, _ = chain.forward_dynamics(q, qd, tau)
         qdd_w, _, welded = chain.forward_dynamics_welded(q, qd, tau)

@@ -33,9 +33,9 @@ from soagen.topology import Topology, TopologyError, parse_topology
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = {p.name: p.read_text(encoding="utf-8") for p in sorted(ROOT.glob("examples/*.yaml"))}
 FUNCTIONS = (
-    "ode", "fd", "fd_composite", "id", "mass_matrix", "bias", "joint_forces", "jacobian",
-    "kinematics", "energy",
+    "ode", "fd", "id", "mass_matrix", "bias", "joint_forces", "jacobian", "kinematics", "energy",
 )  # fmt: skip
+"""Functions every model has (trees add fd_composite, closed chains their closure outputs)."""
 
 SPECIAL_VALUES: list[Any] = [
     None, True, False, 0, -1, 10**20, -(10**20), 10**400, 2**64,
@@ -314,10 +314,12 @@ def test_cli_generate_on_mutations(example: tuple[str, str]) -> None:
             prefix = expected.name
             assert {"model.json", "README.md", f"{prefix}.c", f"{prefix}.h"} <= files
             assert {f"{prefix}_{f}.casadi" for f in FUNCTIONS} <= files
+            assert {model["functions"][f]["file"] for f in model["functions"]} <= files
             assert [p.name for p in parent.iterdir()] == ["model"]
         else:
             assert status == 2, stderr.getvalue()
-            assert isinstance(expected, TopologyError)
+            closure_failed = isinstance(expected, Topology) and "closure" in stderr.getvalue()
+            assert isinstance(expected, TopologyError) or closure_failed, stderr.getvalue()
             lines = stderr.getvalue().splitlines()
             assert lines == [f"soagen: {expected}"], stderr.getvalue()
             assert "Traceback" not in stderr.getvalue()

@@ -214,6 +214,7 @@ class NumericModel:
     """
 
     def __init__(self, topology: Topology, params: Mapping[str, float] | None = None) -> None:
+        topology = topology.pseudo_joints_welded()  # pseudo joints are held at zero
         env = dict(topology.parameter_defaults)
         unknown = sorted(set(params or {}) - set(env))
         if unknown:

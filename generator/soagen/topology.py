@@ -20,7 +20,7 @@ import keyword
 import math
 import re
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -298,6 +298,30 @@ class Topology:
                 out.extend(range(k, k + joint.nv))
             k += joint.nv
         return tuple(out)
+
+    def pseudo_joints_welded(self) -> Topology:
+        """The same mechanism with every pseudo joint a fixed joint (they are held at zero).
+
+        Its coordinates are exactly q (the real joints); the numeric references use it.
+        """
+        if not self.pseudo_dofs:
+            return self
+        arms = tuple(
+            replace(
+                arm,
+                links=tuple(
+                    replace(
+                        link,
+                        joint=replace(link.joint, kind="fixed", stiffness=(), rest=(), damping=()),
+                    )
+                    if link.joint.kind == "pseudo"
+                    else link
+                    for link in arm.links
+                ),
+            )
+            for arm in self.arms
+        )
+        return replace(self, arms=arms)
 
     @property
     def parameter_defaults(self) -> dict[str, float]:

@@ -195,6 +195,7 @@ def build_pin_reference(
     topology: Topology, params: Mapping[str, float] | None = None
 ) -> PinReference:
     """Build the Pinocchio model of ``topology`` with parameter overrides ``params``."""
+    topology = topology.pseudo_joints_welded()  # pseudo joints are held at zero
     env = {**topology.parameter_defaults, **(params or {})}
     builder = _Builder(topology, env)
     for arm in topology.arms:
@@ -275,6 +276,7 @@ def build_pin_closed_chain(
     topology: Topology, params: Mapping[str, float] | None = None
 ) -> PinClosedChain:
     """Pinocchio loop-closure model of ``topology`` (see :class:`PinClosedChain`)."""
+    topology = topology.pseudo_joints_welded()  # pseudo joints are held at zero
     env = {**topology.parameter_defaults, **(params or {})}
     builder = _Builder(topology, env)
     for arm in topology.arms:
