@@ -5,8 +5,8 @@ the CasADi algebra) against soagen.numeric_closure (a dense KKT / least-squares 
 all joints with the load as a free body, independent numpy code) and against Pinocchio's
 loop-closure dynamics, at random consistent states made by the reference's own Newton
 projection. Reached (10 states each): qdd <= 3.7e-13 relative (tolerance 1e-9), grasp
-wrenches <= 8.7e-14 (tolerance 1e-8), pseudo-joint torques against inverse dynamics of the numeric tree with
-the pseudo joints released, 1e-9.
+wrenches <= 8.7e-14 (tolerance 1e-8); pseudo-joint torques against inverse dynamics of
+the numeric tree with the pseudo joints released, 1e-9.
 """
 
 from __future__ import annotations
