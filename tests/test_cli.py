@@ -78,3 +78,17 @@ def test_console_script_exit_status(tmp_path: Path) -> None:
     assert run.stderr.startswith(f"soagen: {bad}:5: negative mass")
     assert "Traceback" not in run.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_validate_passes_on_a_closed_chain_and_fails_past_tolerance(capsys) -> None:  # type: ignore[no-untyped-def]
+    args = ["validate", str(EXAMPLES / "five_bar.yaml"), "--states", "3", "--duration", "0.1"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "qdd" in out and "grasp forces" in out and "PASS" in out
+    assert main([*args, "--tol", "1e-30"]) == 1  # no real comparison is exact to 1e-30
+    assert "FAIL" in capsys.readouterr().out
+
+
+def test_validate_tree(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["validate", str(EXAMPLES / "double_pendulum.yaml"), "--states", "3"]) == 0
+    assert "PASS" in capsys.readouterr().out

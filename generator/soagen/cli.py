@@ -127,6 +127,28 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    from soagen.analysis import ClosureError
+    from soagen.build import build_model
+    from soagen.validate import validate
+
+    topology = load_topology(args.topology)
+    try:
+        built = build_model(topology)
+    except ClosureError as exc:
+        raise TopologyError(topology.source, None, str(exc), exc.fix) from exc
+    result = validate(topology, built, states=args.states, duration=args.duration)
+    reference = "soagen.numeric_closure (KKT)" if topology.loads else "soagen.numeric"
+    print(
+        f"{topology.name}: generated model vs {reference}, {args.states} random consistent "
+        f"states and a {args.duration} s trajectory"
+    )
+    print(result.table(args.tol))
+    worst = result.worst()
+    print(f"largest relative difference {worst:.2e}: {'PASS' if worst <= args.tol else 'FAIL'}")
+    return 0 if worst <= args.tol else 1
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     print(json.dumps(SCHEMA, indent=2, sort_keys=True))
     return 0
@@ -153,6 +175,14 @@ def parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="print a table of arms, joints and DOF")
     i.add_argument("topology")
     i.set_defaults(run=cmd_info)
+    v = sub.add_parser(
+        "validate", help="compare the generated model with an independent numerical solution"
+    )
+    v.add_argument("topology")
+    v.add_argument("--states", type=int, default=20, help="random consistent states")
+    v.add_argument("--duration", type=float, default=0.5, help="trajectory length (s)")
+    v.add_argument("--tol", type=float, default=1e-8, help="largest relative difference")
+    v.set_defaults(run=cmd_validate)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
     s.set_defaults(run=cmd_schema)
     return ap
