@@ -4,6 +4,7 @@
 # of full rank, 3 DOF (heave, roll, pitch).
 name: three_leg_platform
 description: 3-RPS parallel platform, three legs holding one platform
+independent: [a_upper, b_upper, c_upper]   # the actuated leg lengths
 parameters:
   m_platform: {value: 3.0, unit: kg}
 arms:

@@ -187,3 +187,19 @@ def test_closure_acceleration_is_satisfied() -> None:
 def test_examples_list_is_complete() -> None:
     with_loads = {p.stem for p in Path(EXAMPLES).glob("*.yaml") if "loads:" in p.read_text()}
     assert with_loads == set(CLOSED)
+
+
+def test_docs_closed_chain_examples_build() -> None:
+    """Every docs/topology.md example with loads or pseudo joints assembles and builds."""
+    import re
+
+    from soagen.topology import parse_topology
+
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "topology.md").read_text()
+    built = 0
+    for block in re.findall(r"```yaml\n(.*?)```", docs, re.S):
+        topology = parse_topology(block, "docs.yaml")
+        if topology.loads or topology.pseudo_dofs:
+            assert build_model(topology).closure is not None
+            built += 1
+    assert built == 3

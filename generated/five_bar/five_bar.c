@@ -34,6 +34,8 @@ extern "C" {
 #define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -49,6 +51,8 @@ extern "C" {
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
+#define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -90,16 +94,18 @@ static const casadi_int casadi_s1[3] = {2, 1, 1};
 static const casadi_int casadi_s2[3] = {0, 1, 1};
 static const casadi_int casadi_s3[3] = {5, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 2, 1};
-static const casadi_int casadi_s5[3] = {6, 1, 1};
-static const casadi_int casadi_s6[3] = {6, 5, 1};
-static const casadi_int casadi_s7[3] = {5, 5, 1};
-static const casadi_int casadi_s8[3] = {12, 5, 1};
-static const casadi_int casadi_s9[3] = {3, 5, 1};
-static const casadi_int casadi_s10[3] = {3, 15, 1};
-static const casadi_int casadi_s11[3] = {3, 2, 1};
-static const casadi_int casadi_s12[3] = {3, 6, 1};
-static const casadi_int casadi_s13[3] = {12, 1, 1};
-static const casadi_int casadi_s14[3] = {1, 1, 1};
+static const casadi_int casadi_s5[3] = {7, 1, 1};
+static const casadi_int casadi_s6[3] = {5, 2, 1};
+static const casadi_int casadi_s7[3] = {6, 1, 1};
+static const casadi_int casadi_s8[3] = {6, 5, 1};
+static const casadi_int casadi_s9[3] = {5, 5, 1};
+static const casadi_int casadi_s10[3] = {12, 5, 1};
+static const casadi_int casadi_s11[3] = {3, 5, 1};
+static const casadi_int casadi_s12[3] = {3, 15, 1};
+static const casadi_int casadi_s13[3] = {3, 2, 1};
+static const casadi_int casadi_s14[3] = {3, 6, 1};
+static const casadi_int casadi_s15[3] = {12, 1, 1};
+static const casadi_int casadi_s16[3] = {1, 1, 1};
 
 /* five_bar_ode:(x[10],u[2],p[0])->(xdot[10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2646,8 +2652,948 @@ CASADI_SYMBOL_EXPORT int five_bar_pseudo_torques_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* five_bar_closure:(q[5],p[0])->(residual[6],G[6x5]) */
+/* five_bar_ode_ind:(x_ind[7],u[2],p[0])->(xdot[7]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
+  a00=1.;
+  a01=4.0000000000000002e-01;
+  a02=2.9999999999999999e-01;
+  a03=2.6295173039705111e-01;
+  a04=arg[0]? arg[0][2] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=-9.6480899015359334e-01;
+  a04=sin(a04);
+  a08=(a07*a04);
+  a06=(a06+a08);
+  a08=(a02*a06);
+  a09=(a01+a08);
+  a10=1.1111142163032059e-01;
+  a11=(a10*a06);
+  a12=9.9380795528275434e-01;
+  a07=(a07*a05);
+  a13=(a03*a04);
+  a07=(a07-a13);
+  a13=(a12*a07);
+  a11=(a11+a13);
+  a13=arg[0]? arg[0][3] : 0;
+  a14=cos(a13);
+  a11=(a11*a14);
+  a15=-9.9380795528275434e-01;
+  a16=(a15*a06);
+  a07=(a10*a07);
+  a16=(a16+a07);
+  a13=sin(a13);
+  a16=(a16*a13);
+  a11=(a11+a16);
+  a16=(a02*a11);
+  a07=(a09+a16);
+  a17=(a07-a01);
+  a18=(a17-a07);
+  a19=-2.6295109980768649e-01;
+  a20=arg[0]? arg[0][0] : 0;
+  a21=cos(a20);
+  a22=(a19*a21);
+  a23=-9.6480916201595435e-01;
+  a20=sin(a20);
+  a24=(a23*a20);
+  a22=(a22+a24);
+  a24=(a02*a22);
+  a25=(a10*a22);
+  a23=(a23*a21);
+  a26=(a19*a20);
+  a23=(a23-a26);
+  a26=(a15*a23);
+  a25=(a25+a26);
+  a26=arg[0]? arg[0][1] : 0;
+  a27=cos(a26);
+  a25=(a25*a27);
+  a28=(a12*a22);
+  a23=(a10*a23);
+  a28=(a28+a23);
+  a26=sin(a26);
+  a28=(a28*a26);
+  a25=(a25+a28);
+  a28=(a02*a25);
+  a23=(a24+a28);
+  a23=(a07-a23);
+  a23=(a23+a28);
+  a29=(a07-a23);
+  a30=9.6480899015359334e-01;
+  a31=(a30*a05);
+  a32=(a03*a04);
+  a31=(a31+a32);
+  a32=(a02*a31);
+  a33=(a10*a31);
+  a03=(a03*a05);
+  a30=(a30*a04);
+  a03=(a03-a30);
+  a30=(a12*a03);
+  a33=(a33+a30);
+  a33=(a33*a14);
+  a14=(a15*a31);
+  a03=(a10*a03);
+  a14=(a14+a03);
+  a14=(a14*a13);
+  a33=(a33+a14);
+  a14=(a02*a33);
+  a13=(a32+a14);
+  a03=9.6480916201595435e-01;
+  a30=(a03*a21);
+  a04=(a19*a20);
+  a30=(a30+a04);
+  a04=(a02*a30);
+  a05=(a10*a30);
+  a19=(a19*a21);
+  a03=(a03*a20);
+  a19=(a19-a03);
+  a15=(a15*a19);
+  a05=(a05+a15);
+  a05=(a05*a27);
+  a12=(a12*a30);
+  a10=(a10*a19);
+  a12=(a12+a10);
+  a12=(a12*a26);
+  a05=(a05+a12);
+  a02=(a02*a05);
+  a12=(a04+a02);
+  a12=(a13-a12);
+  a12=(a12+a02);
+  a26=(a12-a13);
+  a29=(a29/a26);
+  a10=(a29*a32);
+  a09=(a09+a10);
+  a10=(a18/a09);
+  a10=(a00+a10);
+  a19=-1.;
+  a27=(a19/a26);
+  a15=(a32/a09);
+  a03=(a15*a18);
+  a20=(a27*a03);
+  a10=(a10-a20);
+  a20=arg[0]? arg[0][5] : 0;
+  a21=(a10*a20);
+  a29=(a29*a13);
+  a29=(a07+a29);
+  a34=(a29/a09);
+  a00=(a00-a34);
+  a15=(a15*a29);
+  a15=(a13-a15);
+  a27=(a27*a15);
+  a00=(a00-a27);
+  a27=arg[0]? arg[0][6] : 0;
+  a34=(a00*a27);
+  a21=(a21+a34);
+  if (res[0]!=0) res[0][0]=a21;
+  a03=(a03/a26);
+  a21=(a03*a20);
+  a15=(a15/a26);
+  a26=(a15*a27);
+  a21=(a21+a26);
+  a21=(-a21);
+  if (res[0]!=0) res[0][1]=a21;
+  if (res[0]!=0) res[0][2]=a20;
+  a18=(a18/a09);
+  a21=(a18*a20);
+  a29=(a29/a09);
+  a09=(a29*a27);
+  a21=(a21-a09);
+  if (res[0]!=0) res[0][3]=a21;
+  if (res[0]!=0) res[0][4]=a27;
+  a21=arg[1]? arg[1][1] : 0;
+  a09=5.0000000000000003e-02;
+  a18=(a18*a20);
+  a29=(a29*a27);
+  a18=(a18-a29);
+  a18=(a20+a18);
+  a29=(a18*a16);
+  a29=(a18*a29);
+  a26=(a09*a29);
+  a34=1.4999999999999999e-01;
+  a35=(a34*a11);
+  a36=(a18*a35);
+  a36=(a18*a36);
+  a36=(a01*a36);
+  a36=(a26+a36);
+  a37=4.5000000000000001e-01;
+  a38=(a20*a08);
+  a38=(a20*a38);
+  a39=(a37*a38);
+  a36=(a36+a39);
+  a39=-5.9999999999999998e-02;
+  a40=(a39*a33);
+  a41=1.4999999999999999e-02;
+  a42=(a41*a33);
+  a42=(a40-a42);
+  a43=3.0000000000000001e-03;
+  a44=(a34*a33);
+  a45=casadi_sq(a44);
+  a35=casadi_sq(a35);
+  a45=(a45+a35);
+  a45=(a01*a45);
+  a45=(a43+a45);
+  a35=(a41*a33);
+  a46=(a35*a14);
+  a47=(a41*a11);
+  a48=(a47*a16);
+  a46=(a46+a48);
+  a46=(a45+a46);
+  a48=(a42/a46);
+  a26=(a14*a26);
+  a49=(a18*a14);
+  a49=(a18*a49);
+  a09=(a09*a49);
+  a50=(a16*a09);
+  a26=(a26-a50);
+  a50=5.9999999999999998e-02;
+  a51=(a50*a33);
+  a35=(a51+a35);
+  a52=(a35*a38);
+  a53=(a50*a11);
+  a47=(a53+a47);
+  a54=(a20*a32);
+  a54=(a20*a54);
+  a55=(a47*a54);
+  a52=(a52-a55);
+  a26=(a26+a52);
+  a52=(a48*a26);
+  a36=(a36+a52);
+  a36=(a32*a36);
+  a44=(a18*a44);
+  a44=(a18*a44);
+  a44=(a01*a44);
+  a09=(a09+a44);
+  a44=(a37*a54);
+  a09=(a09+a44);
+  a44=(a41*a11);
+  a52=(a39*a11);
+  a44=(a44-a52);
+  a55=(a44/a46);
+  a56=(a55*a26);
+  a09=(a09+a56);
+  a09=(a08*a09);
+  a36=(a36-a09);
+  a21=(a21-a36);
+  a36=4.4999999999999997e-03;
+  a09=5.9999999999999998e-01;
+  a31=(a34*a31);
+  a31=casadi_sq(a31);
+  a56=(a34*a06);
+  a56=casadi_sq(a56);
+  a31=(a31+a56);
+  a31=(a09*a31);
+  a31=(a36+a31);
+  a35=(a35+a42);
+  a56=(a48*a42);
+  a56=(a37-a56);
+  a56=(a32*a56);
+  a35=(a35+a56);
+  a42=(a55*a42);
+  a56=(a08*a42);
+  a35=(a35+a56);
+  a35=(a35*a32);
+  a47=(a47-a44);
+  a56=(a48*a44);
+  a56=(a32*a56);
+  a47=(a47+a56);
+  a44=(a55*a44);
+  a44=(a37-a44);
+  a56=(a08*a44);
+  a47=(a47+a56);
+  a47=(a47*a08);
+  a35=(a35+a47);
+  a35=(a31+a35);
+  a21=(a21/a35);
+  a47=9.8100000000000005e+00;
+  a42=(a42*a32);
+  a44=(a44*a08);
+  a42=(a42+a44);
+  a44=-8.9999999999999997e-02;
+  a06=(a44*a06);
+  a42=(a42-a06);
+  a42=(a42/a35);
+  a42=(a47*a42);
+  a21=(a21-a42);
+  a42=(a41*a33);
+  a40=(a40-a42);
+  a33=(a41*a33);
+  a42=(a33*a14);
+  a35=(a41*a11);
+  a06=(a35*a16);
+  a42=(a42+a06);
+  a45=(a45+a42);
+  a42=(a40/a45);
+  a06=(a42*a16);
+  a06=(a32*a06);
+  a06=(a16-a06);
+  a41=(a41*a11);
+  a41=(a41-a52);
+  a52=(a41/a45);
+  a11=(a52*a16);
+  a11=(a08*a11);
+  a06=(a06+a11);
+  a06=(a17-a06);
+  a51=(a51+a33);
+  a51=(a51+a40);
+  a33=(a42*a40);
+  a33=(a37-a33);
+  a33=(a32*a33);
+  a51=(a51+a33);
+  a40=(a52*a40);
+  a40=(a08*a40);
+  a51=(a51+a40);
+  a51=(a51*a32);
+  a53=(a53+a35);
+  a53=(a53-a41);
+  a35=(a42*a41);
+  a35=(a32*a35);
+  a53=(a53+a35);
+  a41=(a52*a41);
+  a37=(a37-a41);
+  a37=(a08*a37);
+  a53=(a53+a37);
+  a53=(a53*a08);
+  a51=(a51+a53);
+  a31=(a31+a51);
+  a06=(a06/a31);
+  a51=(a50*a05);
+  a10=(a10*a20);
+  a00=(a00*a27);
+  a10=(a10+a00);
+  a00=(a10*a24);
+  a00=(a10*a00);
+  a53=(a51*a00);
+  a50=(a50*a25);
+  a37=(a10*a04);
+  a37=(a10*a37);
+  a41=(a50*a37);
+  a53=(a53-a41);
+  a41=(a34*a05);
+  a35=casadi_sq(a41);
+  a40=(a34*a25);
+  a33=casadi_sq(a40);
+  a35=(a35+a33);
+  a35=(a01*a35);
+  a43=(a43+a35);
+  a35=(a53/a43);
+  a33=arg[1]? arg[1][0] : 0;
+  a25=(a39*a25);
+  a11=(a25/a43);
+  a56=(a11*a53);
+  a03=(a03*a20);
+  a15=(a15*a27);
+  a03=(a03+a15);
+  a03=(a10-a03);
+  a41=(a03*a41);
+  a41=(a03*a41);
+  a41=(a01*a41);
+  a15=(a01*a37);
+  a41=(a41+a15);
+  a56=(a56-a41);
+  a56=(a24*a56);
+  a40=(a03*a40);
+  a40=(a03*a40);
+  a40=(a01*a40);
+  a41=(a01*a00);
+  a40=(a40+a41);
+  a39=(a39*a05);
+  a05=(a39/a43);
+  a53=(a05*a53);
+  a40=(a40+a53);
+  a40=(a04*a40);
+  a56=(a56+a40);
+  a33=(a33-a56);
+  a30=(a34*a30);
+  a30=casadi_sq(a30);
+  a34=(a34*a22);
+  a34=casadi_sq(a34);
+  a30=(a30+a34);
+  a09=(a09*a30);
+  a36=(a36+a09);
+  a09=(a50+a25);
+  a30=(a05*a25);
+  a30=(a04*a30);
+  a09=(a09-a30);
+  a30=(a11*a25);
+  a30=(a01-a30);
+  a34=(a24*a30);
+  a09=(a09+a34);
+  a09=(a09*a24);
+  a34=(a11*a39);
+  a56=(a24*a34);
+  a40=(a51+a39);
+  a53=(a05*a39);
+  a53=(a01-a53);
+  a53=(a04*a53);
+  a40=(a40+a53);
+  a56=(a56-a40);
+  a56=(a56*a04);
+  a09=(a09-a56);
+  a09=(a36+a09);
+  a33=(a33/a09);
+  a30=(a30*a24);
+  a34=(a34*a04);
+  a30=(a30-a34);
+  a44=(a44*a22);
+  a30=(a30-a44);
+  a30=(a30/a09);
+  a30=(a47*a30);
+  a33=(a33-a30);
+  a30=(a33*a04);
+  a05=(a05*a30);
+  a05=(a33-a05);
+  a30=(a33*a24);
+  a30=(a47+a30);
+  a11=(a11*a30);
+  a05=(a05-a11);
+  a35=(a35+a05);
+  a05=(a23*a35);
+  a11=(a07*a33);
+  a05=(a05-a11);
+  a11=(a17*a21);
+  a05=(a05+a11);
+  a26=(a26/a46);
+  a46=(a21*a32);
+  a48=(a48*a46);
+  a48=(a21-a48);
+  a46=(a21*a08);
+  a47=(a47+a46);
+  a55=(a55*a47);
+  a48=(a48+a55);
+  a26=(a26+a48);
+  a48=(a16*a26);
+  a05=(a05-a48);
+  a48=(a03*a02);
+  a48=(a03*a48);
+  a37=(a37+a48);
+  a54=(a54+a49);
+  a37=(a37-a54);
+  a54=(a10*a04);
+  a02=(a03*a02);
+  a54=(a54+a02);
+  a02=(a20*a32);
+  a49=(a18*a14);
+  a02=(a02+a49);
+  a54=(a54-a02);
+  a54=(a03*a54);
+  a37=(a37-a54);
+  a05=(a05+a37);
+  a37=(a39/a43);
+  a54=(a04*a37);
+  a54=(a19+a54);
+  a02=(a25/a43);
+  a49=(a24*a02);
+  a54=(a54+a49);
+  a54=(a19-a54);
+  a50=(a50+a25);
+  a49=(a37*a25);
+  a49=(a04*a49);
+  a50=(a50-a49);
+  a25=(a02*a25);
+  a25=(a01-a25);
+  a25=(a24*a25);
+  a50=(a50+a25);
+  a50=(a50*a24);
+  a25=(a02*a39);
+  a25=(a24*a25);
+  a51=(a51+a39);
+  a39=(a37*a39);
+  a01=(a01-a39);
+  a01=(a04*a01);
+  a51=(a51+a01);
+  a25=(a25-a51);
+  a25=(a25*a04);
+  a50=(a50-a25);
+  a36=(a36+a50);
+  a54=(a54/a36);
+  a50=(a07*a54);
+  a19=(a19/a43);
+  a25=(a04*a54);
+  a25=(a37*a25);
+  a25=(a54-a25);
+  a51=(a24*a54);
+  a51=(a02*a51);
+  a25=(a25-a51);
+  a19=(a19-a25);
+  a25=(a23*a19);
+  a50=(a50+a25);
+  a25=9.9999999999999985e+04;
+  a51=(a54+a19);
+  a51=(a25-a51);
+  a50=(a50/a51);
+  a01=(a35-a33);
+  a01=(a01+a21);
+  a01=(a01-a26);
+  a39=(a21-a26);
+  a01=(a01-a39);
+  a49=(a50*a01);
+  a05=(a05+a49);
+  a49=(a42*a14);
+  a49=(a32*a49);
+  a49=(a49-a14);
+  a48=(a52*a14);
+  a48=(a08*a48);
+  a49=(a49-a48);
+  a49=(a13+a49);
+  a49=(a49/a31);
+  a31=(a14/a45);
+  a48=(a32*a49);
+  a48=(a42*a48);
+  a48=(a48-a49);
+  a55=(a08*a49);
+  a55=(a52*a55);
+  a48=(a48-a55);
+  a31=(a31+a48);
+  a48=(a49+a31);
+  a55=(a37*a12);
+  a55=(a04*a55);
+  a55=(a12-a55);
+  a47=(a02*a12);
+  a47=(a24*a47);
+  a55=(a55-a47);
+  a55=(a13-a55);
+  a55=(a55/a36);
+  a47=(a12/a43);
+  a46=(a04*a55);
+  a46=(a37*a46);
+  a46=(a55-a46);
+  a11=(a24*a55);
+  a11=(a02*a11);
+  a46=(a46-a11);
+  a47=(a47-a46);
+  a46=(a55+a47);
+  a46=(a46+a49);
+  a46=(a46+a31);
+  a46=(a48-a46);
+  a11=(a50*a46);
+  a30=(a07*a55);
+  a09=(a23*a47);
+  a30=(a30+a09);
+  a09=(a17*a49);
+  a30=(a30+a09);
+  a09=(a16*a31);
+  a30=(a30+a09);
+  a11=(a11-a30);
+  a55=(a13*a55);
+  a47=(a12*a47);
+  a55=(a55+a47);
+  a47=(a13*a49);
+  a55=(a55+a47);
+  a31=(a14*a31);
+  a55=(a55+a31);
+  a54=(a13*a54);
+  a19=(a12*a19);
+  a54=(a54+a19);
+  a54=(a54/a51);
+  a19=(a54*a46);
+  a55=(a55-a19);
+  a11=(a11/a55);
+  a33=(a13*a33);
+  a35=(a12*a35);
+  a33=(a33-a35);
+  a35=(a13*a21);
+  a33=(a33-a35);
+  a26=(a14*a26);
+  a33=(a33+a26);
+  a26=(a03*a28);
+  a26=(a03*a26);
+  a00=(a00+a26);
+  a38=(a38+a29);
+  a00=(a00-a38);
+  a20=(a20*a08);
+  a18=(a18*a16);
+  a20=(a20+a18);
+  a10=(a10*a24);
+  a28=(a03*a28);
+  a10=(a10+a28);
+  a20=(a20-a10);
+  a03=(a03*a20);
+  a00=(a00+a03);
+  a33=(a33+a00);
+  a00=(a54*a01);
+  a33=(a33-a00);
+  a00=(a11*a33);
+  a05=(a05-a00);
+  a00=(a37*a23);
+  a00=(a04*a00);
+  a00=(a00-a23);
+  a03=(a02*a23);
+  a03=(a24*a03);
+  a00=(a00+a03);
+  a00=(a07+a00);
+  a00=(a00/a36);
+  a07=(a07*a00);
+  a43=(a23/a43);
+  a04=(a04*a00);
+  a37=(a37*a04);
+  a37=(a37-a00);
+  a24=(a24*a00);
+  a02=(a02*a24);
+  a37=(a37+a02);
+  a43=(a43+a37);
+  a23=(a23*a43);
+  a07=(a07+a23);
+  a17=(a17*a06);
+  a07=(a07+a17);
+  a45=(a16/a45);
+  a32=(a32*a06);
+  a42=(a42*a32);
+  a42=(a06-a42);
+  a08=(a08*a06);
+  a52=(a52*a08);
+  a42=(a42+a52);
+  a45=(a45-a42);
+  a16=(a16*a45);
+  a07=(a07+a16);
+  a16=(a00+a43);
+  a16=(a16+a06);
+  a16=(a16+a45);
+  a42=(a06+a45);
+  a16=(a16-a42);
+  a50=(a50*a16);
+  a07=(a07+a50);
+  a00=(a13*a00);
+  a12=(a12*a43);
+  a00=(a00+a12);
+  a13=(a13*a06);
+  a00=(a00+a13);
+  a14=(a14*a45);
+  a00=(a00+a14);
+  a54=(a54*a16);
+  a00=(a00+a54);
+  a11=(a11*a00);
+  a07=(a07+a11);
+  a11=(a05/a07);
+  a06=(a06*a11);
+  a00=(a00/a07);
+  a00=(a00*a05);
+  a33=(a33+a00);
+  a00=(a33/a55);
+  a49=(a49*a00);
+  a06=(a06-a49);
+  a21=(a21-a06);
+  if (res[0]!=0) res[0][5]=a21;
+  a16=(a16/a07);
+  a16=(a16*a05);
+  a01=(a01-a16);
+  a46=(a46/a55);
+  a46=(a46*a33);
+  a01=(a01-a46);
+  a01=(a01/a51);
+  a25=(a25*a01);
+  a48=(a48*a00);
+  a25=(a25+a48);
+  a42=(a42*a11);
+  a25=(a25-a42);
+  a39=(a39+a25);
+  a39=(-a39);
+  if (res[0]!=0) res[0][6]=a39;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_ind_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_ind_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_ind_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_ind_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_ind_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real five_bar_ode_ind_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_ode_ind_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x_ind";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_ode_ind_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_ind_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_ind_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* five_bar_velocity_map:(q[5],p[0])->(N[5x2]) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  a00=1.;
+  a01=4.0000000000000002e-01;
+  a02=2.9999999999999999e-01;
+  a03=2.6295173039705111e-01;
+  a04=arg[0]? arg[0][2] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=-9.6480899015359334e-01;
+  a04=sin(a04);
+  a08=(a07*a04);
+  a06=(a06+a08);
+  a08=(a02*a06);
+  a08=(a01+a08);
+  a09=1.1111142163032059e-01;
+  a10=(a09*a06);
+  a11=9.9380795528275434e-01;
+  a07=(a07*a05);
+  a12=(a03*a04);
+  a07=(a07-a12);
+  a12=(a11*a07);
+  a10=(a10+a12);
+  a12=arg[0]? arg[0][3] : 0;
+  a13=cos(a12);
+  a10=(a10*a13);
+  a14=-9.9380795528275434e-01;
+  a06=(a14*a06);
+  a07=(a09*a07);
+  a06=(a06+a07);
+  a12=sin(a12);
+  a06=(a06*a12);
+  a10=(a10+a06);
+  a10=(a02*a10);
+  a10=(a08+a10);
+  a01=(a10-a01);
+  a01=(a01-a10);
+  a06=-2.6295109980768649e-01;
+  a07=arg[0]? arg[0][0] : 0;
+  a15=cos(a07);
+  a16=(a06*a15);
+  a17=-9.6480916201595435e-01;
+  a07=sin(a07);
+  a18=(a17*a07);
+  a16=(a16+a18);
+  a18=(a02*a16);
+  a19=(a09*a16);
+  a17=(a17*a15);
+  a20=(a06*a07);
+  a17=(a17-a20);
+  a20=(a14*a17);
+  a19=(a19+a20);
+  a20=arg[0]? arg[0][1] : 0;
+  a21=cos(a20);
+  a19=(a19*a21);
+  a16=(a11*a16);
+  a17=(a09*a17);
+  a16=(a16+a17);
+  a20=sin(a20);
+  a16=(a16*a20);
+  a19=(a19+a16);
+  a19=(a02*a19);
+  a18=(a18+a19);
+  a18=(a10-a18);
+  a18=(a18+a19);
+  a18=(a10-a18);
+  a19=9.6480899015359334e-01;
+  a16=(a19*a05);
+  a17=(a03*a04);
+  a16=(a16+a17);
+  a17=(a02*a16);
+  a22=(a09*a16);
+  a03=(a03*a05);
+  a19=(a19*a04);
+  a03=(a03-a19);
+  a19=(a11*a03);
+  a22=(a22+a19);
+  a22=(a22*a13);
+  a16=(a14*a16);
+  a03=(a09*a03);
+  a16=(a16+a03);
+  a16=(a16*a12);
+  a22=(a22+a16);
+  a22=(a02*a22);
+  a22=(a17+a22);
+  a16=9.6480916201595435e-01;
+  a12=(a16*a15);
+  a03=(a06*a07);
+  a12=(a12+a03);
+  a03=(a02*a12);
+  a13=(a09*a12);
+  a06=(a06*a15);
+  a16=(a16*a07);
+  a06=(a06-a16);
+  a14=(a14*a06);
+  a13=(a13+a14);
+  a13=(a13*a21);
+  a11=(a11*a12);
+  a09=(a09*a06);
+  a11=(a11+a09);
+  a11=(a11*a20);
+  a13=(a13+a11);
+  a02=(a02*a13);
+  a03=(a03+a02);
+  a03=(a22-a03);
+  a03=(a03+a02);
+  a03=(a03-a22);
+  a18=(a18/a03);
+  a02=(a18*a17);
+  a08=(a08+a02);
+  a02=(a01/a08);
+  a02=(a00+a02);
+  a13=-1.;
+  a13=(a13/a03);
+  a17=(a17/a08);
+  a11=(a17*a01);
+  a20=(a13*a11);
+  a02=(a02-a20);
+  if (res[0]!=0) res[0][0]=a02;
+  a11=(a11/a03);
+  a11=(-a11);
+  if (res[0]!=0) res[0][1]=a11;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=(a01/a08);
+  if (res[0]!=0) res[0][3]=a01;
+  a01=0.;
+  if (res[0]!=0) res[0][4]=a01;
+  a18=(a18*a22);
+  a10=(a10+a18);
+  a18=(a10/a08);
+  a18=(a00-a18);
+  a17=(a17*a10);
+  a22=(a22-a17);
+  a13=(a13*a22);
+  a18=(a18-a13);
+  if (res[0]!=0) res[0][5]=a18;
+  a22=(a22/a03);
+  a22=(-a22);
+  if (res[0]!=0) res[0][6]=a22;
+  if (res[0]!=0) res[0][7]=a01;
+  a10=(a10/a08);
+  a10=(-a10);
+  if (res[0]!=0) res[0][8]=a10;
+  if (res[0]!=0) res[0][9]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_velocity_map_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_velocity_map_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_velocity_map_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_velocity_map_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_velocity_map_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_velocity_map_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real five_bar_velocity_map_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_velocity_map_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_velocity_map_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "N";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_velocity_map_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_velocity_map_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_velocity_map_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_velocity_map_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* five_bar_closure:(q[5],p[0])->(residual[6],G[6x5]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -2852,7 +3798,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_closure_checkout(void) {
@@ -2904,8 +3850,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_closure_sparsity_in(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* five_bar_closure_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s6;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -2927,7 +3873,7 @@ CASADI_SYMBOL_EXPORT int five_bar_closure_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* five_bar_id:(q[5],qd[5],qdd[5],p[0])->(T[5]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -3181,7 +4127,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_id_checkout(void) {
@@ -3258,7 +4204,7 @@ CASADI_SYMBOL_EXPORT int five_bar_id_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* five_bar_mass_matrix:(q[5],p[0])->(M[5x5]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
   a00=4.4999999999999997e-03;
@@ -3473,7 +4419,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_mass_matrix_checkout(void) {
@@ -3524,7 +4470,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_mass_matrix_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* five_bar_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -3546,7 +4492,7 @@ CASADI_SYMBOL_EXPORT int five_bar_mass_matrix_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* five_bar_bias:(q[5],qd[5],p[0])->(C[5]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=5.9999999999999998e-02;
@@ -3729,7 +4675,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_bias_checkout(void) {
@@ -3804,7 +4750,7 @@ CASADI_SYMBOL_EXPORT int five_bar_bias_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* five_bar_joint_forces:(q[5],qd[5],tau[2],p[0])->(T[5]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -3818,7 +4764,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_joint_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_joint_forces_checkout(void) {
@@ -3895,7 +4841,7 @@ CASADI_SYMBOL_EXPORT int five_bar_joint_forces_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* five_bar_jacobian:(q[5],p[0])->(J[12x5]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=0.;
@@ -4065,7 +5011,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_jacobian_checkout(void) {
@@ -4116,7 +5062,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_jacobian_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* five_bar_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -4138,7 +5084,7 @@ CASADI_SYMBOL_EXPORT int five_bar_jacobian_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* five_bar_kinematics:(q[5],qd[5],p[0])->(p_links[3x5],R_links[3x15],p_tips[3x2],R_tips[3x6],V_tip[12]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
@@ -4389,7 +5335,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_kinematics_checkout(void) {
@@ -4446,11 +5392,11 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_kinematics_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* five_bar_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s10;
-    case 2: return casadi_s11;
-    case 3: return casadi_s12;
-    case 4: return casadi_s13;
+    case 0: return casadi_s11;
+    case 1: return casadi_s12;
+    case 2: return casadi_s13;
+    case 3: return casadi_s14;
+    case 4: return casadi_s15;
     default: return 0;
   }
 }
@@ -4472,7 +5418,7 @@ CASADI_SYMBOL_EXPORT int five_bar_kinematics_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* five_bar_energy:(q[5],qd[5],p[0])->(E_kin,E_pot) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -4701,7 +5647,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_energy_checkout(void) {
@@ -4755,8 +5701,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_energy_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* five_bar_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
-    case 1: return casadi_s14;
+    case 0: return casadi_s16;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }

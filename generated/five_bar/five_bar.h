@@ -107,6 +107,42 @@ int five_bar_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define five_bar_pseudo_torques_SZ_RES 1
 #define five_bar_pseudo_torques_SZ_IW 0
 #define five_bar_pseudo_torques_SZ_W 0
+int five_bar_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int five_bar_ode_ind_checkout(void);
+void five_bar_ode_ind_release(int mem);
+void five_bar_ode_ind_incref(void);
+void five_bar_ode_ind_decref(void);
+casadi_int five_bar_ode_ind_n_in(void);
+casadi_int five_bar_ode_ind_n_out(void);
+casadi_real five_bar_ode_ind_default_in(casadi_int i);
+const char* five_bar_ode_ind_name_in(casadi_int i);
+const char* five_bar_ode_ind_name_out(casadi_int i);
+const casadi_int* five_bar_ode_ind_sparsity_in(casadi_int i);
+const casadi_int* five_bar_ode_ind_sparsity_out(casadi_int i);
+int five_bar_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int five_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define five_bar_ode_ind_SZ_ARG 3
+#define five_bar_ode_ind_SZ_RES 1
+#define five_bar_ode_ind_SZ_IW 0
+#define five_bar_ode_ind_SZ_W 0
+int five_bar_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int five_bar_velocity_map_checkout(void);
+void five_bar_velocity_map_release(int mem);
+void five_bar_velocity_map_incref(void);
+void five_bar_velocity_map_decref(void);
+casadi_int five_bar_velocity_map_n_in(void);
+casadi_int five_bar_velocity_map_n_out(void);
+casadi_real five_bar_velocity_map_default_in(casadi_int i);
+const char* five_bar_velocity_map_name_in(casadi_int i);
+const char* five_bar_velocity_map_name_out(casadi_int i);
+const casadi_int* five_bar_velocity_map_sparsity_in(casadi_int i);
+const casadi_int* five_bar_velocity_map_sparsity_out(casadi_int i);
+int five_bar_velocity_map_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int five_bar_velocity_map_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define five_bar_velocity_map_SZ_ARG 2
+#define five_bar_velocity_map_SZ_RES 1
+#define five_bar_velocity_map_SZ_IW 0
+#define five_bar_velocity_map_SZ_W 0
 int five_bar_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_closure_checkout(void);
 void five_bar_closure_release(int mem);

@@ -167,6 +167,15 @@ class SymPy:
         return x.applyfunc(lambda e: sp.trigsimp(sp.simplify(e)))
 
 
+def solve_in_order(alg: Algebra, A: Mat, B: Mat, order: Sequence[int]) -> Mat:
+    """A^-1 B by elimination with the rows taken in ``order`` (static partial pivoting).
+
+    ``order`` comes from partial pivoting on A's value at a nominal configuration, so the
+    pivots are nonzero there and near it.
+    """
+    return _cramer_or_lu(alg, pick(alg, A, rows=order), pick(alg, B, rows=order))
+
+
 def _numeric_if_constant(f: Callable[..., Sym]) -> Callable[..., Sym]:
     """``f`` that returns a Float for constant arguments it cannot evaluate exactly.
 

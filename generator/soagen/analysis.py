@@ -45,6 +45,8 @@ def assemble(residual: ca.Function, q0: np.ndarray, p: list[float], iters: int =
     x, par = residual.mx_in(0), residual.mx_in(1)
     jac = ca.Function("dr", [x, par], [ca.jacobian(residual(x, par), x)])
     q = np.array(q0, dtype=float)
+    if residual.size1_out(0) == 0:  # no loops (pseudo joints only)
+        return q
     for _ in range(iters):
         r = residual(q, p).full().ravel()
         if np.abs(r).max() < 1e-13:
@@ -138,3 +140,81 @@ def closure_rank(
         stress,
         tuple(float(f"{v:.6g}") for v in s),
     )
+
+
+@dataclass(frozen=True)
+class Partition:
+    """Coordinate partition of q (paper 001 (16)-(17)): S_a sorts q into [q_dep; q_ind].
+
+    ``pivots`` orders E_dep's rows as Gaussian elimination with partial pivoting did at the
+    nominal configuration; the generated solve E_dep^-1 uses that fixed order.
+    """
+
+    independent: tuple[int, ...]
+    dependent: tuple[int, ...]
+    condition: float
+    pivots: tuple[int, ...]
+
+
+COND_LIMIT = 1e8
+"""cond(E_dep) above this at the nominal configuration: the partition is unusable."""
+
+
+def _column_pivots(G: np.ndarray, count: int) -> list[int]:
+    """``count`` columns of G chosen greedily by largest norm after projection (QR-CP)."""
+    A = G.astype(float).copy()
+    chosen: list[int] = []
+    for _ in range(count):
+        norms = np.linalg.norm(A, axis=0)
+        norms[chosen] = -1.0
+        j = int(np.argmax(norms))
+        chosen.append(j)
+        e = A[:, j] / np.linalg.norm(A[:, j])
+        A = A - np.outer(e, e @ A)
+    return chosen
+
+
+def _row_pivots(E: np.ndarray) -> tuple[int, ...]:
+    """Row order of Gaussian elimination with partial pivoting on E."""
+    A = E.astype(float).copy()
+    order = list(range(A.shape[0]))
+    for k in range(A.shape[0]):
+        i = k + int(np.argmax(np.abs(A[k:, k])))
+        A[[k, i]], order[k], order[i] = A[[i, k]], order[i], order[k]
+        A[k + 1 :] -= np.outer(A[k + 1 :, k] / A[k, k], A[k])
+    return tuple(order)
+
+
+def choose_partition(
+    G: np.ndarray, names: tuple[str, ...], requested: tuple[str, ...] = ()
+) -> Partition:
+    """Independent and dependent coordinates for G qd = 0 (rows independent), (16)-(17).
+
+    Without ``requested``: the dependent set is the best-conditioned one found by column
+    pivoting. With it: checked, and a singular or ill-conditioned E_dep is reported with
+    the joints to swap.
+    """
+    r, n = G.shape
+    auto_dep = sorted(_column_pivots(G, r))
+    auto_ind = [names[k] for k in range(n) if k not in auto_dep]
+    if requested:
+        if len(requested) != n - r:
+            raise ClosureError(
+                f"the closed chain has {n - r} independent DOF, but {len(requested)} "
+                "independent coordinates are listed",
+                f"list {n - r}, e.g. independent: [{', '.join(auto_ind)}]",
+            )
+        ind = [names.index(name) for name in requested]
+        dep = [k for k in range(n) if k not in ind]
+    else:
+        dep, ind = auto_dep, [k for k in range(n) if k not in auto_dep]
+    E_dep = G[:, dep]
+    cond = float(np.linalg.cond(E_dep)) if r else 1.0
+    if cond > COND_LIMIT:
+        stuck = [names[dep[k]] for k in np.argsort(np.linalg.svd(E_dep)[2][-1] ** 2)[::-1][:1]]
+        raise ClosureError(
+            f"E_dep is singular (condition {cond:.1e}) with independent coordinates "
+            f"{', '.join(names[k] for k in ind)}: {stuck[0]} cannot be dependent there",
+            f"swap it into the independent set, e.g. independent: [{', '.join(auto_ind)}]",
+        )
+    return Partition(tuple(ind), tuple(dep), cond, _row_pivots(E_dep) if r else ())

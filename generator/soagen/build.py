@@ -12,10 +12,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
+import numpy as np
 
 from soagen import tree as td
-from soagen.algebra import Algebra, CasadiSX, Mat, pick
-from soagen.analysis import RankReport, closure_rank
+from soagen.algebra import Algebra, CasadiSX, Mat, pick, solve_in_order
+from soagen.analysis import Partition, RankReport, assemble, choose_partition, closure_rank
 from soagen.constraints import (
     closure_operators,
     constrained_forward_dynamics,
@@ -163,6 +164,21 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         models="closed",
     ),
     FunctionSpec(
+        "ode_ind",
+        ("x_ind", "u", "p"),
+        (("xdot", "xdot_ind"),),
+        "state-space model in the independent velocities: x_ind = [q; qd_ind] (paper 001 "
+        "eqs. 16-21, 42-43); valid while E_dep is regular (model.json: partition)",
+        models="closed",
+    ),
+    FunctionSpec(
+        "velocity_map",
+        ("q", "p"),
+        _same("N"),
+        "qd = N qd_ind: N[ind] = I, N[dep] = -E_dep^-1 E_ind (paper 001 eq. 17)",
+        models="closed",
+    ),
+    FunctionSpec(
         "closure",
         ("q", "p"),
         (("residual", "closure_residual"), ("G", "closure_G")),
@@ -224,6 +240,7 @@ class BuiltModel:
 
     functions: dict[str, ca.Function]
     closure: RankReport | None
+    partition: Partition | None = None
 
 
 def casadi_functions(
@@ -247,7 +264,10 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
         "u": model.tau,
     }
     closed = bool(topology.loads or topology.pseudo_dofs)
-    report = _closed_chain_expressions(model, exprs, progress) if closed else None
+    report, partition = (None, None)
+    if closed:
+        report = _closed_chain_expressions(model, exprs, progress)
+        partition = _independent_coordinates(model, exprs, report, inputs)
     if not closed:
         exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
     exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
@@ -265,7 +285,40 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
             list(spec.inputs),
             list(spec.output_names),
         )
-    return BuiltModel(out, report)
+    return BuiltModel(out, report, partition)
+
+
+def _independent_coordinates(
+    model: SymbolicModel, exprs: dict[str, Mat], report: RankReport, inputs: dict[str, Mat]
+) -> Partition:
+    """Partition q at the assembled rest pose; the state-space model in q_ind (001 (17)).
+
+    qd = N qd_ind with N[ind] = I and N[dep] = -E_dep^-1 E_ind; x_ind = [q; qd_ind],
+    x_ind' = [N qd_ind; qdd_ind(q, N qd_ind)]. Positions of all joints are kept in the
+    state; the runtime holds the dependent ones on the closure by Newton projection.
+    """
+    alg, topology = model.alg, model.topology
+    n_locks = len(topology.pseudo_dofs)
+    kept = [r - n_locks for r in report.rows if r >= n_locks]
+    G = pick(alg, exprs["closure_G"], rows=kept)
+    defaults = [par.default for par in topology.parameters]
+    residual = ca.Function("residual", [model.q, model.p], [exprs["closure_residual"]])
+    q_nominal = assemble(residual, np.zeros(len(topology.state_dofs)), defaults)
+    G_nominal = ca.Function("G", [model.q, model.p], [G])(q_nominal, defaults).full()
+    part = choose_partition(G_nominal, topology.state_names, topology.independent)
+    ind, dep = list(part.independent), list(part.dependent)
+    qd_ind = ca.SX.sym("qd_ind", len(ind))
+    N_dep = -solve_in_order(alg, pick(alg, G, cols=dep), pick(alg, G, cols=ind), part.pivots)
+    N = ca.SX.zeros(len(topology.state_dofs), len(ind))
+    for i, k in enumerate(ind):
+        N[k, i] = 1
+    for i, k in enumerate(dep):
+        N[k, :] = N_dep[i, :]
+    qdd = ca.substitute(exprs["qdd"], model.qd, N @ qd_ind)
+    exprs["N"] = N
+    exprs["xdot_ind"] = ca.vertcat(N @ qd_ind, pick(alg, qdd, rows=ind))
+    inputs["x_ind"] = ca.vertcat(model.q, qd_ind)
+    return part
 
 
 def _closed_chain_expressions(

@@ -76,6 +76,13 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
     dof = dof_counts(topology, built.closure)
     return {
         "closure": closure_description(built.closure),
+        "partition": None
+        if built.partition is None
+        else {
+            "independent": [names[k] for k in built.partition.independent],
+            "dependent": [names[k] for k in built.partition.dependent],
+            "condition_of_E_dep": float(f"{built.partition.condition:.6g}"),
+        },
         "name": topology.name,
         "backend": backend,
         "description": topology.description,

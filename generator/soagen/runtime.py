@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 C_FLAGS: tuple[str, ...] = (
     "-std=c99",
@@ -72,3 +73,117 @@ def load_compiled(folder: str | Path, lib: str | Path) -> dict[str, ca.Function]
     """The compiled C functions of a model folder, callable like the CasADi ones."""
     info = json.loads((Path(folder) / "model.json").read_text(encoding="utf-8"))
     return {name: ca.external(spec["c_name"], str(lib)) for name, spec in info["functions"].items()}
+
+
+# Dormand-Prince 5(4) tableau (Hairer, Norsett, Wanner, Solving ODEs I, table 5.2).
+_DP_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+_DP_A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+)
+_DP_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+
+
+@dataclass
+class Trajectory:
+    """Accepted states of a simulation: times t (s) and states x = [q; qd] (rows)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    projections: int
+    largest_correction: float
+
+
+def _dopri_step(f, t: float, x: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+    k: list[np.ndarray] = []
+    for c, a in zip(_DP_C, _DP_A, strict=True):
+        k.append(
+            f(
+                t + c * h,
+                x + h * sum((ai * ki for ai, ki in zip(a, k, strict=False)), np.zeros_like(x)),
+            )
+        )
+    x_new = x + h * sum(ai * ki for ai, ki in zip(_DP_A[6], k, strict=False))
+    err = h * sum(ei * ki for ei, ki in zip(_DP_E, k, strict=True))
+    return x_new, err
+
+
+class ClosureProjection:
+    """Holds a closed chain on its constraint manifold between integration steps.
+
+    q: Gauss-Newton on the generated closure residual (minimum-norm steps over all
+    joints); qd: orthogonal projection onto the null space of the generated G. Uses no
+    partition of q, so it cannot meet a singular E_dep.
+    """
+
+    def __init__(self, closure: ca.Function, p: list[float]) -> None:
+        q = ca.MX.sym("q", closure.size1_in(0))
+        r, G = closure(q, p)
+        self.residual_and_jacobian = ca.Function("rj", [q], [r, ca.jacobian(r, q), G])
+
+    def __call__(self, x: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, float]:
+        n = x.size // 2
+        q, qd = x[:n].copy(), x[n:].copy()
+        moved = 0.0
+        for _ in range(20):
+            r, dr, _ = (m.full() for m in self.residual_and_jacobian(q))
+            if np.abs(r).max() <= tol:
+                break
+            step = np.linalg.lstsq(dr, r.ravel(), rcond=None)[0]
+            q -= step
+            moved += float(np.abs(step).max())
+        G = self.residual_and_jacobian(q)[2].full()
+        qd -= np.linalg.lstsq(G, G @ qd, rcond=None)[0]
+        return np.concatenate([q, qd]), moved
+
+
+def simulate(
+    model: GeneratedModel,
+    x0: np.ndarray,
+    t_end: float,
+    u=None,  # type: ignore[no-untyped-def]
+    p: list[float] | None = None,
+    rtol: float = 1e-9,
+    atol: float = 1e-9,
+    h_max: float = 0.01,
+) -> Trajectory:
+    """Integrate the model's ``ode`` from x0 = [q; qd] to t_end (s), adaptive DOPRI5(4).
+
+    ``u(t)`` gives the inputs tau (default zero). Closed chains are projected back onto the
+    closure after every accepted step (:class:`ClosureProjection`).
+    """
+    p = model.parameter_defaults if p is None else p
+    n_u = model.info["sizes"]["tau"]
+    u = u or (lambda _t: np.zeros(n_u))
+    ode = model.functions["ode"]
+    project = (
+        ClosureProjection(model.functions["closure"], p) if "closure" in model.functions else None
+    )
+
+    def f(t: float, x: np.ndarray) -> np.ndarray:
+        return ode(x, u(t), p).full().ravel()
+
+    t, x, h = 0.0, np.asarray(x0, float), min(h_max, 1e-3)
+    ts, xs, count, largest = [t], [x.copy()], 0, 0.0
+    if project is not None:
+        x, moved = project(x)
+    while t < t_end - 1e-15:
+        h = min(h, t_end - t)
+        x_new, err = _dopri_step(f, t, x, h)
+        scale = atol + rtol * np.maximum(np.abs(x), np.abs(x_new))
+        e = float(np.sqrt(np.mean((err / scale) ** 2)))
+        if e <= 1.0:
+            t, x = t + h, x_new
+            if project is not None:
+                x, moved = project(x)
+                count += 1
+                largest = max(largest, moved)
+            ts.append(t)
+            xs.append(x.copy())
+        h = min(h_max, h * min(5.0, max(0.2, 0.9 * e**-0.2 if e > 0 else 5.0)))
+    return Trajectory(np.array(ts), np.array(xs), count, largest)

@@ -177,6 +177,12 @@ SCHEMA: dict[str, Any] = {
             "minItems": 1,
             "description": "serial chains, each on a fixed base",
         },
+        "independent": {
+            "type": "array",
+            "items": _NAME,
+            "description": "closed chains: the joint coordinates to keep as independent "
+            "(default: chosen for the best-conditioned E_dep)",
+        },
         "loads": {
             "type": "array",
             "items": _LOAD,

@@ -251,6 +251,8 @@ class Topology:
     parameters: tuple[Parameter, ...]
     arms: tuple[Arm, ...]
     loads: tuple[Load, ...] = ()
+    independent: tuple[str, ...] = ()
+    """Requested independent coordinates of a closed chain (empty: chosen automatically)."""
 
     @property
     def nv(self) -> int:
@@ -1045,6 +1047,28 @@ def _check_grasps(topology: Topology, doc: _Located) -> None:
                     _eval_or_fail(v, env, doc, (*path, "grasps", j, key, k))
 
 
+def _check_independent(topology: Topology, doc: _Located) -> None:
+    """Requested independent coordinates must be real joint coordinates, each once."""
+    names = topology.state_names
+    for i, name in enumerate(topology.independent):
+        if name not in names:
+            close = difflib.get_close_matches(name, names, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise doc.error(
+                ("independent", i),
+                f"{name!r} is not a joint coordinate",
+                f"{hint}coordinates are: {', '.join(names)}",
+            )
+        if name in topology.independent[:i]:
+            raise doc.error(("independent", i), f"{name!r} is listed twice", "list it once")
+    if topology.independent and not topology.loads:
+        raise doc.error(
+            ("independent",),
+            "independent coordinates without loads",
+            "a tree's coordinates are all independent; remove the key",
+        )
+
+
 def parse_topology(text: str, file: str = "<string>") -> Topology:
     """Parse and validate topology YAML ``text``; ``file`` names it in error messages.
 
@@ -1064,10 +1088,12 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
         parameters=parameters,
         arms=tuple(builder.arm(s, ("arms", i)) for i, s in enumerate(data["arms"])),
         loads=tuple(builder.load(s, ("loads", i)) for i, s in enumerate(data.get("loads", []))),
+        independent=tuple(data.get("independent", [])),
     )
     _check_unique_names(topology, doc)
     _check_mass_properties(topology, doc)
     _check_grasps(topology, doc)
+    _check_independent(topology, doc)
     return topology
 
 
