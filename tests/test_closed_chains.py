@@ -48,7 +48,7 @@ def consistent_states(topology: Topology, seed: int, n: int = 4):  # type: ignor
     rng = np.random.default_rng(seed)
     for _ in range(n):
         q, qd = ref.project_consistent(0.1 * rng.normal(size=ref.nv), rng.normal(size=ref.nv))
-        yield q, qd, rng.normal(size=len(topology.actuated_dofs))
+        yield q, qd, rng.normal(size=len(topology.input_names))
 
 
 def rel_close(actual: np.ndarray, expected: np.ndarray, rtol: float, what: str) -> None:

@@ -23,6 +23,7 @@ from soagen.constraints import (
     grasp_wrenches,
     with_pseudo_locks,
 )
+from soagen.forces import element_joint_forces, element_potential
 from soagen.topology import Topology
 
 Progress = Callable[[str], None]
@@ -65,12 +66,19 @@ def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
     q = alg.symbols("q", names)
     qd = alg.symbols("qd", [f"{n}_d" for n in names])
     qdd = alg.symbols("qdd", [f"{n}_dd" for n in names])
-    tau = alg.symbols("tau", [f"tau_{topology.dof_names[i]}" for i in topology.actuated_dofs])
+    tau = alg.symbols("tau", topology.input_names)
     p = alg.symbols("p", [par.name for par in topology.parameters])
     env = {par.name: p[i] for i, par in enumerate(topology.parameters)}
     q_t, qd_t, qdd_t = (tree_coordinates(alg, topology, x) for x in (q, qd, qdd))
     tree = td.tree_operators(alg, topology, q_t, qd_t, env)
     return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
+
+
+def applied_forces(model: SymbolicModel) -> Mat:
+    """T (tree coordinates): joint inputs, springs and dampers, and force elements."""
+    alg, t = model.alg, model.topology
+    T = td.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env)
+    return T + element_joint_forces(alg, t, model.tree, model.tau, model.env)
 
 
 def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> dict[str, Mat]:
@@ -82,7 +90,7 @@ def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> 
     alg, t, tree = model.alg, model.topology, model.tree
     say = progress or (lambda _msg: None)
     s = t.state_dofs
-    T = td.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env)
+    T = applied_forces(model)
     say("mass matrix (composite bodies)")
     M = td.mass_matrix(alg, tree)
     say("bias forces (recursive Newton-Euler)")
@@ -101,7 +109,9 @@ def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> 
     out["p_tips"] = alg.horzcat([arm.p_tip for arm in tree.arms])
     out["R_tips"] = alg.horzcat([arm.R_tip for arm in tree.arms])
     out["E_kin"] = td.kinetic_energy(alg, tree)
-    out["E_pot"] = td.potential_energy(alg, t, tree, model.q_tree, model.env)
+    out["E_pot"] = td.potential_energy(alg, t, tree, model.q_tree, model.env) + element_potential(
+        alg, t, tree, model.env
+    )
     model.exprs.update(out)
     return out
 

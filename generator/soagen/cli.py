@@ -64,7 +64,7 @@ def info_table(topology: Topology) -> str:
         f"{topology.name}: {len(topology.arms)} arm(s), {len(topology.loads)} load(s), "
         f"{topology.nv} joint DOF"
         + ("" if topology.loads or topology.pseudo_dofs else " (all independent: a tree)")
-        + f", {len(topology.actuated_dofs)} input(s), "
+        + f", {len(topology.input_names)} input(s), "
         f"{len(topology.parameters)} parameter(s)"
     )
     return "\n".join([summary, "", *lines])

@@ -97,7 +97,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
         "names": {
             "q": list(names),
             "qd": [f"{n}_d" for n in names],
-            "tau": [f"tau_{all_names[i]}" for i in topology.actuated_dofs],
+            "tau": list(topology.input_names),
             "pseudo": [all_names[i] for i in topology.pseudo_dofs],
             "p": [p.name for p in topology.parameters],
             "x": [*names, *(f"{n}_d" for n in names)],
@@ -108,7 +108,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
         },
         "sizes": {
             "q": len(names),
-            "tau": len(topology.actuated_dofs),
+            "tau": len(topology.input_names),
             "p": len(topology.parameters),
             "x": 2 * len(names),
         },

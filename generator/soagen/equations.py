@@ -12,7 +12,7 @@ import sympy as sp
 
 from soagen import tree as td
 from soagen.algebra import SymPy
-from soagen.build import symbolic_model
+from soagen.build import applied_forces, symbolic_model
 from soagen.topology import Topology
 
 MAX_SYMPY_DOF = 4
@@ -30,7 +30,7 @@ def equations_of_motion(
     M = alg.simplify(td.mass_matrix(alg, model.tree))
     say("sympy: bias forces")
     C = alg.simplify(td.bias_forces(alg, model.tree))
-    T = td.joint_forces(alg, topology, model.q, model.qd, model.tau, model.env)
+    T = applied_forces(model)
     names: dict[sp.Symbol, str] = {}
     for i, dof in enumerate(topology.dof_names):
         tex = dof.replace("_", r"\_")

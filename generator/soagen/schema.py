@@ -138,6 +138,37 @@ _LOAD = {
         },
     },
 }
+_ATTACHMENT = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "body": {**_NAME, "description": "a link or load name; omitted: the world"},
+        "point": {**_VEC3, "description": "in the body's frame (or the world's), m"},
+    },
+}
+_FORCE = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "type"],
+    "properties": {
+        "name": {**_NAME, "description": "force element name, unique among them"},
+        "type": {
+            "enum": ["spring", "damper", "spring_damper", "force"],
+            "description": "spring/damper between two points, or a force at one point",
+        },
+        "from": {**_ATTACHMENT, "description": "first end (spring, damper)"},
+        "to": {**_ATTACHMENT, "description": "second end (spring, damper)"},
+        "stiffness": {**_SCALAR, "description": "N/m"},
+        "cubic_stiffness": {**_SCALAR, "description": "N/m^3: F = k d + k3 d^3"},
+        "free_length": {**_SCALAR, "description": "m"},
+        "damping": {**_SCALAR, "description": "N s/m, along the line of the two ends"},
+        "at": {**_ATTACHMENT, "description": "application point (force)"},
+        "direction": {**_VEC3, "description": "force direction (normalised), see frame"},
+        "frame": {"enum": ["body", "world"], "description": "axes of direction (body)"},
+        "magnitude": {**_SCALAR, "description": "N (constant force)"},
+        "input": {"type": "boolean", "description": "the magnitude is an entry of tau"},
+    },
+}
 _PARAMETER = {
     "oneOf": [
         {"type": "number"},
@@ -176,6 +207,11 @@ SCHEMA: dict[str, Any] = {
             "items": _ARM,
             "minItems": 1,
             "description": "serial chains, each on a fixed base",
+        },
+        "forces": {
+            "type": "array",
+            "items": _FORCE,
+            "description": "force elements: springs, dampers, constant or input forces",
         },
         "independent": {
             "type": "array",

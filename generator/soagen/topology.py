@@ -230,6 +230,37 @@ class Load:
 
 
 @dataclass(frozen=True)
+class Attachment:
+    """A point fixed in ``body`` (a link or load; "" for the world), in that body's frame."""
+
+    body: str
+    point: Vec3
+
+
+@dataclass(frozen=True)
+class ForceElement:
+    """A spring/damper between two points, or a force at one point.
+
+    Spring-damper: tension k d + k3 d^3 + c d_dot along the line from ``ends[0]`` to
+    ``ends[1]``, d = length - free_length. Force: ``magnitude`` (or an input) along the
+    unit ``direction`` (``frame``: body or world axes) at ``ends[0]``.
+    """
+
+    name: str
+    kind: str
+    ends: tuple[Attachment, ...]
+    stiffness: Scalar
+    cubic_stiffness: Scalar
+    free_length: Scalar
+    damping: Scalar
+    direction: Vec3
+    frame: str
+    magnitude: Scalar
+    is_input: bool
+    line: int | None
+
+
+@dataclass(frozen=True)
 class Parameter:
     """A named model parameter; it becomes an entry of the input ``p``."""
 
@@ -252,6 +283,7 @@ class Topology:
     arms: tuple[Arm, ...]
     loads: tuple[Load, ...] = ()
     independent: tuple[str, ...] = ()
+    forces: tuple[ForceElement, ...] = ()
     """Requested independent coordinates of a closed chain (empty: chosen automatically)."""
 
     @property
@@ -324,6 +356,12 @@ class Topology:
             for arm in self.arms
         )
         return replace(self, arms=arms)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the entries of tau: actuated joint DOF, then input forces."""
+        joints = tuple(f"tau_{self.dof_names[i]}" for i in self.actuated_dofs)
+        return joints + tuple(f"u_{f.name}" for f in self.forces if f.is_input)
 
     @property
     def parameter_defaults(self) -> dict[str, float]:
@@ -807,6 +845,69 @@ class _Builder:
             line=self.doc.line((*path, "name")),
         )
 
+    def attachment(self, spec: Mapping[str, Any] | None, path: tuple[Any, ...]) -> Attachment:
+        """Return a point on a body (or the world)."""
+        spec = spec or {}
+        return Attachment(spec.get("body", ""), self.vec3(spec.get("point"), (*path, "point")))
+
+    def force(self, spec: Mapping[str, Any], path: tuple[Any, ...]) -> ForceElement:
+        """Return one force element, checking which keys its type takes."""
+        kind = spec["type"]
+        takes = {
+            "spring": {"from", "to", "stiffness", "cubic_stiffness", "free_length"},
+            "damper": {"from", "to", "damping"},
+            "spring_damper": {
+                "from",
+                "to",
+                "stiffness",
+                "cubic_stiffness",
+                "free_length",
+                "damping",
+            },
+            "force": {"at", "direction", "frame", "magnitude", "input"},
+        }[kind] | {"name", "type"}
+        for key in spec:
+            if key not in takes:
+                raise self.doc.error(
+                    (*path, key),
+                    f"a {kind} element takes no {key!r}",
+                    f"its keys are: {', '.join(sorted(takes))}",
+                )
+        if kind == "force":
+            if "direction" not in spec:
+                raise self.doc.error(path, "a force without a direction", "add direction")
+            if ("magnitude" in spec) == bool(spec.get("input", False)):
+                raise self.doc.error(
+                    path,
+                    "a force needs either a magnitude or input: true",
+                    "give exactly one of them",
+                )
+            ends = (self.attachment(spec.get("at"), (*path, "at")),)
+        else:
+            if "from" not in spec or "to" not in spec:
+                raise self.doc.error(path, f"a {kind} needs both ends", "add from: and to:")
+            ends = (
+                self.attachment(spec["from"], (*path, "from")),
+                self.attachment(spec["to"], (*path, "to")),
+            )
+        zero = 0.0
+        return ForceElement(
+            name=spec["name"],
+            kind=kind,
+            ends=ends,
+            stiffness=self.scalar(spec.get("stiffness", zero), (*path, "stiffness")),
+            cubic_stiffness=self.scalar(
+                spec.get("cubic_stiffness", zero), (*path, "cubic_stiffness")
+            ),
+            free_length=self.scalar(spec.get("free_length", zero), (*path, "free_length")),
+            damping=self.scalar(spec.get("damping", zero), (*path, "damping")),
+            direction=self.vec3(spec.get("direction"), (*path, "direction")),
+            frame=spec.get("frame", "body"),
+            magnitude=self.scalar(spec.get("magnitude", zero), (*path, "magnitude")),
+            is_input=bool(spec.get("input", False)),
+            line=self.doc.line((*path, "name")),
+        )
+
     def load(self, spec: Mapping[str, Any], path: tuple[Any, ...]) -> Load:
         """Return one common load with its grasps."""
         grasps = tuple(
@@ -1069,6 +1170,57 @@ def _check_independent(topology: Topology, doc: _Located) -> None:
         )
 
 
+def _check_forces(topology: Topology, doc: _Located) -> None:
+    """Force elements: unique names, known bodies, physical rates, nonzero directions."""
+    env = topology.parameter_defaults
+    bodies = {link.name for arm in topology.arms for link in arm.links}
+    bodies |= {load.name for load in topology.loads}
+    seen: set[str] = set()
+    for i, element in enumerate(topology.forces):
+        path = ("forces", i)
+        if element.name in seen:
+            raise doc.error(
+                (*path, "name"),
+                f"duplicate force element name {element.name!r}",
+                "give every force element its own name",
+            )
+        seen.add(element.name)
+        for end, key in zip(
+            element.ends, ("at",) if element.kind == "force" else ("from", "to"), strict=True
+        ):
+            if end.body and end.body not in bodies:
+                close = difflib.get_close_matches(end.body, sorted(bodies), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise doc.error(
+                    (*path, key, "body"),
+                    f"unknown body {end.body!r}",
+                    f"{hint}use a link or load name, or omit body for the world",
+                )
+            for k, v in enumerate(end.point):
+                _eval_or_fail(v, env, doc, (*path, key, "point", k))
+        for key in ("stiffness", "cubic_stiffness", "damping", "free_length"):
+            if _eval_or_fail(getattr(element, key), env, doc, (*path, key)) < 0:
+                raise doc.error(
+                    (*path, key), f"{element.name!r} has a negative {key}", "use a value >= 0"
+                )
+        if element.kind == "force":
+            d = [
+                _eval_or_fail(v, env, doc, (*path, "direction", k))
+                for k, v in enumerate(element.direction)
+            ]
+            if math.hypot(*d) < 1e-12:
+                raise doc.error(
+                    (*path, "direction"), "the force direction is zero", "give a nonzero direction"
+                )
+            _eval_or_fail(element.magnitude, env, doc, (*path, "magnitude"))
+        elif all(not end.body for end in element.ends):
+            raise doc.error(
+                path,
+                f"{element.name!r} joins the world to itself",
+                "attach at least one end to a body",
+            )
+
+
 def parse_topology(text: str, file: str = "<string>") -> Topology:
     """Parse and validate topology YAML ``text``; ``file`` names it in error messages.
 
@@ -1089,11 +1241,13 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
         arms=tuple(builder.arm(s, ("arms", i)) for i, s in enumerate(data["arms"])),
         loads=tuple(builder.load(s, ("loads", i)) for i, s in enumerate(data.get("loads", []))),
         independent=tuple(data.get("independent", [])),
+        forces=tuple(builder.force(s, ("forces", i)) for i, s in enumerate(data.get("forces", []))),
     )
     _check_unique_names(topology, doc)
     _check_mass_properties(topology, doc)
     _check_grasps(topology, doc)
     _check_independent(topology, doc)
+    _check_forces(topology, doc)
     return topology
 
 
@@ -1113,7 +1267,9 @@ def load_topology(path: str | Path) -> Topology:
 
 __all__ = [
     "Arm",
+    "Attachment",
     "Expr",
+    "ForceElement",
     "Grasp",
     "Inertia",
     "Joint",

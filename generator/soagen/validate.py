@@ -93,7 +93,7 @@ def _random_states(
         q, qd = rng.uniform(-0.3, 0.3, n_q), rng.normal(size=n_q)
         if ref is not None:
             q, qd = ref.project_consistent(q, qd)
-        yield q, qd, rng.normal(size=len(topology.actuated_dofs))
+        yield q, qd, rng.normal(size=len(topology.input_names))
 
 
 def _rk4_trajectory(
