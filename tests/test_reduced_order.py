@@ -7,29 +7,33 @@ a free body) at random consistent states (``project_consistent``). Measured here
 (numpy + OpenBLAS, seeds as written):
 
 * ``two_arms_box`` (ranks 6, 6): nothing is dropped; qdd, load accelerations and wrenches
-  agree to ~1e-12 relative (requested 1e-9) at states with ``s_min / s_max >= 1e-3``.
+  agree to 8e-13 relative (median; max 2e-11 over 20 states, requested 1e-9) at states
+  with ``s_min / s_max >= 1e-3``.
 * planar bar (two 3R arms, axes along z, planar load; ranks 3, 3): only the out-of-plane
-  rows are dropped and they carry no force: agreement ~1e-13. The same arms holding the
-  load of ``tests/test_numeric_closure.PLANAR_BAR`` (COM 3 cm out of plane, ``ixz``) need
-  out-of-plane grasp moments, and the reduced model is off by O(1).
+  rows are dropped and they carry no force: agreement <= 1.4e-13. The same arms holding
+  the load of ``tests/test_numeric_closure.PLANAR_BAR`` (COM 3 cm out of plane, ``ixz``)
+  need out-of-plane grasp moments (0.02 - 0.08 N m): the reduced load tips out of the
+  plane and qdd is off by 0.7 - 8 %.
 * ``five_bar`` (ranks 2, 3), ``three_leg_platform`` (5, 5, 5), ``two_arms_bar``
   (4, 4, pseudo joints welded): the true grasp wrenches have components along dropped
-  directions (0.04 - 0.6 N for the five-bar's left tip, 0.3 - 1.5 N for the legs, 27 -
-  108 N m for the bar), so the reduced model is a different mechanism (joint mobility
-  3 vs 2, 6 vs 3 and 6 vs 2) and its qdd differs by 1 - 250 % of |qdd|. It is, however,
-  exactly the KKT solution of the kept rows only (checked to 1e-9), so the discrepancy
-  is the model, not the algebra.
+  directions (norms, 20 states: 1.4e-3 - 2 for the five-bar's left tip, 0.1 - 1.2 for
+  the legs, 2.3 - 320 for the bar's wrists), so the reduced model is a different
+  mechanism (joint mobility 3 vs 2, 6 vs 3 and 6 vs 2) and its qdd differs by
+  6e-4 - 0.35, 6e-3 - 0.08 and 0.13 - 4.1 of max |qdd|. It is, however, exactly the KKT
+  solution of the kept rows only (checked to 1e-9), so the discrepancy is the model, not
+  the algebra.
 
 Smoothness (module doc of ``soagen.reduced_order``): ``R`` is not unique. At a crossing of
 singular values (a platform leg's spherical middle angle through 0) the rows of ``R``
-swap, ``|dR|_F ~ 2`` for a 2e-4 rad step, while ``R^T R`` and the reduced qdd are
-continuous; along an ordinary path of the bar numpy's ``R`` flipped sign at most steps
-(``|dR|_F = 2.83``) while ``|dP|_F / ds`` stayed ~0.05 - 0.8 and qdd smooth. Through a
-rank drop (``two_arms_box``, left elbow singularity) the KKT qdd is continuous, the
-reduced one agrees with it to ~1e-10 relative down to ``s_min / s_max ~ 4e-5`` and
-then degrades (``~2e-4`` absolute at 4e-8, ``~3e-2`` at 4e-9: ``Lambda`` has condition
-``(s_max / s_min)^2``), and once ``s_min`` is below the threshold the row is dropped
-and qdd jumps by ~50 % of |qdd|.
+swap, ``|dR|_F = 2.0`` for a 2e-4 rad step, while ``R^T R`` (constant there) and the
+reduced qdd (steps of 2.93e-3 on either side and across) are continuous. On a path of
+the bar, numpy's ``R`` flipped sign on 100 of 200 arm-steps (``|dR|_F >= 2``) while
+``|dP|_F / ds`` stayed 0.5 - 8 and ``P`` and qdd were Lipschitz. Through a rank drop
+(``two_arms_box``, left elbow singularity) the KKT qdd is continuous, the reduced one
+agrees with it to ~1e-12 relative down to ``s_min / s_max ~ 4e-5`` and then degrades
+(2e-4 rad/s^2 at 4e-8, 3e-2 at 4e-9, |qdd| = 140: ``Lambda`` has condition
+``(s_max / s_min)^2``); once ``s_min`` is below the threshold the row is dropped and qdd
+jumps by 75 rad/s^2 (53 % of |qdd|): the mechanism changed.
 """
 
 from __future__ import annotations
@@ -99,7 +103,9 @@ def _states(
     return out
 
 
-def _reduced_rows(model: ReducedOrderModel, q: np.ndarray, qd: np.ndarray):  # type: ignore[no-untyped-def]
+def _reduced_rows(
+    model: ReducedOrderModel, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """The kept constraint rows ``R_i [J_i, -X_i]`` and their ``R_i gamma_i``."""
     chain = model.closure
     g, gamma = chain.constraint_jacobian(q), chain.constraint_bias(q, qd)
@@ -117,7 +123,7 @@ def _null_space(a: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
 
 
 def _joint_mobility(g: np.ndarray, nv: int) -> int:
-    """Dimension of the joint velocities ``qd`` for which some load twist has ``g [qd; V_c] = 0``."""
+    """Dimension of the joint velocities ``qd`` with ``g [qd; V_c] = 0`` for some ``V_c``."""
     null = _null_space(g)
     return int(np.linalg.matrix_rank(null[:nv], tol=1e-9)) if null.size else 0
 
@@ -203,8 +209,9 @@ def test_deficient_arms_change_the_mechanism(name: str) -> None:
     0.1 - 1.2 (platform legs: the force along the base revolute axis), 2.3 - 320 (the
     bar's wrists); max |qdd - qdd_kkt| / max |qdd_kkt| is 6e-4 - 0.35 (median 0.11),
     6e-3 - 0.08 (0.02) and 0.13 - 4.1 (1.2). Both vanish together only where the true
-    wrench happens to have no dropped component. The six steps still solve the *reduced* constraints exactly (dense
-    KKT of the kept rows, 1e-9), and the dropped rows are violated by the reduced motion.
+    wrench happens to have no dropped component. The six steps still solve the *reduced*
+    constraints exactly (dense KKT of the kept rows, 1e-9), and the dropped rows are
+    violated by the reduced motion.
     """
     ranks, true_dof, reduced_dof = DEFICIENT[name]
     model = _model(name)
@@ -262,13 +269,23 @@ class _RotatedBasis(ReducedOrderModel):
 
 @pytest.mark.parametrize("name", ["two_arms_bar", "five_bar", "two_arms_box"])
 def test_dynamics_depend_on_the_projector_only(name: str) -> None:
-    """Any basis ``Q R`` of the same subspace (signs, rotations) gives the same dynamics."""
+    """Any basis ``Q R`` of the same subspace (signs, rotations) gives the same dynamics.
+
+    Exact in exact arithmetic; in floating point the rotated ``Lambda_r`` loses the graded
+    structure of the SVD basis (``S V^T M^-1 V S``), so the agreement is only to about
+    ``1e-14 (s_max / s_min)^2``. Measured: 1e-13 - 2e-12 (bar, five-bar; s_min / s_max
+    ~ 0.1) and up to 1.6e-9 (box arms at s_min / s_max ~ 1.5e-3); asserted
+    ``1e-13 (s_max / s_min)^2``.
+    """
     model, rotated = _model(name), _RotatedBasis(name, seed=7)
     for q, qd, tau in _states(name, seed=8, count=2):
+        ratio = min(
+            p.singular_values[p.rank - 1] / p.singular_values[0] for p in model.rank_profile(q)
+        )
         for got, want in zip(
             rotated.forward_dynamics(q, qd, tau), model.forward_dynamics(q, qd, tau), strict=True
         ):
-            _close(got, want, rtol=1e-11)
+            _close(got, want, rtol=1e-13 / ratio**2)
 
 
 def _on_path(chain: ClosedChainNumeric, q: np.ndarray, index: int, value: float) -> np.ndarray:
@@ -319,9 +336,10 @@ def test_singular_value_crossing_jumps_the_basis_not_the_dynamics() -> None:
 def test_projector_and_qdd_continuous_while_numpy_basis_flips() -> None:
     """Along a path of the bar (ranks 4, 4) ``P = R^T R`` and qdd are Lipschitz in ``s``.
 
-    Halving the step halves ``|dP|`` and ``|dqdd|`` (ratios 0.5 +- 0.1) while numpy's
-    ``R`` itself flipped signs on most steps of this path (``|dR|_F = 2.83`` for a
-    ``|dP|_F`` of ~3e-3); no assertion on the flips, which depend on LAPACK.
+    Halving the step halves ``|dP|`` and ``|dqdd|`` (measured ratios 0.495 - 0.515) while
+    numpy's ``R`` itself jumps: at s = 0.1 by ``|dR|_F = 2.8, 3.5`` for ``|dP|_F / ds``
+    of 0.8, 0.5, and on 100 of 200 arm-steps of ``s = -0.5 .. 0.5`` (step 0.01). No
+    assertion on the flips, which depend on LAPACK.
     """
     model = _model("two_arms_bar")
     chain, rng = model.closure, np.random.default_rng(5)

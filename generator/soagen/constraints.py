@@ -28,10 +28,24 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from soagen.algebra import Algebra, Mat, Sym, pick, scalar
-from soagen.spatial import bias_force, cross, phi, phi_T_times, phi_times, spatial_inertia
+from soagen.spatial import (
+    bias_force,
+    cross,
+    dot,
+    phi,
+    phi_T_times,
+    phi_times,
+    spatial_inertia,
+)
 from soagen.tree import ArmOperators, TreeOperators, grasp_frame, inverse_mass_times, tip_jacobian
 
 COMPONENTS = ("wx", "wy", "wz", "vx", "vy", "vz")
+GRASP_ROWS = {
+    "rigid": COMPONENTS,
+    "ball": ("vx", "vy", "vz"),
+    "revolute": ("w_gx", "w_gy", "vx", "vy", "vz"),
+}
+"""Constraint rows of each grasp type (w_gx: relative rotation about the grasp frame's x)."""
 
 
 @dataclass
@@ -63,6 +77,36 @@ def _orientation_error(alg: Algebra, R_actual: Mat, R_wanted: Mat) -> Mat:
     )
 
 
+def grasp_selection(alg: Algebra, kind: str, R_G: Mat) -> Mat:
+    """S (rows x 6): the grasp's constraint rows from the rigid 6; F_grasp = S^T lambda."""
+    if kind == "rigid":
+        return alg.eye(6)
+    lin = alg.horzcat([alg.zeros(3, 3), alg.eye(3)])
+    if kind == "ball":
+        return lin
+    ang = alg.horzcat([R_G[:, 0:2].T, alg.zeros(2, 3)])  # b_x, b_y: perpendicular to hinge
+    return alg.vertcat([ang, lin])
+
+
+def grasp_selection_rate(alg: Algebra, kind: str, R_G: Mat, w_load: Mat, w_rel: Mat) -> Mat:
+    """S_dot V_rel: the rows' own rate, (w_L x b_j) . (w_tip - w_L) for a revolute grasp."""
+    rows = len(GRASP_ROWS[kind])
+    if kind != "revolute":
+        return alg.zeros(rows, 1)
+    rates = [dot(cross(alg, w_load, R_G[:, j]), w_rel) for j in (0, 1)]
+    return alg.vertcat([alg.matrix([[rates[0]], [rates[1]]]), alg.zeros(3, 1)])
+
+
+def orientation_residual(alg: Algebra, kind: str, R_tip: Mat, R_G: Mat) -> list[Mat]:
+    """Rotational part of a grasp's position residual: all of it, none, or hinge alignment."""
+    if kind == "rigid":
+        return [_orientation_error(alg, R_tip, R_G)]
+    if kind == "ball":
+        return []
+    z_tip = R_tip[:, 2]
+    return [alg.matrix([[dot(R_G[:, 0], z_tip)], [dot(R_G[:, 1], z_tip)]])]
+
+
 def closure_operators(
     alg: Algebra, tree: TreeOperators, env: Mapping[str, Sym], arm_index: Mapping[str, int]
 ) -> ClosureOperators:
@@ -81,24 +125,30 @@ def closure_operators(
             i = arm_index[grasp.arm]
             arm_i = tree.arms[i]
             l = arm_i.p_tip - arm_1.p_tip
-            G_rows.append(J_all[6 * i : 6 * i + 6, :] - phi(alg, l) @ J_1)  # (19)
+            G_i = J_all[6 * i : 6 * i + 6, :] - phi(alg, l) @ J_1  # (19)
             v_rel = arm_i.V_tip[3:6, :] - arm_1.V_tip[3:6, :]
             w_1 = arm_1.V_tip[0:3, :]
-            gammas.append(
+            gamma_i = (
                 tip_bias_acceleration(alg, arm_i)
                 - phi_times(alg, l, a_1)
                 - alg.vertcat([alg.zeros(3, 1), cross(alg, w_1, v_rel)])
             )
             R_LT, p_LT = grasp_frame(alg, grasp, env)
+            R_G = load.R @ R_LT  # grasp frame in the world, fixed in the load
+            position_error = arm_i.p_tip - (load.p + load.R @ p_LT)
+            S = grasp_selection(alg, grasp.kind, R_G)
+            w_rel = arm_i.V_tip[0:3, :] - w_1
+            G_rows.append(S @ G_i)
+            gammas.append(S @ gamma_i + grasp_selection_rate(alg, grasp.kind, R_G, w_1, w_rel))
             residuals.append(
                 alg.vertcat(
                     [
-                        _orientation_error(alg, arm_i.R_tip, load.R @ R_LT),
-                        arm_i.p_tip - (load.p + load.R @ p_LT),
+                        *orientation_residual(alg, grasp.kind, arm_i.R_tip, R_G),
+                        position_error,
                     ]
                 )
             )
-            labels += [f"{load.load.name}.{grasp.arm}.{k}" for k in COMPONENTS]
+            labels += [f"{load.load.name}.{grasp.arm}.{k}" for k in GRASP_ROWS[grasp.kind]]
     return ClosureOperators(
         alg.vertcat(G_rows), alg.vertcat(gammas), alg.vertcat(residuals), labels
     )
@@ -179,8 +229,9 @@ def grasp_wrenches(
 ) -> Mat:
     """Wrench [tau; f] each grasp's tip applies to its load (at the tip, world): 6 x grasps.
 
-    Grasps after the first: lambda. The carrier's: from the load's Newton-Euler equation
-    about t_1: F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T lambda_i (26)-(27).
+    Grasps after the first: S_i^T lambda_i (their rows' multipliers as a world wrench).
+    The carrier's: from the load's Newton-Euler equation about t_1:
+    F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T F_ti (26)-(27).
     """
     out, r = [], 0
     for load in tree.loads:
@@ -196,11 +247,13 @@ def grasp_wrenches(
         F_1 = M_L @ carrier_tip_acceleration(alg, tree, arm_1, qdd) + b_L
         others = []
         for grasp in load.load.grasps[1:]:
-            lam_i = lam[r : r + 6, :]
+            rows = len(GRASP_ROWS[grasp.kind])
+            R_LT, _ = grasp_frame(alg, grasp, env)
+            F_i = grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam[r : r + rows, :]
             l = tree.arms[arm_index[grasp.arm]].p_tip - arm_1.p_tip
-            F_1 = F_1 - phi_T_times(alg, l, lam_i)
-            others.append(lam_i)
-            r += 6
+            F_1 = F_1 - phi_T_times(alg, l, F_i)
+            others.append(F_i)
+            r += rows
         out += [F_1, *others]
     return alg.horzcat(out)
 

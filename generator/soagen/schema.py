@@ -116,7 +116,11 @@ _GRASP = {
     "required": ["arm"],
     "properties": {
         "arm": {**_NAME, "description": "the arm whose tip frame holds the load"},
-        "type": {"enum": ["rigid"], "description": "rigid: the tip frame is welded to the load"},
+        "type": {
+            "enum": ["rigid", "ball", "revolute"],
+            "description": "rigid (6 constraints), ball (3: the points coincide) or revolute "
+            "(5: hinge about the grasp frame's z); a load's first grasp is rigid",
+        },
         "position": {**_VEC3, "description": "tip frame origin in the load frame (m)"},
         "rpy": {**_VEC3, "description": "tip frame orientation in the load frame (rad)"},
     },

@@ -211,6 +211,8 @@ class Grasp:
     position: Vec3
     rpy: Vec3
     line: int | None
+    kind: str = "rigid"
+    """rigid (6 constraints), ball (3), revolute (5: hinge about the grasp frame's z)."""
 
 
 @dataclass(frozen=True)
@@ -916,6 +918,7 @@ class _Builder:
                 position=self.vec3(g.get("position"), (*path, "grasps", i, "position")),
                 rpy=self.vec3(g.get("rpy"), (*path, "grasps", i, "rpy")),
                 line=self.doc.line((*path, "grasps", i)),
+                kind=g.get("type", "rigid"),
             )
             for i, g in enumerate(spec["grasps"])
         )
@@ -1143,6 +1146,12 @@ def _check_grasps(topology: Topology, doc: _Located) -> None:
                     "an arm tip can hold one load once",
                 )
             holder[grasp.arm] = load.name
+            if j == 0 and grasp.kind != "rigid":
+                raise doc.error(
+                    (*path, "grasps", j, "type"),
+                    f"the first grasp of {load.name!r} is {grasp.kind}; it carries the load",
+                    "make the first grasp rigid, or list a rigid grasp first",
+                )
             for key, vec in (("position", grasp.position), ("rpy", grasp.rpy)):
                 for k, v in enumerate(vec):
                     _eval_or_fail(v, env, doc, (*path, "grasps", j, key, k))
