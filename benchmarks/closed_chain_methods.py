@@ -15,7 +15,10 @@ For examples/two_arms_box.yaml and examples/five_bar.yaml:
 Each is timed call by call (``time.perf_counter_ns``) over ``CALLS`` calls cycling
 through random consistent states (``project_consistent``); the median per call (us) and
 its ratio to the generated function are printed, then the largest ``|qdd|`` differences
-(rad/s^2) between the methods over those states. No assertion is made on any time.
+(rad/s^2) between the methods over those states. The row "numpy inputs only" times the
+kinematic and dynamic quantities both numpy methods evaluate before solving (``M``,
+``C``, ``T``, ``G``, ``gamma``, ``M_c``, ``b_c``); the rest of their time is the solve
+itself. No assertion is made on any time.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ from soagen.runtime import load_model  # noqa: E402
 
 EXAMPLES = ("two_arms_box", "five_bar")
 N_STATES = 20
-CALLS = {"generated": 5000, "KKT": 500, "reduced order": 500}
+CALLS = {"generated": 5000, "KKT": 500, "reduced order": 500, "numpy inputs only": 500}
 SEED = 11
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -85,8 +88,23 @@ def run(name: str, tmp: Path) -> None:
         "KKT": lambda q, qd, tau: chain.forward_dynamics(q, qd, tau)[0],
         "reduced order": lambda q, qd, tau: reduced.forward_dynamics(q, qd, tau)[0],
     }
-    times = {label: median_ns(call, states, CALLS[label]) for label, call in methods.items()}
     qdd = {label: np.array([call(*s) for s in states]) for label, call in methods.items()}
+
+    def inputs(q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
+        """What KKT and reduced order both evaluate first: M, C, T, G, gamma, M_c, b_c."""
+        chain.tree.mass_matrix(q)
+        chain.tree.bias_forces(q, qd)
+        chain.tree.joint_forces(q, qd, tau)
+        chain.constraint_jacobian(q)
+        chain.constraint_bias(q, qd)
+        chain.load_mass_matrix(q)
+        chain.load_bias_forces(q, qd)
+
+    timed: dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray], object]] = {
+        **methods,
+        "numpy inputs only": inputs,
+    }
+    times = {label: median_ns(call, states, CALLS[label]) for label, call in timed.items()}
     ranks = sorted({tuple(a.rank for a in reduced.rank_profile(q)) for q, _, _ in states})
     smin = min(
         a.singular_values[a.rank - 1] / a.singular_values[0]
@@ -98,10 +116,10 @@ def run(name: str, tmp: Path) -> None:
         f"\n{name}: {topology.nv} joints, {len(chain.grasps)} grasps, "
         f"{N_STATES} consistent states; arm ranks {ranks}, min s_min/s_max {smin:.1e}"
     )
-    print(f"  {'method':16s} {'median / call':>14s} {'ratio to generated':>19s} {'calls':>6s}")
+    print(f"  {'method':18s} {'median / call':>14s} {'ratio to generated':>19s} {'calls':>6s}")
     for label, ns in times.items():
         print(
-            f"  {label:16s} {ns / 1000:11.1f} us {ns / times['generated']:18.1f}x {CALLS[label]:6d}"
+            f"  {label:18s} {ns / 1000:11.1f} us {ns / times['generated']:18.1f}x {CALLS[label]:6d}"
         )
     scale = float(np.abs(qdd["KKT"]).max())
     print(f"  largest |qdd| difference over the states (max |qdd_KKT| = {scale:.3g} rad/s^2):")

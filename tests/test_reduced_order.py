@@ -48,11 +48,71 @@ from scipy.optimize import brentq
 from soagen.numeric_closure import ClosedChainNumeric
 from soagen.reduced_order import ArmRank, ReducedOrderModel
 from soagen.topology import load_topology, parse_topology
-from tests.test_numeric_closure import PLANAR_BAR
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 RTOL = 1e-9  # requested; reached ~1e-12 (box) and ~1e-13 (planar bar)
 N_STATES = 6
+
+PI = "3.141592653589793"
+
+PLANAR_BAR = f"""
+name: planar_bar
+gravity: [0, -9.81, 0]
+parameters:
+  d: {{value: 0.2, unit: N m s/rad}}
+arms:
+  - name: left
+    links:
+      - name: l1
+        joint: {{type: revolute, axis: [0, 0, 1], actuated: true, damping: d}}
+        mass: 1.0
+        com: [0.17, 0.01, 0]
+        inertia: {{ixx: 0.002, iyy: 0.01, izz: 0.01}}
+      - name: l2
+        joint: {{type: revolute, axis: [0, 0, 1], actuated: true, damping: d, stiffness: 3.0}}
+        offset: [0.35, 0, 0]
+        mass: 0.8
+        com: [0.15, 0, 0.01]
+        inertia: {{ixx: 0.001, iyy: 0.006, izz: 0.006, ixy: 0.0003}}
+      - name: l3
+        joint: {{type: revolute, axis: [0, 0, 1], damping: d}}
+        offset: [0.3, 0, 0]
+        mass: 0.3
+        com: [0.05, 0, 0]
+        inertia: {{ixx: 0.0002, iyy: 0.0004, izz: 0.0004}}
+    tip: {{position: [0.1, 0, 0]}}
+  - name: right
+    base: {{position: [0.7, 0, 0], rpy: [{PI}, 0, 0]}}
+    links:
+      - name: r1
+        joint: {{type: revolute, axis: [0, 0, 1], actuated: true, damping: d}}
+        mass: 1.1
+        com: [0.16, 0, 0]
+        inertia: {{ixx: 0.002, iyy: 0.011, izz: 0.011}}
+      - name: r2
+        joint: {{type: revolute, axis: [0, 0, 1], actuated: true, damping: d}}
+        offset: [0.33, 0, 0]
+        mass: 0.7
+        com: [0.14, -0.01, 0]
+        inertia: {{ixx: 0.001, iyy: 0.005, izz: 0.005}}
+      - name: r3
+        joint: {{type: revolute, axis: [0, 0, 1], damping: d}}
+        offset: [0.3, 0, 0]
+        mass: 0.25
+        com: [0.05, 0, 0]
+        inertia: {{ixx: 0.0002, iyy: 0.0004, izz: 0.0004}}
+    tip: {{position: [0.1, 0, 0]}}
+loads:
+  - name: bar
+    mass: 0.3
+    com: [0.02, 0.01, 0.03]
+    inertia: {{ixx: 0.0005, iyy: 0.003, izz: 0.003, ixz: 0.0002}}
+    grasps:
+      - {{arm: left, position: [-0.15, 0, 0], rpy: [0, 0, 0]}}
+      - {{arm: right, position: [0.15, 0, 0], rpy: [{PI}, 0, {PI}]}}
+"""
+"""Two 3R planar arms (axes along z, gravity in the plane) holding a bar whose COM is 3 cm
+out of the plane, with ``ixz``: a copy of ``tests/test_numeric_closure.PLANAR_BAR``."""
 
 PLANAR_LOAD = PLANAR_BAR.replace("com: [0.02, 0.01, 0.03]", "com: [0.02, 0.01, 0]").replace(
     "ixz: 0.0002", "ixy: 0.0002"
@@ -411,3 +471,13 @@ def test_rank_drop_at_a_singular_arm_makes_qdd_jump() -> None:
         assert rows[h][0] == 5
         assert np.abs(rows[h][2] - rows[0.0][2]).max() < 1e-5 * scale  # KKT: continuous
         assert np.abs(rows[h][1] - rows[h][2]).max() > 0.1 * scale  # reduced: jumped
+
+
+def test_only_rigid_grasps() -> None:
+    """Ball and revolute grasps (3 and 5 rows) are refused, not silently welded."""
+    text = (EXAMPLES / "two_arms_box.yaml").read_text(encoding="utf-8")
+    text = text.replace(
+        "{arm: right, position: [0, -0.15, 0]}", "{arm: right, position: [0, -0.15, 0], type: ball}"
+    )
+    with pytest.raises(ValueError, match="box/right: ball"):
+        ReducedOrderModel(parse_topology(text, "<ball grasp>"))

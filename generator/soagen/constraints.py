@@ -58,10 +58,10 @@ class ClosureOperators:
     labels: list[str]
 
 
-def tip_bias_acceleration(alg: Algebra, arm: ArmOperators) -> Mat:
-    """J_dot qd of one arm's tip: alpha_k = phi alpha_{k-1} + a_k (2) with qdd = 0, g = 0."""
+def tip_bias_acceleration(alg: Algebra, tree: TreeOperators, arm: ArmOperators) -> Mat:
+    """J_dot qd of an arm's tip: alpha_k = phi alpha_parent + a_k (2) with qdd = 0, g = 0."""
     alpha = alg.zeros(6, 1)
-    for op in arm.links:
+    for op in tree.chain(arm.links[-1]):
         alpha = phi_times(alg, op.l, alpha) + op.a
     w = arm.links[-1].V[0:3, :]
     return phi_times(alg, arm.l_tip, alpha) + alg.vertcat(
@@ -120,7 +120,7 @@ def closure_operators(
         c = load.carrier
         arm_1 = tree.arms[c]
         J_1 = J_all[6 * c : 6 * c + 6, :]
-        a_1 = tip_bias_acceleration(alg, arm_1)
+        a_1 = tip_bias_acceleration(alg, tree, arm_1)
         for grasp in load.load.grasps[1:]:
             i = arm_index[grasp.arm]
             arm_i = tree.arms[i]
@@ -129,7 +129,7 @@ def closure_operators(
             v_rel = arm_i.V_tip[3:6, :] - arm_1.V_tip[3:6, :]
             w_1 = arm_1.V_tip[0:3, :]
             gamma_i = (
-                tip_bias_acceleration(alg, arm_i)
+                tip_bias_acceleration(alg, tree, arm_i)
                 - phi_times(alg, l, a_1)
                 - alg.vertcat([alg.zeros(3, 1), cross(alg, w_1, v_rel)])
             )
@@ -209,7 +209,7 @@ def constrained_forward_dynamics(
 def carrier_tip_acceleration(alg: Algebra, tree: TreeOperators, arm: ArmOperators, qdd: Mat) -> Mat:
     """Alpha of the tip point, gravity included as the base acceleration (2), (22)."""
     alpha = tree.alpha_0
-    for op in arm.links:
+    for op in tree.chain(arm.links[-1]):
         alpha = phi_times(alg, op.l, alpha) + op.a
         if op.H.shape[1]:
             alpha = alpha + op.H @ qdd[op.dofs, :]

@@ -59,7 +59,7 @@ def point_force_joint_forces(alg: Algebra, tree: TreeOperators, at: Point, f: Ma
     T = alg.zeros(tree.nv, 1)
     if at.arm is None:
         return T
-    for op in tree.arms[at.arm].links[: at.link + 1]:
+    for op in tree.chain(tree.arms[at.arm].links[at.link]):
         if op.H.shape[1]:
             T[op.dofs, :] = op.H.T @ alg.vertcat([cross(alg, at.p - op.p, f), f])
     return T

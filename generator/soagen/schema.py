@@ -100,7 +100,14 @@ _ARM = {
     "required": ["name", "links"],
     "properties": {
         "name": {**_NAME, "description": "arm name, unique in the model"},
-        "base": {**_PLACEMENT, "description": "base frame O_0 in the world frame"},
+        "base": {
+            **_PLACEMENT,
+            "properties": {
+                **_PLACEMENT["properties"],
+                "body": {**_NAME, "description": "a link of an earlier arm the base sits on"},
+            },
+            "description": "base frame O_0 in the world frame, or in the frame of `body`",
+        },
         "links": {
             "type": "array",
             "items": _LINK,

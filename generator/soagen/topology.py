@@ -196,6 +196,8 @@ class Arm:
     links: tuple[Link, ...]
     tip: Placement
     line: int | None
+    base_body: str = ""
+    """A link of an earlier arm that carries this arm's base ("" for the world)."""
 
     @property
     def nv(self) -> int:
@@ -845,6 +847,7 @@ class _Builder:
             links=links,
             tip=self.placement(spec.get("tip"), (*path, "tip")),
             line=self.doc.line((*path, "name")),
+            base_body=(spec.get("base") or {}).get("body", ""),
         )
 
     def attachment(self, spec: Mapping[str, Any] | None, path: tuple[Any, ...]) -> Attachment:
@@ -1157,6 +1160,25 @@ def _check_grasps(topology: Topology, doc: _Located) -> None:
                     _eval_or_fail(v, env, doc, (*path, "grasps", j, key, k))
 
 
+def _check_supports(topology: Topology, doc: _Located) -> None:
+    """An arm's base body must be a link of an earlier arm (so the tree is built in order)."""
+    earlier: set[str] = set()
+    for a, arm in enumerate(topology.arms):
+        if arm.base_body and arm.base_body not in earlier:
+            later = {lk.name for other in topology.arms[a:] for lk in other.links}
+            fix = (
+                f"list arm {arm.name!r} after the arm of link {arm.base_body!r}"
+                if arm.base_body in later
+                else "name a link of an earlier arm"
+            )
+            raise doc.error(
+                ("arms", a, "base", "body"),
+                f"base body {arm.base_body!r} is not a link of an earlier arm",
+                fix,
+            )
+        earlier |= {link.name for link in arm.links}
+
+
 def _check_independent(topology: Topology, doc: _Located) -> None:
     """Requested independent coordinates must be real joint coordinates, each once."""
     names = topology.state_names
@@ -1255,6 +1277,7 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
     _check_unique_names(topology, doc)
     _check_mass_properties(topology, doc)
     _check_grasps(topology, doc)
+    _check_supports(topology, doc)
     _check_independent(topology, doc)
     _check_forces(topology, doc)
     return topology

@@ -10,8 +10,11 @@ Paper 000 §II-B, in world axes. For link k of an arm (k = 1..n, base k = 0):
 (6)  qdd = M^-1 (T - C - J^T F_t)
 (22) gravity enters as the base acceleration: alpha_0 = -g (a <- a + sigma_b g)
 
-The arms are independent trees: every operator here is block diagonal over arms, and the
-recursions run arm by arm. Nothing here forms a 6n x 6n operator; the recursions are the
+The links of all arms form one tree: ``TreeOperators.links`` in topological order, each
+with the index of its parent link (-1: a fixed base in the world; an arm whose base sits
+on a link of an earlier arm continues that link's branch). An arm's first l is measured
+from its parent's origin. The recursions run over that tree; arms on fixed bases stay
+independent blocks. Nothing here forms a 6n x 6n operator: the recursions are the
 operators' O(N) factorised forms (Rodriguez-Jain-Kreutz).
 """
 
@@ -20,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, column, scalar
+from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
 from soagen.joints import joint_kind
 from soagen.spatial import bias_force, cross, dot, phi, phi_T_times, phi_times, rpy, spatial_inertia
 from soagen.topology import Arm, Grasp, Link, Load, Placement, Topology
@@ -46,6 +49,8 @@ class LinkOperators:
     V: Mat
     a: Mat
     b: Mat
+    parent: int = -1
+    """Index in ``TreeOperators.links`` of the parent link; -1 for a fixed base."""
 
 
 @dataclass
@@ -85,6 +90,20 @@ class TreeOperators:
     nv: int
     alpha_0: Mat
     loads: list[LoadOperators]
+    links: list[LinkOperators]
+    """Every link, parents before children; ``arms[a].links`` are views of these."""
+
+    def index(self, op: LinkOperators) -> int:
+        """Position of ``op`` in :attr:`links`."""
+        return next(i for i, x in enumerate(self.links) if x is op)
+
+    def chain(self, op: LinkOperators) -> list[LinkOperators]:
+        """The links from the root of ``op``'s branch down to ``op`` itself."""
+        out, i = [], self.index(op)
+        while i >= 0:
+            out.append(self.links[i])
+            i = self.links[i].parent
+        return out[::-1]
 
 
 def placement(alg: Algebra, place: Placement, env: Mapping[str, Sym]) -> tuple[Mat, Mat]:
@@ -117,11 +136,24 @@ def bias_acceleration(alg: Algebra, w_prev: Mat, l: Mat, H: Mat, qd: Mat) -> Mat
 
 
 def arm_operators(
-    alg: Algebra, arm: Arm, first_dof: int, q: Mat, qd: Mat, env: Mapping[str, Sym]
+    alg: Algebra,
+    arm: Arm,
+    first_dof: int,
+    q: Mat,
+    qd: Mat,
+    env: Mapping[str, Sym],
+    support: tuple[int, LinkOperators] | None = None,
 ) -> ArmOperators:
-    """Forward kinematics and the per-link operators of one arm, base to tip, (1)-(3)."""
+    """Forward kinematics and the per-link operators of one arm, base to tip, (1)-(3).
+
+    ``support`` = (index, link) when the arm's base frame is fixed in that link.
+    """
     R_P, p_P = placement(alg, arm.base, env)
-    V_P = alg.zeros(6, 1)
+    V_P, origin, parent = alg.zeros(6, 1), p_P, -1
+    if support is not None:
+        parent, body = support
+        R_P, p_P = body.R @ R_P, body.p + body.R @ p_P
+        V_P, origin = body.V, body.p  # propagate from the supporting link's origin
     links: list[LinkOperators] = []
     k = first_dof
     for link in arm.links:
@@ -134,15 +166,15 @@ def arm_operators(
         p = p_P + R_P @ offset + R_J @ kind.translation(alg, q_k)
         w_axes, v_axes = kind.axes(alg, q_k)
         H = alg.vertcat([R_J @ w_axes, R_J @ v_axes])
-        l = p - p_P
+        l = p - origin
         m = scalar(alg, link.mass, env)
         c = R @ column(alg, link.com, env)
         M = spatial_inertia(alg, m, c, R @ inertia_matrix(alg, link, env) @ R.T)
         V = phi_times(alg, l, V_P) + H @ qd_k  # (1)
         a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k)
         b = bias_force(alg, M, m, c, V[0:3, :])
-        links.append(LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b))
-        R_P, p_P, V_P = R, p, V
+        links.append(LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b, parent))
+        R_P, p_P, V_P, origin, parent = R, p, V, p, None  # type: ignore[assignment]
         k += kind.nv
     R_t, p_t = placement(alg, arm.tip, env)
     l_tip = R_P @ p_t
@@ -153,15 +185,28 @@ def tree_operators(
     alg: Algebra, topology: Topology, q: Mat, qd: Mat, env: Mapping[str, Sym]
 ) -> TreeOperators:
     """Operators of every arm at state (q, qd); env maps parameter names to scalars."""
-    arms, k = [], 0
+    arms: list[ArmOperators] = []
+    nodes: list[LinkOperators] = []
+    by_name: dict[str, int] = {}
+    k = 0
     for arm in topology.arms:
-        arms.append(arm_operators(alg, arm, k, q, qd, env))
+        support = None
+        if arm.base_body:
+            i = by_name[arm.base_body]
+            support = (i, nodes[i])
+        ops = arm_operators(alg, arm, k, q, qd, env, support)
+        for j, op in enumerate(ops.links):
+            if j > 0:
+                op.parent = len(nodes) - 1
+            by_name[op.link.name] = len(nodes)
+            nodes.append(op)
+        arms.append(ops)
         k += arm.nv
     g = column(alg, topology.gravity, env)
     alpha_0 = alg.vertcat([alg.zeros(3, 1), -g])  # (22) base accelerates at -g
     index = {arm.name: i for i, arm in enumerate(topology.arms)}
     loads = [carry_load(alg, arms, index[load.grasps[0].arm], load, env) for load in topology.loads]
-    return TreeOperators(arms, topology.nv, alpha_0, loads)
+    return TreeOperators(arms, topology.nv, alpha_0, loads, nodes)
 
 
 def grasp_frame(alg: Algebra, grasp: Grasp, env: Mapping[str, Sym]) -> tuple[Mat, Mat]:
@@ -207,8 +252,9 @@ def joint_forces(
     return alg.matrix([[t] for t in T])
 
 
-def _stack(alg: Algebra, parts: Sequence[Mat], nv: int) -> Mat:
-    return alg.vertcat(list(parts)) if parts else alg.zeros(nv, 1)
+def _parent_value(values: list[Mat], op: LinkOperators, root: Mat) -> Mat:
+    """The parent's entry of ``values``, or ``root`` at a fixed base."""
+    return root if op.parent < 0 else values[op.parent]
 
 
 def inverse_dynamics(
@@ -219,24 +265,25 @@ def inverse_dynamics(
     F_t[i] is the wrench [tau; f] that arm i's tip applies to its environment, at the tip
     point, world axes.
     """
-    T: list[Mat] = []
-    for i, arm in enumerate(tree.arms):
-        alphas, alpha = [], tree.alpha_0
-        for op in arm.links:
-            alpha = phi_times(alg, op.l, alpha) + op.a  # (2)
-            if op.H.shape[1] and qdd is not None:
-                alpha = alpha + op.H @ qdd[op.dofs, :]
-            alphas.append(alpha)
-        F = phi_T_times(alg, arm.l_tip, F_t[i]) if F_t is not None else alg.zeros(6, 1)
-        torques: list[Mat] = []
-        for j in reversed(range(len(arm.links))):
-            op = arm.links[j]
-            F = F + op.M @ alphas[j] + op.b  # (3)
-            if op.H.shape[1]:
-                torques.append(op.H.T @ F)  # (4)
-            F = phi_T_times(alg, op.l, F)
-        T.extend(reversed(torques))
-    return _stack(alg, T, tree.nv)
+    alphas: list[Mat] = []
+    for op in tree.links:
+        alpha = phi_times(alg, op.l, _parent_value(alphas, op, tree.alpha_0)) + op.a  # (2)
+        if op.H.shape[1] and qdd is not None:
+            alpha = alpha + op.H @ qdd[op.dofs, :]
+        alphas.append(alpha)
+    F = [op.M @ alpha + op.b for op, alpha in zip(tree.links, alphas, strict=True)]  # (3)
+    if F_t is not None:
+        for i, arm in enumerate(tree.arms):
+            last = tree.index(arm.links[-1])
+            F[last] = F[last] + phi_T_times(alg, arm.l_tip, F_t[i])
+    T = alg.zeros(tree.nv, 1)
+    for i in reversed(range(len(tree.links))):
+        op = tree.links[i]
+        if op.H.shape[1]:
+            T[op.dofs, :] = op.H.T @ F[i]  # (4)
+        if op.parent >= 0:
+            F[op.parent] = F[op.parent] + phi_T_times(alg, op.l, F[i])
+    return T
 
 
 def bias_forces(alg: Algebra, tree: TreeOperators) -> Mat:
@@ -245,41 +292,53 @@ def bias_forces(alg: Algebra, tree: TreeOperators) -> Mat:
 
 
 def mass_matrix(alg: Algebra, tree: TreeOperators) -> Mat:
-    """M = H^T phi^T M phi H (4), by composite bodies R_k = M_k + phi^T R_{k+1} phi.
+    """M = H^T phi^T M phi H (4), by composite bodies R_k = M_k + sum phi^T R_child phi.
 
-    Block diagonal over arms; within an arm, column block j is H_i^T phi(j,i)^T R_j H_j.
+    Column block j is H_i^T phi(j,i)^T R_j H_j for i on the path from j to its root.
     """
     Mm = alg.zeros(tree.nv, tree.nv)
-    for arm in tree.arms:
-        R = [op.M for op in arm.links]
-        for j in reversed(range(1, len(arm.links))):
-            P = phi(alg, arm.links[j].l)
-            R[j - 1] = R[j - 1] + P.T @ R[j] @ P
-        for j, op_j in enumerate(arm.links):
-            if not op_j.H.shape[1]:
-                continue
-            X = R[j] @ op_j.H
-            for i in reversed(range(j + 1)):
-                op_i = arm.links[i]
-                if op_i.H.shape[1]:
-                    block = op_i.H.T @ X
-                    Mm[op_i.dofs, op_j.dofs] = block
-                    Mm[op_j.dofs, op_i.dofs] = block.T
-                X = phi_T_times(alg, op_i.l, X)
+    R = [op.M for op in tree.links]
+    for i in reversed(range(len(tree.links))):
+        op = tree.links[i]
+        if op.parent >= 0:
+            P = phi(alg, op.l)
+            R[op.parent] = R[op.parent] + P.T @ R[i] @ P
+    for j, op_j in enumerate(tree.links):
+        if not op_j.H.shape[1]:
+            continue
+        X, i = R[j] @ op_j.H, j
+        while i >= 0:
+            op_i = tree.links[i]
+            if op_i.H.shape[1]:
+                block = op_i.H.T @ X
+                Mm[op_i.dofs, op_j.dofs] = block
+                Mm[op_j.dofs, op_i.dofs] = block.T
+            X = phi_T_times(alg, op_i.l, X)
+            i = op_i.parent
     return Mm
 
 
+def components(tree: TreeOperators) -> list[list[int]]:
+    """DOF indices of each independent subtree (an arm on a fixed base and its riders)."""
+    root_of: list[int] = []
+    for i, op in enumerate(tree.links):
+        root_of.append(i if op.parent < 0 else root_of[op.parent])
+    groups: dict[int, list[int]] = {}
+    for i, op in enumerate(tree.links):
+        groups.setdefault(root_of[i], []).extend(range(op.dofs.start, op.dofs.stop))
+    return [dofs for dofs in groups.values() if dofs]
+
+
 def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
-    """Qdd = M^-1 (T - C) (6), solving each arm's diagonal block of M on its own."""
+    """Qdd = M^-1 (T - C) (6), solving each independent subtree's block of M on its own."""
     Mm, C = mass_matrix(alg, tree), bias_forces(alg, tree)
     rhs = T - C
-    out = []
-    for arm in tree.arms:
-        dofs = [d for op in arm.links for d in range(op.dofs.start, op.dofs.stop)]
-        if dofs:
-            s = slice(dofs[0], dofs[-1] + 1)
-            out.append(alg.solve(Mm[s, s], rhs[s, :]))
-    return _stack(alg, out, tree.nv)
+    qdd = alg.zeros(tree.nv, 1)
+    for dofs in components(tree):
+        block = alg.solve(pick(alg, Mm, dofs, dofs), pick(alg, rhs, dofs))
+        for r, d in enumerate(dofs):
+            qdd[d, 0] = block[r, 0]
+    return qdd
 
 
 @dataclass
@@ -292,117 +351,94 @@ class ArticulatedLink:
     G: Mat | None
 
 
-def arm_dofs(arm: ArmOperators) -> slice:
-    """The slice of q that belongs to ``arm`` (arms own contiguous DOF)."""
-    starts = [op.dofs.start for op in arm.links]
-    return slice(starts[0], arm.links[-1].dofs.stop)
-
-
-def articulated_inertias(alg: Algebra, arm: ArmOperators) -> list[ArticulatedLink]:
+def articulated_inertias(alg: Algebra, tree: TreeOperators) -> list[ArticulatedLink]:
     """P_k, D_k = H_k^T P_k H_k, G_k = P_k H_k D_k^-1, tip to base (the ABA's first pass)."""
-    n = len(arm.links)
-    out: list[ArticulatedLink | None] = [None] * n
-    Pp = alg.zeros(6, 6)
-    for k in reversed(range(n)):
-        op = arm.links[k]
-        P = op.M
-        if k < n - 1:
-            P_next = phi(alg, arm.links[k + 1].l)
-            P = P + P_next.T @ Pp @ P_next
+    P = [op.M for op in tree.links]
+    out: list[ArticulatedLink | None] = [None] * len(tree.links)
+    for i in reversed(range(len(tree.links))):
+        op = tree.links[i]
+        Pp = P[i]
         if op.H.shape[1]:
-            PH = P @ op.H
+            PH = P[i] @ op.H
             D = op.H.T @ PH
             G = alg.solve(D, PH.T).T  # P H D^-1 (D symmetric)
-            out[k] = ArticulatedLink(P, PH, D, G)
-            Pp = P - G @ PH.T
+            out[i] = ArticulatedLink(P[i], PH, D, G)
+            Pp = P[i] - G @ PH.T
         else:
-            out[k] = ArticulatedLink(P, None, None, None)
-            Pp = P
+            out[i] = ArticulatedLink(P[i], None, None, None)
+        if op.parent >= 0:
+            X = phi(alg, op.l)
+            P[op.parent] = P[op.parent] + X.T @ Pp @ X
     return [a for a in out if a is not None]
 
 
 def articulated_solve(
-    alg: Algebra,
-    arm: ArmOperators,
-    arts: list[ArticulatedLink],
-    T: Mat,
-    alpha_0: Mat | None,
+    alg: Algebra, tree: TreeOperators, arts: list[ArticulatedLink], T: Mat, alpha_0: Mat | None
 ) -> Mat:
-    """Qdd of one arm under joint forces T (rows of this arm; one or more columns).
+    """Qdd of the tree under joint forces T (all tree DOF; one or more columns).
 
     With ``alpha_0`` the base acceleration (gravity), the velocity terms a_k, b_k are
     included: this is forward dynamics. With ``alpha_0=None`` they are not, and the
-    result is M^-1 T (the inverse of the arm's mass matrix applied to T).
+    result is M^-1 T.
     """
-    n, cols = len(arm.links), T.shape[1]
-    first = arm.links[0].dofs.start
+    n, cols = len(tree.links), T.shape[1]
+    z = [alg.zeros(6, cols) for _ in range(n)]
     nu: list[Mat | None] = [None] * n
-    zp = alg.zeros(6, cols)
-    for k in reversed(range(n)):
-        op, art = arm.links[k], arts[k]
-        z = phi_T_times(alg, arm.links[k + 1].l, zp) if k < n - 1 else alg.zeros(6, cols)
+    for i in reversed(range(n)):
+        op, art = tree.links[i], arts[i]
         if alpha_0 is not None:  # forward dynamics: one column
-            z = z + op.b + art.P @ op.a
+            z[i] = z[i] + op.b + art.P @ op.a
+        zp = z[i]
         if art.D is not None:
-            rows = slice(op.dofs.start - first, op.dofs.stop - first)
-            eps = T[rows, :] - op.H.T @ z
-            nu[k] = alg.solve(art.D, eps)
-            zp = z + art.G @ eps
-        else:
-            zp = z
-    out: list[Mat] = []
-    alpha = alpha_0 if alpha_0 is not None else alg.zeros(6, cols)
-    for k, op in enumerate(arm.links):
-        alpha = phi_times(alg, op.l, alpha)
-        if arts[k].D is not None:
-            qdd_k = nu[k] - arts[k].G.T @ alpha
-            out.append(qdd_k)
+            eps = T[op.dofs, :] - op.H.T @ z[i]
+            nu[i] = alg.solve(art.D, eps)
+            zp = z[i] + art.G @ eps
+        if op.parent >= 0:
+            z[op.parent] = z[op.parent] + phi_T_times(alg, op.l, zp)
+    qdd = alg.zeros(tree.nv, cols)
+    alphas: list[Mat] = []
+    root = alpha_0 if alpha_0 is not None else alg.zeros(6, cols)
+    for i, op in enumerate(tree.links):
+        alpha = phi_times(alg, op.l, _parent_value(alphas, op, root))  # alpha^+_k
+        if arts[i].D is not None:
+            qdd_k = nu[i] - arts[i].G.T @ alpha
+            qdd[op.dofs, :] = qdd_k
             alpha = alpha + op.H @ qdd_k
         if alpha_0 is not None:
             alpha = alpha + op.a
-    return alg.vertcat(out)
+        alphas.append(alpha)
+    return qdd
 
 
 def forward_dynamics_aba(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
-    """Qdd by the articulated-body (innovations) recursion, O(N) per arm.
+    """Qdd by the articulated-body (innovations) recursion, O(N).
 
-    Tip to base, with P^+_{n+1} = 0, z^+_{n+1} = 0:
-      P_k = M_k + phi^T P^+_{k+1} phi,  z_k = phi^T z^+_{k+1} + b_k
+    Tip to base, with P^+ = 0, z^+ = 0 beyond the tips, sums over a link's children:
+      P_k = M_k + sum phi^T P^+_child phi,  z_k = sum phi^T z^+_child + b_k
       D_k = H_k^T P_k H_k,  G_k = P_k H_k D_k^-1,  eps_k = T_k - H_k^T (z_k + P_k a_k)
       P^+_k = P_k - G_k H_k^T P_k,  z^+_k = z_k + P_k a_k + G_k eps_k
-    Base to tip, alpha^+_1 = phi_{1,0} alpha_0:
+    Base to tip, alpha^+_k = phi_{k,parent} alpha_parent (alpha_0 at a fixed base):
       qdd_k = D_k^-1 eps_k - G_k^T alpha^+_k,  alpha_k = alpha^+_k + H_k qdd_k + a_k
     Derived from (2)-(4) with F_k = P^+_k alpha^+_k + z^+_k (README §Derivations).
     """
-    out = [
-        articulated_solve(
-            alg, arm, articulated_inertias(alg, arm), T[arm_dofs(arm), :], tree.alpha_0
-        )
-        for arm in tree.arms
-        if arm_dofs(arm).stop > arm_dofs(arm).start
-    ]
-    return _stack(alg, out, tree.nv)
+    return articulated_solve(alg, tree, articulated_inertias(alg, tree), T, tree.alpha_0)
 
 
 def inverse_mass_times(alg: Algebra, tree: TreeOperators, X: Mat) -> Mat:
-    """M^-1 X by the articulated-body recursion, arm by arm (M is block diagonal)."""
-    out = [
-        articulated_solve(alg, arm, articulated_inertias(alg, arm), X[arm_dofs(arm), :], None)
-        for arm in tree.arms
-        if arm_dofs(arm).stop > arm_dofs(arm).start
-    ]
-    return alg.vertcat(out) if out else alg.zeros(tree.nv, X.shape[1])
+    """M^-1 X by the articulated-body recursion."""
+    return articulated_solve(alg, tree, articulated_inertias(alg, tree), X, None)
 
 
 def tip_jacobian(alg: Algebra, tree: TreeOperators) -> Mat:
     """J = sigma_t phi H (paper 000 (2)): V_t = J qd, rows 6 per arm, [omega; v_tip] world.
 
-    Column block of joint j is phi(p_tip - p_j) H_j: rigid transport of its axis to the tip.
+    Column block of joint j is phi(p_tip - p_j) H_j: rigid transport of its axis to the tip,
+    for the joints on the path from the tip's link to its root.
     """
     rows = []
     for arm in tree.arms:
         J = alg.zeros(6, tree.nv)
-        for op in arm.links:
+        for op in tree.chain(arm.links[-1]):
             if op.H.shape[1]:
                 J[:, op.dofs] = phi(alg, arm.p_tip - op.p) @ op.H
         rows.append(J)
