@@ -105,7 +105,8 @@ def test_simulation_passes_where_the_partition_degenerates() -> None:
     """The partition-free runtime goes on where the exported partition degenerates.
 
     2 s of the five-bar falling through full turns: the exported partition's E_dep gets
-    ~2000x worse conditioned (near-singular). Seen: relative energy drift 7e-11, Newton corrections <= 6e-12 rad per step.
+    ~2000x worse conditioned (near-singular). Seen: relative energy drift 7e-11, Newton
+    corrections <= 6e-12 rad per step.
     """
     m = five_bar()
     topology = load_topology(EXAMPLES / "five_bar.yaml")
