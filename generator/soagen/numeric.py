@@ -16,11 +16,17 @@ Conventions
 * Every link has its own frame (its joint frame after the joint's motion). A joint maps
   the fixed joint frame J to the link frame: revolute ``R = Rot(axis, q)``, prismatic
   ``p = axis q``, spherical ``R = R_a(q1) R_b(q2) R_c(q3)`` for ``sequence`` "abc", fixed
-  none. The parent of an arm's first link is the world; its tree transform contains the
-  arm's base placement. rpy means ``Rz(yaw) Ry(pitch) Rx(roll)``.
+  none. The parent of an arm's first link is the world, or the link its base sits on
+  (``arm.base_body``); its tree transform contains the arm's base placement. rpy means
+  ``Rz(yaw) Ry(pitch) Rx(roll)``.
 * Gravity enters as a fictitious upward acceleration of the world (Featherstone §5.3).
 * Generalized coordinates ``q`` are ordered arm by arm, base to tip (``topology.dof_names``);
   ``qd`` is their time derivative (for spherical joints the Euler-angle rates).
+* Force elements (``topology.forces``) act at points fixed on links, loads or the world.
+  A load is not a body of this tree: its points are carried by the tip frame T of its
+  first grasp's arm, with the load frame ``R_WL = R_WT R_LT^T``, ``p_WL = p_T - R_WL p_LT``.
+  Each point force ``f`` (world axes) adds ``J_point^T f`` to the joint forces, with the
+  point Jacobian from this module's own kinematics.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from soagen.expressions import evaluate_float
-from soagen.topology import Link, Placement, Topology
+from soagen.topology import Attachment, ForceElement, Link, Placement, Topology
 
 __all__ = ["NumericModel", "plucker", "rot_axis", "rpy_matrix"]
 
@@ -123,6 +129,32 @@ class _Tip:
     body: int
     rotation: np.ndarray
     position: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Anchor:
+    """A force element's end: a point fixed on a body of the tree, or on the world."""
+
+    body: int  # index of the carrying body, -1 for the world
+    rotation: np.ndarray  # the attachment body's axes in the carrier's link axes
+    point: np.ndarray  # the point in the carrier's link coordinates (world: world, m)
+
+
+@dataclass(frozen=True)
+class _Element:
+    """One force element, all scalars evaluated to floats."""
+
+    name: str
+    kind: str  # spring, damper, spring_damper or force
+    anchors: tuple[_Anchor, ...]
+    stiffness: float  # N/m
+    cubic_stiffness: float  # N/m^3
+    free_length: float  # m
+    damping: float  # N s/m
+    direction: np.ndarray  # unit vector in the anchor body's axes, or world axes
+    world_frame: bool
+    magnitude: float  # N (constant force)
+    input_index: int  # entry of tau for an input force, -1 otherwise
 
 
 @dataclass
@@ -226,17 +258,34 @@ class NumericModel:
         self.bodies: list[_Body] = []
         self.tips: list[_Tip] = []
         self.nv: int = 0
+        body_of: dict[str, int] = {}
         for a, arm in enumerate(topology.arms):
             base_r, base_p = _placement(arm.base, env)
             for k, link in enumerate(arm.links):
-                parent = -1 if k == 0 else len(self.bodies) - 1
-                self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env))
+                if k == 0:  # the base sits in the world or on a link of an earlier arm
+                    parent = body_of[arm.base_body] if arm.base_body else -1
+                else:
+                    parent = len(self.bodies) - 1
+                body_of[link.name] = len(self.bodies)
+                self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env, k == 0))
             tip_r, tip_p = _placement(arm.tip, env)
             self.tips.append(_Tip(len(self.bodies) - 1, tip_r, tip_p))
         self.actuated: tuple[int, ...] = topology.actuated_dofs
+        self.input_names: tuple[str, ...] = topology.input_names
         self.stiffness = np.concatenate([b.stiffness for b in self.bodies])
         self.rest = np.concatenate([b.rest for b in self.bodies])
         self.damping = np.concatenate([b.damping for b in self.bodies])
+        self._link_index = {
+            link.name: i
+            for i, link in enumerate(link for arm in topology.arms for link in arm.links)
+        }
+        self.elements: list[_Element] = []
+        n_inputs = len(self.actuated)
+        for element in topology.forces:
+            index = -1
+            if element.kind == "force" and element.is_input:
+                index, n_inputs = n_inputs, n_inputs + 1
+            self.elements.append(self._make_element(element, index, env))
 
     def _make_body(
         self,
@@ -246,11 +295,12 @@ class NumericModel:
         base_r: np.ndarray,
         base_p: np.ndarray,
         env: Mapping[str, float],
+        first: bool,
     ) -> _Body:
         joint = link.joint
         r_tree = rpy_matrix(*_floats(link.rpy, env))
         p_tree = _floats(link.offset, env)
-        if parent < 0:  # the parent frame is the world: fold in the base placement
+        if first:  # fold in the base placement (in the world or in the supporting link)
             r_tree, p_tree = base_r @ r_tree, base_p + base_r @ p_tree
         mass = evaluate_float(link.mass, env)
         com = _floats(link.com, env)
@@ -273,6 +323,42 @@ class NumericModel:
             stiffness=_floats(joint.stiffness, env),
             rest=_floats(joint.rest, env),
             damping=_floats(joint.damping, env),
+        )
+
+    def _make_anchor(self, end: Attachment, env: Mapping[str, float]) -> _Anchor:
+        point = _floats(end.point, env)
+        if not end.body:
+            return _Anchor(-1, np.eye(3), point)
+        if end.body in self._link_index:
+            return _Anchor(self._link_index[end.body], np.eye(3), point)
+        load = next((ld for ld in self.topology.loads if ld.name == end.body), None)
+        if load is None:
+            raise KeyError(f"force element attached to unknown body {end.body!r}")
+        grasp = load.grasps[0]  # the load rides on the tip of its first grasp's arm
+        arm = next(a for a, arm in enumerate(self.topology.arms) if arm.name == grasp.arm)
+        tip = self.tips[arm]
+        r_lt, p_lt = rpy_matrix(*_floats(grasp.rpy, env)), _floats(grasp.position, env)
+        r_nl = tip.rotation @ r_lt.T  # load frame in the carrier's link frame
+        p_nl = tip.position - r_nl @ p_lt
+        return _Anchor(tip.body, r_nl, p_nl + r_nl @ point)
+
+    def _make_element(
+        self, element: ForceElement, input_index: int, env: Mapping[str, float]
+    ) -> _Element:
+        direction = _floats(element.direction, env)
+        norm = float(np.linalg.norm(direction))
+        return _Element(
+            name=element.name,
+            kind=element.kind,
+            anchors=tuple(self._make_anchor(end, env) for end in element.ends),
+            stiffness=evaluate_float(element.stiffness, env),
+            cubic_stiffness=evaluate_float(element.cubic_stiffness, env),
+            free_length=evaluate_float(element.free_length, env),
+            damping=evaluate_float(element.damping, env),
+            direction=direction / norm if norm > 0.0 else direction,
+            world_frame=element.frame == "world",
+            magnitude=evaluate_float(element.magnitude, env),
+            input_index=input_index,
         )
 
     # ------------------------------------------------------------------ kinematics
@@ -321,6 +407,22 @@ class NumericModel:
         """Motion transform from link-n coordinates to the tip point in world axes."""
         return plucker(rotation_n, tip.position)
 
+    def _point_jacobian(
+        self, kin: _Kinematics, rotation: np.ndarray, body: int, point: np.ndarray
+    ) -> np.ndarray:
+        """``[omega; v_point]`` Jacobian (6 x nv, world axes) of a point fixed on ``body``.
+
+        ``rotation`` is the body's world rotation, ``point`` the point in link coordinates.
+        """
+        jac = np.zeros((6, self.nv))
+        x = plucker(rotation, point)
+        i = body
+        while i >= 0:  # x maps body-i motion vectors to the point, world axes
+            jac[:, self.bodies[i].dofs] = x @ kin.s[i]
+            x = x @ kin.x_up[i]
+            i = self.bodies[i].parent
+        return jac
+
     def tip_jacobian(self, q: object) -> np.ndarray:
         """``J`` (6 n_arms x nv): rows ``[omega; v_tip]`` per arm, world axes (rad/s, m/s)."""
         q_ = self._vector(q, "q")
@@ -328,12 +430,9 @@ class NumericModel:
         poses = self.body_poses(q_)
         jac = np.zeros((6 * len(self.tips), self.nv))
         for a, tip in enumerate(self.tips):
-            x = self._tip_transform(tip, poses[tip.body][0])
-            i = tip.body
-            while i >= 0:  # x maps body-i motion vectors to the tip, world axes
-                jac[6 * a : 6 * a + 6, self.bodies[i].dofs] = x @ kin.s[i]
-                x = x @ kin.x_up[i]
-                i = self.bodies[i].parent
+            jac[6 * a : 6 * a + 6] = self._point_jacobian(
+                kin, poses[tip.body][0], tip.body, tip.position
+            )
         return jac
 
     def tip_velocities(self, q: object, qd: object) -> np.ndarray:
@@ -422,14 +521,107 @@ class NumericModel:
         q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
         return self._rnea(q_, qd_, np.zeros(self.nv), None)
 
-    def joint_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
-        """``T`` (nv): actuator inputs ``tau`` on the actuated DOF, springs and dampers."""
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+    def _inputs(self, tau: object) -> np.ndarray:
         tau_ = np.asarray(tau, dtype=float).reshape(-1)
-        if tau_.shape != (len(self.actuated),):
-            raise ValueError(f"tau has {tau_.size} entries, expected {len(self.actuated)}")
+        if tau_.shape != (len(self.input_names),):
+            raise ValueError(
+                f"tau has {tau_.size} entries, expected {len(self.input_names)} "
+                f"({', '.join(self.input_names) or 'none'})"
+            )
+        return tau_
+
+    def _element_loads(
+        self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per element: world points (n, 3), world forces on them (n, 3), Jacobians (n, 3, nv).
+
+        ``n`` is the element's number of ends; a world end has a zero Jacobian.
+        """
+        if not self.elements:
+            return []
+        kin = self._kinematics(q)
+        poses = self.body_poses(q)
+        out = []
+        for element in self.elements:
+            points, jacs, axes = [], [], []
+            for anchor in element.anchors:
+                if anchor.body < 0:
+                    points.append(anchor.point)
+                    jacs.append(np.zeros((3, self.nv)))
+                    axes.append(anchor.rotation)
+                    continue
+                r, p = poses[anchor.body]
+                points.append(p + r @ anchor.point)
+                jacs.append(self._point_jacobian(kin, r, anchor.body, anchor.point)[3:])
+                axes.append(r @ anchor.rotation)
+            if element.kind == "force":
+                size = tau[element.input_index] if element.input_index >= 0 else element.magnitude
+                direction = (
+                    element.direction if element.world_frame else axes[0] @ element.direction
+                )
+                forces = [size * direction]
+            else:
+                delta = points[1] - points[0]
+                length = float(np.linalg.norm(delta))
+                u = delta / length if length > 0.0 else np.zeros(3)  # no line: no force
+                d = length - element.free_length
+                d_dot = float(u @ ((jacs[1] - jacs[0]) @ qd))
+                tension = (
+                    element.stiffness * d + element.cubic_stiffness * d**3 + element.damping * d_dot
+                )
+                forces = [tension * u, -tension * u]  # pulls the ends together
+            out.append((np.array(points), np.array(forces), np.array(jacs)))
+        return out
+
+    def element_point_forces(
+        self, q: object, qd: object, tau: object
+    ) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """Per force element ``(name, points, forces)``, in the order of ``topology.forces``.
+
+        ``points`` (n x 3, m) are its ends' world positions, ``forces`` (n x 3, N, world
+        axes) what it applies there; n = 2 for springs and dampers, 1 for a force.
+        """
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        loads = self._element_loads(q_, qd_, self._inputs(tau))
+        return [(e.name, p, f) for e, (p, f, _) in zip(self.elements, loads, strict=True)]
+
+    def element_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """Generalized forces (nv) of all force elements: ``sum J_point^T f`` (N m or N)."""
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        out = np.zeros(self.nv)
+        for _, forces, jacs in self._element_loads(q_, qd_, self._inputs(tau)):
+            for f, jac in zip(forces, jacs, strict=True):
+                out += jac.T @ f
+        return out
+
+    def element_potential(self, q: object) -> float:
+        """Potential energy (J) of the force elements' springs: ``k d^2/2 + k3 d^4/4``."""
+        q_ = self._vector(q, "q")
+        poses = self.body_poses(q_) if self.elements else []
+        energy = 0.0
+        for element in self.elements:
+            if element.kind == "force":
+                continue
+            points = [
+                a.point if a.body < 0 else poses[a.body][1] + poses[a.body][0] @ a.point
+                for a in element.anchors
+            ]
+            d = float(np.linalg.norm(points[1] - points[0])) - element.free_length
+            energy += 0.5 * element.stiffness * d**2 + 0.25 * element.cubic_stiffness * d**4
+        return energy
+
+    def joint_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """``T`` (nv): inputs ``tau``, joint springs and dampers, and the force elements.
+
+        ``tau`` holds ``topology.input_names``: the actuated DOF, then the input forces.
+        """
+        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        tau_ = self._inputs(tau)
         out = -self.stiffness * (q_ - self.rest) - self.damping * qd_
-        out[list(self.actuated)] += tau_
+        out[list(self.actuated)] += tau_[: len(self.actuated)]
+        for _, forces, jacs in self._element_loads(q_, qd_, tau_):
+            for f, jac in zip(forces, jacs, strict=True):
+                out += jac.T @ f
         return out
 
     def forward_dynamics(self, q: object, qd: object, tau: object) -> np.ndarray:
@@ -461,11 +653,12 @@ class NumericModel:
         return self._rnea(q_, qd_, qdd_, f_ext)
 
     def energy(self, q: object, qd: object) -> tuple[float, float]:
-        """``(kinetic, potential)`` in J; potential is gravity plus joint springs."""
+        """``(kinetic, potential)`` in J; potential: gravity, joint and element springs."""
         q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
         kin = self._kinematics(q_, qd_)
         kinetic = sum(0.5 * v @ b.inertia @ v for v, b in zip(kin.v, self.bodies, strict=True))
         potential = 0.5 * float(np.sum(self.stiffness * (q_ - self.rest) ** 2))
         for body, (r, p) in zip(self.bodies, self.body_poses(q_), strict=True):
             potential -= body.mass * float(self.gravity @ (p + r @ body.com))
+        potential += self.element_potential(q_)
         return float(kinetic), potential

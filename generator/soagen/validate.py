@@ -17,7 +17,15 @@ from soagen.build import BuiltModel
 from soagen.expressions import evaluate_float
 from soagen.numeric import NumericModel
 from soagen.numeric_closure import ClosedChainNumeric
-from soagen.topology import Inertia, Joint, Link, Placement, Topology
+from soagen.topology import (
+    Attachment,
+    ForceElement,
+    Inertia,
+    Joint,
+    Link,
+    Placement,
+    Topology,
+)
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -58,6 +66,7 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
 
     env = topology.parameter_defaults
     arms = list(topology.arms)
+    forces = list(topology.forces)
     for load in topology.loads:
         grasp = load.grasps[0]
         a = next(i for i, arm in enumerate(arms) if arm.name == grasp.arm)
@@ -81,7 +90,31 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
             line=None,
         )
         arms[a] = replace(arm, links=(*arm.links, link), tip=Placement())
-    return replace(topology, arms=tuple(arms), loads=())
+        forces = [_moved_to_link(f, load.name, link.name, R_LT, p_LT, env) for f in forces]
+    return replace(topology, arms=tuple(arms), loads=(), forces=tuple(forces))
+
+
+def _moved_to_link(
+    element: ForceElement,
+    load: str,
+    link: str,
+    R_LT: np.ndarray,
+    p_LT: np.ndarray,
+    env: dict[str, float],
+) -> ForceElement:
+    """A force element on ``load`` re-expressed on the carried link (the tip frame T)."""
+
+    def move(end: Attachment) -> Attachment:
+        if end.body != load:
+            return end
+        r = R_LT.T @ (np.array([evaluate_float(v, env) for v in end.point]) - p_LT)
+        return Attachment(link, (float(r[0]), float(r[1]), float(r[2])))
+
+    direction = element.direction
+    if element.kind == "force" and element.frame == "body" and element.ends[0].body == load:
+        d = R_LT.T @ np.array([evaluate_float(v, env) for v in direction])
+        direction = (float(d[0]), float(d[1]), float(d[2]))
+    return replace(element, ends=tuple(move(e) for e in element.ends), direction=direction)
 
 
 def _random_states(
