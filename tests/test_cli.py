@@ -92,3 +92,11 @@ def test_validate_passes_on_a_closed_chain_and_fails_past_tolerance(capsys) -> N
 def test_validate_tree(capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["validate", str(EXAMPLES / "double_pendulum.yaml"), "--states", "3"]) == 0
     assert "PASS" in capsys.readouterr().out
+
+
+def test_info_proposes_pseudo_joints_for_deficient_arms(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["info", str(EXAMPLES / "two_arms_bar.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "closure: 10 rows (4 pseudo-joint locks), rank 10" in out
+    assert "6 dependent, 2 independent" in out
+    assert out.count("joint: {type: pseudo, motion:") == 4  # 2 per 4-DOF arm

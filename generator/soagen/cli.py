@@ -93,27 +93,50 @@ def closure_summary(topology: Topology) -> str:
         lines.append(
             f"redundant rows (indeterminate forces, self-stress): {', '.join(report.redundant)}"
         )
-    lines += deficient_arms(topology, built.functions["jacobian"])
+    lines += deficient_arms(topology, built.functions)
     return "\n".join(lines)
 
 
-def deficient_arms(topology: Topology, jacobian) -> list[str]:  # type: ignore[no-untyped-def]
-    """Arms whose tip cannot move in all six directions, with pseudo-joint suggestions."""
+def deficient_arms(topology: Topology, functions) -> list[str]:  # type: ignore[no-untyped-def]
+    """Arms whose tip cannot move in all six directions, with pseudo-joint proposals.
+
+    The directions are the left null space of the arm's tip Jacobian (real joints) at a
+    random configuration near zero, written in the last link's axes: an angular direction
+    proposes a revolute pseudo joint about it, a linear one a prismatic pseudo joint.
+    """
     import numpy as np
 
     p = [par.default for par in topology.parameters]
     q = np.random.default_rng(0).uniform(-0.3, 0.3, len(topology.state_dofs))
-    J = jacobian(q, p).full()
-    out = []
+    J = functions["jacobian"](q, p).full()
+    R_links = functions["kinematics"](q, np.zeros_like(q), p)[1].full()
+    out, first = [], 0
     for i, arm in enumerate(topology.arms):
-        rank = int(np.linalg.matrix_rank(J[6 * i : 6 * i + 6], tol=1e-9))
+        J_i = J[6 * i : 6 * i + 6]
+        u, sv, _ = np.linalg.svd(J_i)
+        rank = int((sv > 1e-9 * max(1.0, sv.max())).sum())
         pseudo = sum(1 for link in arm.links if link.joint.kind == "pseudo")
-        if rank < 6:
-            have = f"; it has {pseudo}" if pseudo else ""
+        last = first + len(arm.links) - 1
+        first += len(arm.links)
+        if rank == 6:
+            continue
+        have = f"; it has {pseudo}" if pseudo else ""
+        out.append(
+            f"arm {arm.name!r} is kinematically deficient (real joints' tip Jacobian rank "
+            f"{rank} < 6): the paper's per-arm method needs {6 - rank} pseudo joint(s) "
+            f"there{have}; soagen's closure solve works without them. Unreachable tip "
+            "directions, as pseudo joints in the last link's axes:"
+        )
+        R = R_links[:, 3 * last : 3 * last + 3]
+        for k in range(rank, 6):
+            w, v = u[:3, k], u[3:, k]
+            motion, axis = (
+                ("revolute", w) if np.linalg.norm(w) >= np.linalg.norm(v) else ("prismatic", v)
+            )
+            local = R.T @ axis / np.linalg.norm(axis)
             out.append(
-                f"arm {arm.name!r} is kinematically deficient (real joints' tip Jacobian rank "
-                f"{rank} < 6): the paper's per-arm method needs {6 - rank} pseudo joint(s) "
-                f"there{have} (type: pseudo); soagen's closure solve works without them"
+                f"  - {{name: {arm.name}_p{k - rank + 1}, joint: {{type: pseudo, motion: "
+                f"{motion}, axis: [{', '.join(f'{c:.3f}' for c in local)}]}}, mass: 0}}"
             )
     return out
 
