@@ -1,4 +1,4 @@
-"""Plain-numpy numerical solution of closed chains: arms whose tips rigidly hold loads.
+"""Plain-numpy numerical solution of closed chains: arms whose tips hold loads.
 
 An independent check on the symbolic closed-chain path: it shares only the parsed
 :class:`~soagen.topology.Topology` with it and reuses :class:`soagen.numeric.NumericModel`
@@ -22,7 +22,8 @@ where ``lambda_i = [n_i; f_i]`` (N m, N; world axes, moment about the tip point 
 ``X_i = [[1, 0], [-skew(r_i), 1]]`` (``r_i = p_Ti - p_com``) transports the load's twist
 from its COM to the tip point, so ``X_i^T`` transports the wrench back to the COM.
 
-Each grasp ``i`` welds its arm's tip frame ``T_i`` to the load: six velocity constraints
+A rigid grasp ``i`` welds its arm's tip frame ``T_i`` to the load: six velocity
+constraints
 
     ``J_i qd - X_i V_c = 0``
 
@@ -30,13 +31,33 @@ with ``J_i`` the arm's tip Jacobian (rows ``[omega; v_tip]``, world axes). Diffe
 the acceleration constraint is ``J_i qdd - X_i a_c + gamma_i = 0`` with the exact
 velocity-product term ``gamma_i = Jdot_i qd - [0; omega_c x rdot_i]``, ``rdot_i = v_Ti - v_c``
 (``Jdot_i qd`` from :meth:`NumericModel.tip_bias_accelerations`, no differencing).
+
+Grasp types (``Grasp.kind``; a load's first grasp is always rigid). A further grasp keeps
+a subset / projection ``P_i`` (``n_i x 6``, orthonormal rows) of those six rows,
+``P_i (J_i qd - X_i V_c) = 0``, in this row order:
+
+* ``rigid`` (6): ``P_i = 1``;
+* ``ball`` (3): the linear rows, ``[0, 1]``: the tip point moves with the load's material
+  point ``p_WL + R_WL p_LTi``; the relative rotation is free;
+* ``revolute`` (5): ``[b_x^T, 0; b_y^T, 0; 0, 1]`` with ``b_x, b_y`` the x and y axes of the
+  grasp frame ``G_i = L (R_LTi, p_LTi)`` in world axes (fixed in the load): the point
+  coincides and the relative angular velocity is free only about the hinge axis ``b_z``
+  (= the tip frame's z on a consistent state). As ``db_j/dt = omega_c x b_j``, the
+  angular rows of ``gamma_i`` are ``b_j . (Jdot_i qd)_omega + (omega_c x b_j) . (omega_Ti -
+  omega_c)``.
+
+The transmitted wrench is ``P_i^T lambda_i`` (a pure force for a ball grasp, no torque
+about the axis for a revolute one), always returned as a 6-vector ``[torque; force]``.
+With ``S = blockdiag(P_i)`` (:meth:`ClosedChainNumeric.constraint_selection`) the stacked
+constraint Jacobian is ``G = S G_6``, ``G_6`` the all-rigid one.
+
 Stacking the grasps, ``G = [G_q, G_c]`` acts on ``[qd; V_c]``, and the dynamics are the
 KKT system
 
     ``[[M, 0, G_q^T], [0, M_c, G_c^T], [G_q, G_c, 0]] [qdd; a_c; lambda]``
     ``= [T - C; -b_c; -gamma]``,
 
-the arm rows being ``M qdd + C + J^T F_t = T`` with ``F_t = lambda`` (the convention of
+the arm rows being ``M qdd + C + J^T F_t = T`` with ``F_t = P^T lambda`` (the convention of
 :meth:`NumericModel.inverse_dynamics`: the wrench the tip applies to its environment).
 
 Solution method
@@ -70,10 +91,13 @@ from soagen.expressions import Scalar, evaluate_float
 from soagen.numeric import NumericModel, rpy_matrix, skew
 from soagen.topology import Topology
 
-__all__ = ["DEFAULT_RCOND", "ClosedChainNumeric", "so3_log"]
+__all__ = ["DEFAULT_RCOND", "GRASP_ROWS", "ClosedChainNumeric", "so3_log"]
 
 DEFAULT_RCOND = 1e-10
 """Relative singular-value cut-off of the constraint Jacobians (see the module doc)."""
+
+GRASP_ROWS: dict[str, int] = {"rigid": 6, "ball": 3, "revolute": 5}
+"""Constraint rows (velocity and closure) of a grasp of each type."""
 
 
 # --------------------------------------------------------------------------- SO(3) helpers
@@ -157,6 +181,22 @@ class _Grasp:
     arm: int  # index into topology.arms (= NumericModel.tips)
     rotation: np.ndarray  # R_LT: tip frame axes in load axes
     position: np.ndarray  # p_LT: tip origin in the load frame (m)
+    kind: str = "rigid"  # rigid | ball | revolute
+
+    @property
+    def n_rows(self) -> int:
+        """Number of constraint rows (see :data:`GRASP_ROWS`)."""
+        return GRASP_ROWS[self.kind]
+
+    def selection(self, r_wl: np.ndarray) -> np.ndarray:
+        """``P`` (n_rows x 6): this grasp's rows of ``[omega; v]`` (world), load at ``R_WL``."""
+        if self.kind == "rigid":
+            return np.eye(6)
+        p = np.zeros((self.n_rows, 6))
+        p[-3:, 3:] = np.eye(3)
+        if self.kind == "revolute":
+            p[:2, :3] = (r_wl @ self.rotation[:, :2]).T  # b_x, b_y of the grasp frame
+        return p
 
 
 @dataclass(frozen=True)
@@ -183,6 +223,12 @@ class ClosedChainNumeric:
     ``[omega; v_com]`` / ``[domega/dt; a_com]`` in world axes at the load's COM. Grasps are
     numbered load by load in file order; wrenches are ``[torque; force]`` (N m, N) at the
     tip point in world axes, applied by the tip to the load.
+
+    Grasp types (``Grasp.kind``: rigid / ball / revolute, see the module doc) set each
+    grasp's number of constraint rows: ``grasp_rows[i]`` is grasp ``i``'s slice of the rows
+    of :meth:`constraint_jacobian` (``n_constraints`` in all), ``closure_rows[i]`` its
+    slice of :meth:`closure_residual` / :meth:`velocity_constraint` (``n_closure`` in all;
+    empty for a load's first grasp).
     """
 
     def __init__(
@@ -201,7 +247,12 @@ class ClosedChainNumeric:
         self.loads: list[_Load] = []
         for l_index, load in enumerate(topology.loads):
             indices = []
-            for grasp in load.grasps:
+            for g_index, grasp in enumerate(load.grasps):
+                kind = grasp.kind
+                if kind not in GRASP_ROWS:
+                    raise ValueError(f"load {load.name!r}: unknown grasp type {kind!r}")
+                if g_index == 0 and kind != "rigid":
+                    raise ValueError(f"load {load.name!r}: the first grasp must be rigid")
                 indices.append(len(self.grasps))
                 self.grasps.append(
                     _Grasp(
@@ -209,6 +260,7 @@ class ClosedChainNumeric:
                         arm=arm_index[grasp.arm],
                         rotation=rpy_matrix(*_floats(grasp.rpy, env)),
                         position=_floats(grasp.position, env),
+                        kind=kind,
                     )
                 )
             inertia = np.array([_floats(row, env) for row in load.inertia.rows()])
@@ -222,8 +274,20 @@ class ClosedChainNumeric:
                 )
             )
         self.n_load_coords: int = 6 * len(self.loads)
-        self.n_constraints: int = 6 * len(self.grasps)
-        self.n_closure: int = 6 * sum(max(0, len(ld.grasps) - 1) for ld in self.loads)
+        first = {load.grasps[0] for load in self.loads}
+        rows: list[slice] = []
+        closure: list[slice] = []
+        row = closure_row = 0
+        for i, grasp in enumerate(self.grasps):
+            rows.append(slice(row, row + grasp.n_rows))
+            row += grasp.n_rows
+            n = 0 if i in first else grasp.n_rows
+            closure.append(slice(closure_row, closure_row + n))
+            closure_row += n
+        self.grasp_rows: tuple[slice, ...] = tuple(rows)
+        self.closure_rows: tuple[slice, ...] = tuple(closure)
+        self.n_constraints: int = row
+        self.n_closure: int = closure_row
 
     # ------------------------------------------------------------------ helpers
 
@@ -301,37 +365,67 @@ class ClosedChainNumeric:
 
     # ------------------------------------------------------------------ constraints
 
-    def constraint_jacobian(self, q: object) -> np.ndarray:
-        """``G = [G_q, G_c]`` (6 n_grasps x (nv + 6 n_loads)) acting on ``[qd; V_c]``.
+    def _selections(self, tips: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+        """``P_i`` of every grasp (see :meth:`constraint_selection`)."""
+        loads = self._load_poses(tips)
+        return [grasp.selection(loads[grasp.load][0]) for grasp in self.grasps]
 
-        Rows of grasp ``i``: ``J_i qd - X_i V_c`` = tip twist minus the load twist at the
-        tip point, ``[omega; v]`` in world axes (rad/s, m/s).
+    def grasp_selections(self, q: object) -> list[np.ndarray]:
+        """``P_i`` (``n_i x 6``) per grasp: its constraint rows of ``[omega; v]`` (world).
+
+        Identity (rigid), ``[0, 1]`` (ball), ``[b_x^T, 0; b_y^T, 0; 0, 1]`` (revolute, with
+        the grasp frame's x and y axes in world axes). The rows are orthonormal.
+        """
+        return self._selections(self.tree.tip_poses(q))
+
+    def constraint_selection(self, q: object) -> np.ndarray:
+        """``S = blockdiag(P_i)`` (n_constraints x 6 n_grasps).
+
+        ``G = S G_6`` (``G_6``: every grasp rigid); multipliers ``lambda`` map to the
+        6-vector grasp wrenches ``S^T lambda``, and ``S S^T = 1``.
+        """
+        s = np.zeros((self.n_constraints, 6 * len(self.grasps)))
+        for i, p in enumerate(self.grasp_selections(q)):
+            s[self.grasp_rows[i], 6 * i : 6 * i + 6] = p
+        return s
+
+    def constraint_jacobian(self, q: object) -> np.ndarray:
+        """``G = [G_q, G_c]`` (n_constraints x (nv + 6 n_loads)) acting on ``[qd; V_c]``.
+
+        Rows of grasp ``i`` (``grasp_rows[i]``): ``P_i (J_i qd - X_i V_c)``, the kept rows of
+        the tip twist minus the load twist at the tip point, ``[omega; v]`` in world axes
+        (rad/s, m/s).
         """
         tips, jac = self._tip_kinematics(q)
         loads = self._load_poses(tips)
         g = np.zeros((self.n_constraints, self.nv + self.n_load_coords))
-        for i, grasp in enumerate(self.grasps):
-            rows = slice(6 * i, 6 * i + 6)
-            g[rows, : self.nv] = jac[grasp.arm]
+        for i, (grasp, p) in enumerate(zip(self.grasps, self._selections(tips), strict=True)):
+            rows = self.grasp_rows[i]
+            g[rows, : self.nv] = p @ jac[grasp.arm]
             cols = slice(self.nv + 6 * grasp.load, self.nv + 6 * grasp.load + 6)
-            g[rows, cols] = -_transport(tips[grasp.arm][1] - loads[grasp.load][2])
+            g[rows, cols] = -p @ _transport(tips[grasp.arm][1] - loads[grasp.load][2])
         return g
 
     def constraint_bias(self, q: object, qd: object) -> np.ndarray:
-        """``gamma = Gdot [qd; V_c]`` (6 n_grasps), with ``V_c`` from the first grasps.
+        """``gamma = Gdot [qd; V_c]`` (n_constraints), with ``V_c`` from the first grasps.
 
-        Per grasp ``Jdot_i qd - [0; omega_c x (v_Ti - v_c)]`` (rad/s^2, m/s^2), so that the
-        acceleration constraint reads ``G [qdd; a_c] + gamma = 0``.
+        Per grasp ``P_i (Jdot_i qd - [0; omega_c x (v_Ti - v_c)])`` (rad/s^2, m/s^2), plus
+        for a revolute grasp ``(omega_c x b_j) . (omega_Ti - omega_c)`` on its rows
+        ``b_j``, so that the acceleration constraint reads ``G [qdd; a_c] + gamma = 0``.
         """
         tips = self.tree.tip_poses(q)
         twists = self.tree.tip_velocities(q, qd)
         jdot_qd = self.tree.tip_bias_accelerations(q, qd)
         v_c = self._load_twists(tips, twists)
         gamma = np.zeros(self.n_constraints)
-        for i, grasp in enumerate(self.grasps):
+        for i, (grasp, p) in enumerate(zip(self.grasps, self._selections(tips), strict=True)):
             omega_c, v_com = v_c[grasp.load, :3], v_c[grasp.load, 3:]
-            gamma[6 * i : 6 * i + 6] = jdot_qd[grasp.arm]
-            gamma[6 * i + 3 : 6 * i + 6] -= np.cross(omega_c, twists[grasp.arm, 3:] - v_com)
+            full = jdot_qd[grasp.arm].copy()
+            full[3:] -= np.cross(omega_c, twists[grasp.arm, 3:] - v_com)
+            rows = p @ full
+            if grasp.kind == "revolute":  # d/dt b_j = omega_c x b_j
+                rows[:2] += np.cross(omega_c, p[:2, :3]) @ (twists[grasp.arm, :3] - omega_c)
+            gamma[self.grasp_rows[i]] = rows
         return gamma
 
     def constraint_rank(self, q: object) -> int:
@@ -340,21 +434,22 @@ class ClosedChainNumeric:
         return _svd_rank(g, self.rcond)[3] if g.size else 0
 
     def self_stresses(self, q: object) -> np.ndarray:
-        """Orthonormal basis (6 n_grasps x (6 n_grasps - rank)) of ``null(G^T)``.
+        """Orthonormal basis (6 n_grasps x (n_constraints - rank)) of the self-stresses.
 
-        Each column is a set of grasp wrenches that loads neither the joints nor the loads
-        (an internal squeeze of a redundant closure); empty when ``G`` has full row rank.
+        Each column is a set of 6-vector grasp wrenches ``S^T u``, ``u`` in ``null(G^T)``,
+        that loads neither the joints nor the loads (an internal squeeze of a redundant
+        closure), transmissible by every grasp's type; empty when ``G`` has full row rank.
         """
         g = self.constraint_jacobian(q)
         if not g.size:
             return np.zeros((0, 0))
         u, _, _, rank = _svd_rank(g, self.rcond)
-        return u[:, rank:]
+        return self.constraint_selection(q).T @ u[:, rank:]
 
     def acceleration_residual(
         self, q: object, qd: object, qdd: object, load_accelerations: object
     ) -> np.ndarray:
-        """``G [qdd; a_c] + gamma`` (6 n_grasps; rad/s^2, m/s^2): zero on the dynamics."""
+        """``G [qdd; a_c] + gamma`` (n_constraints; rad/s^2, m/s^2): zero on the dynamics."""
         a = np.concatenate(
             [self._split(qdd, "qdd"), np.asarray(load_accelerations, dtype=float).reshape(-1)]
         )
@@ -371,7 +466,8 @@ class ClosedChainNumeric:
         accelerations ``(n_loads, 6)`` ``[domega/dt; a_com]`` (world, COM) and the
         minimum-norm grasp wrenches ``(n_grasps, 6)`` ``[torque; force]`` at each tip point
         (world axes) that the tip applies to the load. The minimum is taken over all
-        grasps (the load is a free body); redundant constraints do not change ``qdd``.
+        grasps (the load is a free body); redundant constraints do not change ``qdd``. A ball
+        grasp's wrench has no torque, a revolute grasp's none about its hinge axis.
         """
         q_, qd_ = self._split(q, "q"), self._split(qd, "qd")
         f = self.tree.joint_forces(q_, qd_, tau) - self.tree.bias_forces(q_, qd_)
@@ -383,7 +479,8 @@ class ClosedChainNumeric:
         a, lam = _solve_constrained(
             m, rhs, self.constraint_jacobian(q_), self.constraint_bias(q_, qd_), self.rcond
         )
-        return a[:nv], a[nv:].reshape(-1, 6), lam.reshape(-1, 6)
+        wrenches = self.constraint_selection(q_).T @ lam
+        return a[:nv], a[nv:].reshape(-1, 6), wrenches.reshape(-1, 6)
 
     def forward_dynamics_welded(
         self, q: object, qd: object, tau: object
@@ -401,6 +498,7 @@ class ClosedChainNumeric:
         q_, qd_ = self._split(q, "q"), self._split(qd, "qd")
         tips, jac = self._tip_kinematics(q_)
         loads = self._load_poses(tips)
+        sel = self._selections(tips)
         gamma = self.constraint_bias(q_, qd_)
         m_c = self.load_mass_matrix(q_)
         b_c = self.load_bias_forces(q_, qd_)
@@ -413,24 +511,24 @@ class ClosedChainNumeric:
             first = load.grasps[0]
             rows = slice(6 * k, 6 * k + 6)
             e_map[rows] = x_inv[first] @ jac[self.grasps[first].arm]
-            e_off[rows] = x_inv[first] @ gamma[6 * first : 6 * first + 6]
+            e_off[rows] = x_inv[first] @ gamma[self.grasp_rows[first]]  # first: rigid
         further = [i for load in self.loads for i in load.grasps[1:]]
-        a_mat = np.zeros((6 * len(further), self.nv))
-        a_gamma = np.zeros(6 * len(further))
-        for j, i in enumerate(further):
-            grasp = self.grasps[i]
+        a_mat = np.zeros((self.n_closure, self.nv))
+        a_gamma = np.zeros(self.n_closure)
+        for i in further:
+            grasp, p, out = self.grasps[i], sel[i], self.closure_rows[i]
             x_i = _transport(lever[i])
             rows = slice(6 * grasp.load, 6 * grasp.load + 6)
-            a_mat[6 * j : 6 * j + 6] = jac[grasp.arm] - x_i @ e_map[rows]
-            a_gamma[6 * j : 6 * j + 6] = gamma[6 * i : 6 * i + 6] - x_i @ e_off[rows]
+            a_mat[out] = p @ (jac[grasp.arm] - x_i @ e_map[rows])
+            a_gamma[out] = gamma[self.grasp_rows[i]] - p @ x_i @ e_off[rows]
         m = self.tree.mass_matrix(q_) + e_map.T @ m_c @ e_map
         f = self.tree.joint_forces(q_, qd_, tau) - self.tree.bias_forces(q_, qd_)
         f = f - e_map.T @ (m_c @ e_off + b_c)
         qdd, mu = _solve_constrained(m, f, a_mat, a_gamma, self.rcond)
         alpha = e_map @ qdd + e_off
         wrenches = np.zeros((len(self.grasps), 6))
-        for j, i in enumerate(further):
-            wrenches[i] = mu[6 * j : 6 * j + 6]
+        for i in further:
+            wrenches[i] = sel[i].T @ mu[self.closure_rows[i]]
         for k, load in enumerate(self.loads):
             rows = slice(6 * k, 6 * k + 6)
             net = m_c[rows, rows] @ alpha[rows] + b_c[rows]  # = sum_i X_i^T lambda_i
@@ -442,11 +540,16 @@ class ClosedChainNumeric:
     # ------------------------------------------------------------------ closure
 
     def closure_residual(self, q: object) -> np.ndarray:
-        """Position-level closure error (6 per further grasp, load by load).
+        """Position-level closure error (n_closure: ``closure_rows[i]`` per further grasp).
 
         With the load pose from its first grasp, grasp ``i``'s desired tip pose is
         ``R_des = R_WL R_LTi``, ``p_des = p_WL + R_WL p_LTi``; the residual is
-        ``[log(R_WTi^T R_des)^vee (rad, tip-i axes); p_Ti - p_des (m, world)]``.
+
+        * rigid: ``[log(R_WTi^T R_des)^vee (rad, tip-i axes); p_Ti - p_des (m, world)]``;
+        * ball: ``p_Ti - p_des``;
+        * revolute: ``[b_x . z_Ti; b_y . z_Ti; p_Ti - p_des]`` with ``b_x, b_y`` the first
+          two columns of ``R_des`` (the grasp frame's x, y) and ``z_Ti`` the tip frame's z
+          axis, in world axes (zero when the hinge axes are aligned, or anti-aligned).
         """
         return self._closure(q, jacobian=False)[0]
 
@@ -460,42 +563,48 @@ class ClosedChainNumeric:
         loads = self._load_poses(tips)
         res = np.zeros(self.n_closure)
         d_res = np.zeros((self.n_closure, self.nv))
-        row = 0
         for load, (r_wl, p_wl, _) in zip(self.loads, loads, strict=True):
             first = self.grasps[load.grasps[0]]
             p_1 = tips[first.arm][1]
             for i in load.grasps[1:]:
                 grasp = self.grasps[i]
+                rows = self.closure_rows[i]
+                ang, lin = slice(rows.start, rows.stop - 3), slice(rows.stop - 3, rows.stop)
                 r_i, p_i = tips[grasp.arm]
                 r_des, p_des = r_wl @ grasp.rotation, p_wl + r_wl @ grasp.position
-                phi = so3_log(r_i.T @ r_des)
-                res[row : row + 3] = phi
-                res[row + 3 : row + 6] = p_i - p_des
-                if jac is not None:
-                    j_1, j_i = jac[first.arm], jac[grasp.arm]
-                    d_res[row : row + 3] = (
-                        _right_jacobian_inverse(phi) @ r_des.T @ (j_1[:3] - j_i[:3])
-                    )
-                    d_res[row + 3 : row + 6] = j_i[3:] - j_1[3:] + skew(p_des - p_1) @ j_1[:3]
-                row += 6
+                res[lin] = p_i - p_des
+                if grasp.kind == "rigid":
+                    phi = so3_log(r_i.T @ r_des)
+                    res[ang] = phi
+                elif grasp.kind == "revolute":
+                    res[ang] = r_des[:, :2].T @ r_i[:, 2]
+                if jac is None:
+                    continue
+                j_1, j_i = jac[first.arm], jac[grasp.arm]
+                d_res[lin] = j_i[3:] - j_1[3:] + skew(p_des - p_1) @ j_1[:3]
+                if grasp.kind == "rigid":
+                    d_res[ang] = _right_jacobian_inverse(phi) @ r_des.T @ (j_1[:3] - j_i[:3])
+                elif grasp.kind == "revolute":
+                    # d/dt (b_j . z_i) = (b_j x z_i) . (omega_L - omega_Ti), omega_L = omega_T1
+                    axes = np.cross(r_des[:, :2].T, r_i[:, 2])
+                    d_res[ang] = axes @ (j_1[:3] - j_i[:3])
         return res, d_res
 
     def velocity_constraint(self, q: object) -> np.ndarray:
         """Load-eliminated velocity constraint ``A`` (n_closure x nv): ``A qd = 0``.
 
-        Rows of a further grasp ``i``: its tip twist minus the first grasp's tip twist
-        transported to tip ``i`` (``[omega; v]``, world axes).
+        Rows of a further grasp ``i`` (``closure_rows[i]``): ``P_i`` times its tip twist
+        minus the first grasp's tip twist transported to tip ``i`` (``[omega; v]``, world).
         """
         tips, jac = self._tip_kinematics(q)
+        sel = self._selections(tips)
         out = np.zeros((self.n_closure, self.nv))
-        row = 0
         for load in self.loads:
             first = self.grasps[load.grasps[0]]
             for i in load.grasps[1:]:
                 grasp = self.grasps[i]
                 x = _transport(tips[grasp.arm][1] - tips[first.arm][1])
-                out[row : row + 6] = jac[grasp.arm] - x @ jac[first.arm]
-                row += 6
+                out[self.closure_rows[i]] = sel[i] @ (jac[grasp.arm] - x @ jac[first.arm])
         return out
 
     def project_consistent(

@@ -213,20 +213,35 @@ def build_pin_reference(
     )
 
 
+REVOLUTE_POINT_OFFSET = 0.1
+"""Distance (m) along the hinge axis of a revolute grasp's second ``CONTACT_3D`` point."""
+
+
 @dataclass
 class PinClosedChain:
     """A Pinocchio loop-closure model of a topology with loads.
 
     ``reference`` is the tree with every load appended rigidly (a fixed placement) to the
-    body of its first grasp's arm tip; every further grasp is a ``CONTACT_6D`` rigid
-    constraint (``LOCAL``) between that grasp's tip frame (joint 1) and the grasp frame on
-    the load (joint 2). ``grasps[k]`` is the ``(load index, grasp index)`` of constraint k.
+    body of its first grasp's arm tip; every further grasp closes a loop between that
+    grasp's tip frame (joint 1) and the grasp frame on the load (joint 2), by its type:
+
+    * rigid: one ``CONTACT_6D`` constraint (``LOCAL``);
+    * ball: one ``CONTACT_3D`` constraint (``LOCAL``): the two frame origins coincide;
+    * revolute: two ``CONTACT_3D`` constraints, at the origins and at the points
+      ``REVOLUTE_POINT_OFFSET`` along both frames' z axes: the points and the hinge axes
+      coincide (6 rows for 5 constraints: one redundant row, so solve with ``mu > 0``).
+
+    ``grasps[k]`` is the ``(load index, grasp index)`` of further grasp k, ``constraint_grasp``
+    the index into ``grasps`` of every constraint model, ``grasp_tip_frames[k]`` the tip
+    frame id of further grasp k.
     """
 
     reference: PinReference
     constraint_models: pin.StdVec_RigidConstraintModel
     grasps: list[tuple[int, int]]
     load_frames: list[int]
+    constraint_grasp: list[int] = field(default_factory=list)
+    grasp_tip_frames: list[int] = field(default_factory=list)
     data: pin.Data = field(init=False)  # its own Data: never shared with pin.aba & co
     constraint_datas: pin.StdVec_RigidConstraintData = field(init=False)
 
@@ -250,10 +265,11 @@ class PinClosedChain:
     ) -> tuple[np.ndarray, np.ndarray]:
         """``pin.constraintDynamics`` with the joint forces ``T``: ``(qdd, wrenches)``.
 
-        ``wrenches[k]`` is constraint k's force in soagen's convention: ``[torque; force]``
-        (N m, N) at the tip point in world axes, applied by the tip to the load, i.e. minus
-        Pinocchio's ``lambda_c`` (the force on joint 1, ``[linear; angular]`` in LOCAL axes
-        of the tip frame), rotated to world axes.
+        ``wrenches[k]`` is further grasp k's wrench in soagen's convention: ``[torque;
+        force]`` (N m, N) at the tip point in world axes, applied by the tip to the load,
+        i.e. minus Pinocchio's ``lambda_c`` (the force on joint 1, ``[linear; angular]``
+        (6D) or ``linear`` (3D) in LOCAL axes of the constraint frame), rotated to world
+        axes and summed over the grasp's constraints (moments about the tip point).
         """
         model = self.reference.model
         settings = pin.ProximalSettings(accuracy, mu, max_iter)
@@ -261,14 +277,22 @@ class PinClosedChain:
         ddq = pin.constraintDynamics(
             model, self.data, q, qd, tau_j, self.constraint_models, self.constraint_datas, settings
         ).copy()
-        lam = np.asarray(self.data.lambda_c, dtype=float).reshape(-1, 6)
+        lam = np.asarray(self.data.lambda_c, dtype=float).reshape(-1)
         pin.framesForwardKinematics(model, self.data, q)
-        wrenches = np.zeros_like(lam)
-        for k, cm in enumerate(self.constraint_models):
+        wrenches = np.zeros((len(self.grasps), 6))
+        offset = 0
+        for cm, k in zip(self.constraint_models, self.constraint_grasp, strict=True):
+            size = 6 if cm.type == pin.ContactType.CONTACT_6D else 3
+            lam_k = lam[offset : offset + size]
+            offset += size
             o_m = self.data.oMi[cm.joint1_id] * cm.joint1_placement
             rot = o_m.rotation
-            wrenches[k, :3] = -rot @ lam[k, 3:]
-            wrenches[k, 3:] = -rot @ lam[k, :3]
+            force = -rot @ lam_k[:3]
+            lever = o_m.translation - self.data.oMf[self.grasp_tip_frames[k]].translation
+            wrenches[k, 3:] += force
+            wrenches[k, :3] += np.cross(lever, force)
+            if size == 6:
+                wrenches[k, :3] -= rot @ lam_k[3:]
         return ddq, wrenches
 
 
@@ -285,6 +309,8 @@ def build_pin_closed_chain(
     arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
     constraints = pin.StdVec_RigidConstraintModel()
     grasps: list[tuple[int, int]] = []
+    constraint_grasp: list[int] = []
+    grasp_tip_frames: list[int] = []
     load_frames: list[int] = []
     for l_index, load in enumerate(topology.loads):
         first = load.grasps[0]
@@ -299,19 +325,37 @@ def build_pin_closed_chain(
         if tip.parentJoint == 0:
             builder.world_fixed_potential -= mass * float(builder.gravity @ placement_l.act(com))
         for g_index, grasp in enumerate(load.grasps[1:], start=1):
-            other = model.frames[builder.tip_frames[arm_index[grasp.arm]]]
-            constraints.append(
-                pin.RigidConstraintModel(
-                    pin.ContactType.CONTACT_6D,
-                    model,
-                    other.parentJoint,
-                    other.placement,
-                    tip.parentJoint,
-                    placement_l * _se3(grasp.rpy, grasp.position, env),
-                    pin.ReferenceFrame.LOCAL,
+            tip_frame = builder.tip_frames[arm_index[grasp.arm]]
+            other = model.frames[tip_frame]
+            placement_g = placement_l * _se3(grasp.rpy, grasp.position, env)
+            kind = grasp.kind
+            if kind == "rigid":
+                points = [(pin.ContactType.CONTACT_6D, pin.SE3.Identity())]
+            elif kind == "ball":
+                points = [(pin.ContactType.CONTACT_3D, pin.SE3.Identity())]
+            elif kind == "revolute":
+                along_z = pin.SE3(np.eye(3), np.array([0.0, 0.0, REVOLUTE_POINT_OFFSET]))
+                points = [
+                    (pin.ContactType.CONTACT_3D, pin.SE3.Identity()),
+                    (pin.ContactType.CONTACT_3D, along_z),
+                ]
+            else:
+                raise ValueError(f"unknown grasp type {kind!r}")
+            for contact, shift in points:
+                constraints.append(
+                    pin.RigidConstraintModel(
+                        contact,
+                        model,
+                        other.parentJoint,
+                        other.placement * shift,
+                        tip.parentJoint,
+                        placement_g * shift,
+                        pin.ReferenceFrame.LOCAL,
+                    )
                 )
-            )
+                constraint_grasp.append(len(grasps))
             grasps.append((l_index, g_index))
+            grasp_tip_frames.append(tip_frame)
     joints = topology.joints
     reference = PinReference(
         model=model,
@@ -323,7 +367,15 @@ def build_pin_closed_chain(
         actuated=topology.actuated_dofs,
         world_fixed_potential=builder.world_fixed_potential,
     )
-    return PinClosedChain(reference, constraints, grasps, load_frames)
+    return PinClosedChain(
+        reference, constraints, grasps, load_frames, constraint_grasp, grasp_tip_frames
+    )
 
 
-__all__ = ["PinClosedChain", "PinReference", "build_pin_closed_chain", "build_pin_reference"]
+__all__ = [
+    "REVOLUTE_POINT_OFFSET",
+    "PinClosedChain",
+    "PinReference",
+    "build_pin_closed_chain",
+    "build_pin_reference",
+]
