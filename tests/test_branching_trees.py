@@ -1,8 +1,8 @@
 """Arms whose bases sit on links of other arms: one tree, checked against references.
 
 The generated torso-with-two-arms model (examples/torso_two_arms.yaml) and random
-branching trees against soagen.numeric (Featherstone over parent indices) at random
-states: M, C, qdd (both forms), tip Jacobians, to 1e-9 relative (seen ~1e-13).
+branching trees against soagen.numeric (Featherstone over parent indices) and Pinocchio
+at random states: M, C, qdd (both forms), tip Jacobians, energy, to 1e-9 relative.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from soagen.numeric import NumericModel
 from soagen.topology import load_topology, parse_topology
 from tests.conftest import EXAMPLES
 from tests.random_topologies import random_state, random_topology_dict
+from tests.reference.pin_model import build_pin_reference
 
 
 def close(actual: np.ndarray, expected: np.ndarray, what: str) -> None:
@@ -43,7 +44,11 @@ def test_branching_tree_matches_numeric_reference(source: object) -> None:
     else:
         topology = parse_topology(branching(int(source)), f"branching_{source}.yaml")  # type: ignore[call-overload]
     assert any(arm.base_body for arm in topology.arms)
-    F, num = casadi_functions(topology), NumericModel(topology)
+    F, num, pin_ref = (
+        casadi_functions(topology),
+        NumericModel(topology),
+        build_pin_reference(topology),
+    )
     p = [par.default for par in topology.parameters]
     rng = np.random.default_rng(7)
     for _ in range(3):
@@ -55,6 +60,10 @@ def test_branching_tree_matches_numeric_reference(source: object) -> None:
         close(F["fd_composite"](q, qd, tau, p).full().ravel(), num.forward_dynamics(q, qd, tau),
               "qdd composite")  # fmt: skip
         close(F["jacobian"](q, p).full(), num.tip_jacobian(q), "J")
+        close(F["mass_matrix"](q, p).full(), pin_ref.mass_matrix(q), "M vs Pinocchio")
+        close(F["fd"](q, qd, tau, p).full().ravel(), pin_ref.forward_dynamics(q, qd, tau),
+              "qdd vs Pinocchio")  # fmt: skip
+        close(F["jacobian"](q, p).full(), pin_ref.tip_jacobian(q), "J vs Pinocchio")
         kin, pot = (float(v) for v in F["energy"](q, qd, p))
         close(np.array([kin, pot]), np.array(num.energy(q, qd)), "energy")
 

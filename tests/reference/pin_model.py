@@ -146,9 +146,19 @@ class _Builder:
         self.world_fixed_potential = 0.0
         self.parent = 0  # current parent joint id
         self.placement = pin.SE3.Identity()  # current link frame in the parent joint frame
+        self.link_at: dict[str, tuple[int, pin.SE3]] = {}  # link -> (joint id, placement)
 
-    def arm(self, arm_name: str, base: Placement, links: tuple[Link, ...], tip: Placement) -> None:
-        self.parent, self.placement = 0, _placement(base, self.env)
+    def arm(
+        self,
+        arm_name: str,
+        base: Placement,
+        links: tuple[Link, ...],
+        tip: Placement,
+        base_body: str = "",
+    ) -> None:
+        """Add one arm; ``base_body`` names the link its base sits on ("" for the world)."""
+        parent, on = self.link_at.get(base_body, (0, pin.SE3.Identity()))
+        self.parent, self.placement = parent, on * _placement(base, self.env)
         for link in links:
             self.link(link)
         tip_placement = self.placement * _placement(tip, self.env)
@@ -186,6 +196,7 @@ class _Builder:
         self.model.appendBodyToJoint(self.parent, body, self.placement)
         frame = pin.Frame(link.name, self.parent, self.placement, pin.FrameType.BODY)
         self.link_frames.append(self.model.addFrame(frame))
+        self.link_at[link.name] = (self.parent, self.placement)
         if self.parent == 0:  # welded to the world: Pinocchio's energy ignores the universe
             p_com = self.placement.act(com)
             self.world_fixed_potential -= mass * float(self.gravity @ p_com)
@@ -199,7 +210,7 @@ def build_pin_reference(
     env = {**topology.parameter_defaults, **(params or {})}
     builder = _Builder(topology, env)
     for arm in topology.arms:
-        builder.arm(arm.name, arm.base, arm.links, arm.tip)
+        builder.arm(arm.name, arm.base, arm.links, arm.tip, arm.base_body)
     joints = topology.joints
     return PinReference(
         model=builder.model,
@@ -304,7 +315,7 @@ def build_pin_closed_chain(
     env = {**topology.parameter_defaults, **(params or {})}
     builder = _Builder(topology, env)
     for arm in topology.arms:
-        builder.arm(arm.name, arm.base, arm.links, arm.tip)
+        builder.arm(arm.name, arm.base, arm.links, arm.tip, arm.base_body)
     model = builder.model
     arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
     constraints = pin.StdVec_RigidConstraintModel()
