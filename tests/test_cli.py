@@ -7,6 +7,7 @@ import subprocess
 from pathlib import Path
 
 import jsonschema
+import pytest
 import yaml
 
 from soagen.cli import main
@@ -100,3 +101,9 @@ def test_info_proposes_pseudo_joints_for_deficient_arms(capsys) -> None:  # type
     assert "closure: 10 rows (4 pseudo-joint locks), rank 10" in out
     assert "6 dependent, 2 independent" in out
     assert out.count("joint: {type: pseudo, motion:") == 4  # 2 per 4-DOF arm
+
+
+@pytest.mark.parametrize("example", sorted(EXAMPLES.glob("*.yaml")), ids=lambda p: p.stem)
+def test_validate_passes_on_every_example(example, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["validate", str(example), "--states", "4", "--duration", "0.1"]) == 0
+    assert "PASS" in capsys.readouterr().out

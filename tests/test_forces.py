@@ -94,7 +94,10 @@ def test_input_and_joint_torques_add_their_power() -> None:
 
 
 def test_element_joint_forces_match_the_numeric_reference() -> None:
-    topology, built = load()
+    data = yaml.safe_load(DATA.read_text())
+    data["arms"][0]["links"][1]["joint"]["torque"] = 0.7  # a constant joint torque too
+    topology = parse_topology(yaml.safe_dump(data), "sprung_five_bar.yaml")
+    built = build_model(topology)
     F = built.functions
     num = NumericModel(topology)
     for q, qd, tau in consistent_states(topology, seed=7, n=4):

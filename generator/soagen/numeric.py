@@ -275,6 +275,9 @@ class NumericModel:
         self.stiffness = np.concatenate([b.stiffness for b in self.bodies])
         self.rest = np.concatenate([b.rest for b in self.bodies])
         self.damping = np.concatenate([b.damping for b in self.bodies])
+        self.constant_torque = np.array(
+            [evaluate_float(v, env) for j in topology.joints for v in j.torque], dtype=float
+        )
         self._link_index = {
             link.name: i
             for i, link in enumerate(link for arm in topology.arms for link in arm.links)
@@ -617,7 +620,7 @@ class NumericModel:
         """
         q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
         tau_ = self._inputs(tau)
-        out = -self.stiffness * (q_ - self.rest) - self.damping * qd_
+        out = -self.stiffness * (q_ - self.rest) - self.damping * qd_ + self.constant_torque
         out[list(self.actuated)] += tau_[: len(self.actuated)]
         for _, forces, jacs in self._element_loads(q_, qd_, tau_):
             for f, jac in zip(forces, jacs, strict=True):

@@ -78,6 +78,7 @@ _JOINT = {
         "stiffness": {**_PER_DOF, "description": "spring rate, N m/rad or N/m, per DOF"},
         "rest": {**_PER_DOF, "description": "spring free position, rad or m, per DOF"},
         "damping": {**_PER_DOF, "description": "damper rate, N m s/rad or N s/m, per DOF"},
+        "torque": {**_PER_DOF, "description": "constant applied torque or force, per DOF"},
     },
 }
 _LINK = {

@@ -131,6 +131,8 @@ class Joint:
     damping: tuple[Scalar, ...]
     line: int | None
     motion: str = "revolute"
+    torque: tuple[Scalar, ...] = ()
+    """Constant applied torque (N m) or force (N) per DOF (the parser gives one per DOF)."""
 
     @property
     def nv(self) -> int:
@@ -350,7 +352,9 @@ class Topology:
                 links=tuple(
                     replace(
                         link,
-                        joint=replace(link.joint, kind="fixed", stiffness=(), rest=(), damping=()),
+                        joint=replace(
+                            link.joint, kind="fixed", stiffness=(), rest=(), damping=(), torque=()
+                        ),
                     )
                     if link.joint.kind == "pseudo"
                     else link
@@ -780,7 +784,7 @@ class _Builder:
                 "use three axes with no neighbours equal, e.g. zxy",
             )
         if kind in ("fixed", "pseudo"):
-            for key in ("actuated", "stiffness", "rest", "damping"):
+            for key in ("actuated", "stiffness", "rest", "damping", "torque"):
                 if key in spec:
                     raise self.doc.error(
                         (*path, key),
@@ -802,6 +806,7 @@ class _Builder:
             stiffness=self.per_dof(spec.get("stiffness"), nv, (*path, "stiffness")),
             rest=self.per_dof(spec.get("rest"), nv, (*path, "rest")),
             damping=self.per_dof(spec.get("damping"), nv, (*path, "damping")),
+            torque=self.per_dof(spec.get("torque"), nv, (*path, "torque")),
             line=self.doc.line(name_path),
             motion=spec.get("motion", "revolute"),
         )

@@ -238,7 +238,7 @@ def carry_load(
 def joint_forces(
     alg: Algebra, topology: Topology, q: Mat, qd: Mat, tau: Mat, env: Mapping[str, Sym]
 ) -> Mat:
-    """T: actuator inputs tau on the actuated DOF, minus joint springs and dampers (N m, N)."""
+    """T: inputs tau, constant joint torques, minus joint springs and dampers (N m, N)."""
     T = [alg.constant(0.0) for _ in range(topology.nv)]
     for i, dof in enumerate(topology.actuated_dofs):
         T[dof] = T[dof] + tau[i]
@@ -247,7 +247,7 @@ def joint_forces(
         for i in range(joint.nv):
             kk, q0 = scalar(alg, joint.stiffness[i], env), scalar(alg, joint.rest[i], env)
             d = scalar(alg, joint.damping[i], env)
-            T[k] = T[k] - kk * (q[k] - q0) - d * qd[k]
+            T[k] = T[k] + scalar(alg, joint.torque[i], env) - kk * (q[k] - q0) - d * qd[k]
             k += 1
     return alg.matrix([[t] for t in T])
 
