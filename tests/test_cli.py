@@ -107,3 +107,24 @@ def test_info_proposes_pseudo_joints_for_deficient_arms(capsys) -> None:  # type
 def test_validate_passes_on_every_example(example, capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["validate", str(example), "--states", "4", "--duration", "0.1"]) == 0
     assert "PASS" in capsys.readouterr().out
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_a_joint_moving_no_inertia_is_a_user_error(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """A point mass on a revolute axis: the numeric mass-matrix check names the joint."""
+    code = main(["generate", str(DATA / "rev_axis.yaml"), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "the mass matrix is singular: coordinate 'a2' moves no inertia" in err
+    assert f"{DATA / 'rev_axis.yaml'}:6:" in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("name", ["oneload", "pseudo_tip_load"])
+def test_payloads_and_pseudo_joints_under_loads_generate(name: str, tmp_path: Path) -> None:
+    assert main(["generate", str(DATA / f"{name}.yaml"), "--out", str(tmp_path / "o"),
+                 "--quiet"]) == 0  # fmt: skip
+    assert main(["validate", str(DATA / f"{name}.yaml"), "--states", "3",
+                 "--duration", "0.1"]) == 0  # fmt: skip

@@ -103,3 +103,28 @@ def test_element_joint_forces_match_the_numeric_reference() -> None:
     for q, qd, tau in consistent_states(topology, seed=7, n=4):
         T = F["joint_forces"](q, qd, tau, []).full().ravel()
         np.testing.assert_allclose(T, num.joint_forces(q, qd, tau), rtol=1e-12, atol=1e-12)
+
+
+def test_loads_obey_newton_with_forces_on_them() -> None:
+    """Sum of grasp forces + element forces on the load + weight = m a_com (reference a)."""
+    from soagen.numeric_closure import ClosedChainNumeric
+
+    topology, built = load()
+    F = built.functions
+    ref = ClosedChainNumeric(topology)
+    num = NumericModel(topology)
+    mass = 0.1  # pin_body
+    g = np.array([0.0, -9.81, 0.0])
+    for q, qd, tau in consistent_states(topology, seed=8, n=3):
+        _, alpha, _ = ref.forward_dynamics(q, qd, tau)
+        wrenches = F["grasp_wrenches"](q, qd, tau, []).full().T
+        pushes = [
+            f
+            for element, (_, _, forces) in zip(
+                topology.forces, num.element_point_forces(q, qd, tau), strict=True
+            )
+            for end, f in zip(element.ends, forces, strict=True)
+            if end.body == "pin_body"
+        ]
+        total = wrenches[:, 3:].sum(axis=0) + sum(pushes) + mass * g
+        np.testing.assert_allclose(total, mass * alpha[0, 3:], rtol=1e-9, atol=1e-9)

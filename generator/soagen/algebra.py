@@ -115,7 +115,10 @@ class CasadiSX:
     def solve(self, A: Mat, b: Mat) -> Mat:
         if A.shape == (1, 1):
             return b / A[0, 0]
-        return _cramer_or_lu(self, A, b)
+        return _gaussian_elimination(self, A, b)
+
+    def solve_regular(self, A: Mat, b: Mat) -> Mat:
+        return ca.solve(A, b)  # symbolic QR: valid wherever A is regular
 
     def simplify(self, x: Mat) -> Mat:
         return x
@@ -163,17 +166,11 @@ class SymPy:
             return b / A[0, 0]
         return A.LUsolve(b)
 
+    def solve_regular(self, A: Mat, b: Mat) -> Mat:
+        return A.LUsolve(b)
+
     def simplify(self, x: Mat) -> Mat:
         return x.applyfunc(lambda e: sp.trigsimp(sp.simplify(e)))
-
-
-def solve_in_order(alg: Algebra, A: Mat, B: Mat, order: Sequence[int]) -> Mat:
-    """A^-1 B by elimination with the rows taken in ``order`` (static partial pivoting).
-
-    ``order`` comes from partial pivoting on A's value at a nominal configuration, so the
-    pivots are nonzero there and near it.
-    """
-    return _cramer_or_lu(alg, pick(alg, A, rows=order), pick(alg, B, rows=order))
 
 
 def _numeric_if_constant(f: Callable[..., Sym]) -> Callable[..., Sym]:
@@ -192,11 +189,11 @@ def _numeric_if_constant(f: Callable[..., Sym]) -> Callable[..., Sym]:
     return g
 
 
-def _cramer_or_lu(alg: Algebra, A: Mat, b: Mat) -> Mat:
+def _gaussian_elimination(alg: Algebra, A: Mat, b: Mat) -> Mat:
     """Symbolic solve of a small dense system by Gaussian elimination without pivoting.
 
-    Used for the 3x3 articulated inertias D_k of spherical joints, which are symmetric
-    positive definite, so elimination without pivoting is stable.
+    Only for symmetric positive definite A (articulated inertias D_k, Lambda = G M^-1 G^T,
+    diagonal blocks of M), whose pivots are positive wherever A is.
     """
     n = A.shape[0]
     A = [[A[i, j] for j in range(n)] for i in range(n)]

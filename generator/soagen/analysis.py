@@ -23,9 +23,9 @@ WELL_POSED = 1e-5
 class ClosureError(ValueError):
     """The closure cannot be assembled, or its rank is ill-defined; ``fix`` says what to do."""
 
-    def __init__(self, problem: str, fix: str) -> None:
+    def __init__(self, problem: str, fix: str, line: int | None = None) -> None:
         super().__init__(problem)
-        self.fix = fix
+        self.fix, self.line = fix, line
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,8 @@ def closure_rank(
 
     G's rows [0, first) are preferred (pseudo-joint locks).
     """
+    if not labels:  # loads with one grasp each: payloads, no loop
+        return RankReport(0, 0, (), (), (), ())
     rng = np.random.default_rng(seed)
     samples = [
         G(assemble(residual, rng.uniform(-0.3, 0.3, n_state), p), p).full() for _ in range(SAMPLES)
@@ -118,7 +120,8 @@ def closure_rank(
             )
         if np.linalg.matrix_rank(Gq[rows], tol=tol) != len(rows):
             raise ClosureError(
-                "the independent closure rows chosen at one configuration are dependent at another"
+                "the independent closure rows chosen at one configuration are dependent at another",
+                "move the mechanism's rest pose away from singular configurations",
             )
     for Gq in samples:
         kept = np.linalg.svd(Gq[rows], compute_uv=False)
@@ -146,14 +149,12 @@ def closure_rank(
 class Partition:
     """Coordinate partition of q (paper 001 (16)-(17)): S_a sorts q into [q_dep; q_ind].
 
-    ``pivots`` orders E_dep's rows as Gaussian elimination with partial pivoting did at the
-    nominal configuration; the generated solve E_dep^-1 uses that fixed order.
+    ``condition`` is cond(E_dep) at the assembled rest pose.
     """
 
     independent: tuple[int, ...]
     dependent: tuple[int, ...]
     condition: float
-    pivots: tuple[int, ...]
 
 
 COND_LIMIT = 1e8
@@ -172,17 +173,6 @@ def _column_pivots(G: np.ndarray, count: int) -> list[int]:
         e = A[:, j] / np.linalg.norm(A[:, j])
         A = A - np.outer(e, e @ A)
     return chosen
-
-
-def _row_pivots(E: np.ndarray) -> tuple[int, ...]:
-    """Row order of Gaussian elimination with partial pivoting on E."""
-    A = E.astype(float).copy()
-    order = list(range(A.shape[0]))
-    for k in range(A.shape[0]):
-        i = k + int(np.argmax(np.abs(A[k:, k])))
-        A[[k, i]], order[k], order[i] = A[[i, k]], order[i], order[k]
-        A[k + 1 :] -= np.outer(A[k + 1 :, k] / A[k, k], A[k])
-    return tuple(order)
 
 
 def choose_partition(
@@ -217,4 +207,31 @@ def choose_partition(
             f"{', '.join(names[k] for k in ind)}: {stuck[0]} cannot be dependent there",
             f"swap it into the independent set, e.g. independent: [{', '.join(auto_ind)}]",
         )
-    return Partition(tuple(ind), tuple(dep), cond, _row_pivots(E_dep) if r else ())
+    return Partition(tuple(ind), tuple(dep), cond)
+
+
+def check_mass_matrix(
+    M: ca.Function,
+    n_state: int,
+    names: tuple[str, ...],
+    p: list[float],
+    lines: tuple[int | None, ...] = (),
+    seed: int = 1,
+) -> None:
+    """The tree's mass matrix must be positive definite: no joint may move no inertia.
+
+    Checked at 3 random configurations; a (near) zero eigenvalue names the joint whose
+    coordinate dominates its eigenvector (e.g. a point mass on a revolute axis).
+    """
+    rng = np.random.default_rng(seed)
+    for _ in range(3):
+        w, v = np.linalg.eigh(M(rng.uniform(-1.0, 1.0, n_state), p).full())
+        if w[0] <= 1e-10 * max(1.0, float(w[-1])):
+            k = int(np.argmax(np.abs(v[:, 0])))
+            raise ClosureError(
+                f"the mass matrix is singular: coordinate {names[k]!r} moves no inertia "
+                f"(smallest eigenvalue {w[0]:.1e})",
+                "give the links it moves mass and a rotational inertia about its axis, "
+                "or make the joint fixed",
+                lines[k] if lines else None,
+            )

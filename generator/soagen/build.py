@@ -15,15 +15,22 @@ import casadi as ca
 import numpy as np
 
 from soagen import tree as td
-from soagen.algebra import Algebra, CasadiSX, Mat, pick, solve_in_order
-from soagen.analysis import Partition, RankReport, assemble, choose_partition, closure_rank
+from soagen.algebra import Algebra, CasadiSX, Mat, pick
+from soagen.analysis import (
+    Partition,
+    RankReport,
+    assemble,
+    check_mass_matrix,
+    choose_partition,
+    closure_rank,
+)
 from soagen.constraints import (
     closure_operators,
     constrained_forward_dynamics,
     grasp_wrenches,
     with_pseudo_locks,
 )
-from soagen.forces import element_joint_forces, element_potential
+from soagen.forces import element_joint_forces, element_point_forces, element_potential
 from soagen.topology import Topology
 
 Progress = Callable[[str], None]
@@ -98,6 +105,7 @@ def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> 
     say("forward dynamics (articulated body)")
     out: dict[str, Mat] = {"T_tree": T, "qdd_tree": td.forward_dynamics_aba(alg, tree, T)}
     out["qdd"] = pick(alg, out["qdd_tree"], rows=s)
+    out["M_tree"] = M
     out["M"], out["C"], out["T"] = pick(alg, M, s, s), pick(alg, C, s), pick(alg, T, s)
     say("inverse dynamics")
     out["T_id"] = pick(alg, td.inverse_dynamics(alg, tree, model.qdd_tree), rows=s)
@@ -239,7 +247,8 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "energy",
         ("q", "qd", "p"),
         _same("E_kin", "E_pot"),
-        "kinetic and potential (gravity and springs) energy, J",
+        "kinetic and potential (gravity, joint and element springs) energy, J; constant "
+        "joint torques and point forces are inputs, not potentials",
     ),
 )
 
@@ -273,6 +282,10 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
         "x": ca.vertcat(model.q, model.qd),
         "u": model.tau,
     }
+    defaults = [par.default for par in topology.parameters]
+    M_tree = ca.Function("M_tree", [model.q, model.p], [exprs["M_tree"]])
+    lines = tuple(j.line for j in topology.joints for _ in range(j.nv))
+    check_mass_matrix(M_tree, len(topology.state_dofs), topology.dof_names, defaults, lines)
     closed = bool(topology.loads or topology.pseudo_dofs)
     report, partition = (None, None)
     if closed:
@@ -318,12 +331,12 @@ def _independent_coordinates(
     part = choose_partition(G_nominal, topology.state_names, topology.independent)
     ind, dep = list(part.independent), list(part.dependent)
     qd_ind = ca.SX.sym("qd_ind", len(ind))
-    N_dep = -solve_in_order(alg, pick(alg, G, cols=dep), pick(alg, G, cols=ind), part.pivots)
+    N_dep = -alg.solve_regular(pick(alg, G, cols=dep), pick(alg, G, cols=ind)) if dep else None
     N = ca.SX.zeros(len(topology.state_dofs), len(ind))
     for i, k in enumerate(ind):
         N[k, i] = 1
     for i, k in enumerate(dep):
-        N[k, :] = N_dep[i, :]
+        N[k, :] = N_dep[i, :]  # (17) qd_dep = -E_dep^-1 E_ind qd_ind
     qdd = ca.substitute(exprs["qdd"], model.qd, N @ qd_ind)
     exprs["N"] = N
     exprs["xdot_ind"] = ca.vertcat(N @ qd_ind, pick(alg, qdd, rows=ind))
@@ -354,7 +367,8 @@ def _closed_chain_expressions(
     )
     exprs["qdd"] = pick(alg, qdd, rows=topology.state_dofs)
     lam_closure = lam[n_locks:, :]
-    exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam_closure)
+    external = element_point_forces(alg, topology, model.tree, model.tau, model.env)
+    exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam_closure, external)
     exprs["T_pseudo"] = -lam[:n_locks, :]
     exprs["closure_residual"] = closure.residual
     exprs["closure_G"] = pick(alg, closure.G, cols=topology.state_dofs)

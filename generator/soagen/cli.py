@@ -79,7 +79,7 @@ def closure_summary(topology: Topology) -> str:
     try:
         built = build_model(topology)
     except ClosureError as exc:
-        raise TopologyError(topology.source, None, str(exc), exc.fix) from exc
+        raise TopologyError(topology.source, exc.line, str(exc), exc.fix) from exc
     report = built.closure
     assert report is not None
     dof = dof_counts(topology, report)
@@ -159,7 +159,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     try:
         built = build_model(topology)
     except ClosureError as exc:
-        raise TopologyError(topology.source, None, str(exc), exc.fix) from exc
+        raise TopologyError(topology.source, exc.line, str(exc), exc.fix) from exc
     result = validate(topology, built, states=args.states, duration=args.duration)
     reference = "soagen.numeric_closure (KKT)" if topology.loads else "soagen.numeric"
     print(

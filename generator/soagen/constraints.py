@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from soagen.algebra import Algebra, Mat, Sym, pick, scalar
+from soagen.forces import Point
 from soagen.spatial import (
     bias_force,
     cross,
@@ -37,6 +38,7 @@ from soagen.spatial import (
     phi_times,
     spatial_inertia,
 )
+from soagen.topology import Attachment
 from soagen.tree import ArmOperators, TreeOperators, grasp_frame, inverse_mass_times, tip_jacobian
 
 COMPONENTS = ("wx", "wy", "wz", "vx", "vy", "vz")
@@ -226,12 +228,13 @@ def grasp_wrenches(
     arm_index: Mapping[str, int],
     qdd: Mat,
     lam: Mat,
+    external: Sequence[tuple[Attachment, Point, Mat]] = (),
 ) -> Mat:
     """Wrench [tau; f] each grasp's tip applies to its load (at the tip, world): 6 x grasps.
 
     Grasps after the first: S_i^T lambda_i (their rows' multipliers as a world wrench).
-    The carrier's: from the load's Newton-Euler equation about t_1:
-    F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T F_ti (26)-(27).
+    The carrier's: from the load's Newton-Euler equation about t_1 (26)-(27):
+    F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T F_ti - (force elements on the load).
     """
     out, r = [], 0
     for load in tree.loads:
@@ -245,6 +248,9 @@ def grasp_wrenches(
         M_L = spatial_inertia(alg, load.m, c, R_I)
         b_L = bias_force(alg, M_L, load.m, c, arm_1.V_tip[0:3, :])
         F_1 = M_L @ carrier_tip_acceleration(alg, tree, arm_1, qdd) + b_L
+        for end, at, f in external:
+            if end.body == load.load.name:
+                F_1 = F_1 - alg.vertcat([cross(alg, at.p - arm_1.p_tip, f), f])
         others = []
         for grasp in load.load.grasps[1:]:
             rows = len(GRASP_ROWS[grasp.kind])

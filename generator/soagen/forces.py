@@ -65,11 +65,14 @@ def point_force_joint_forces(alg: Algebra, tree: TreeOperators, at: Point, f: Ma
     return T
 
 
-def element_joint_forces(
+def element_point_forces(
     alg: Algebra, topology: Topology, tree: TreeOperators, tau: Mat, env: Mapping[str, Sym]
-) -> Mat:
-    """Joint forces (tree coordinates) of every force element; inputs from tau's tail."""
-    T = alg.zeros(tree.nv, 1)
+) -> list[tuple[Attachment, Point, Mat]]:
+    """Every force element's world forces, with the attachment and body point each acts at.
+
+    Inputs (``input: true``) are taken from tau after the actuated joints' entries.
+    """
+    out: list[tuple[Attachment, Point, Mat]] = []
     k_input = len(topology.actuated_dofs)
     for element in topology.forces:
         if element.kind == "force":
@@ -80,12 +83,21 @@ def element_joint_forces(
                 direction = at.R @ direction
             size = tau[k_input] if element.is_input else scalar(alg, element.magnitude, env)
             k_input += int(element.is_input)
-            T = T + point_force_joint_forces(alg, tree, at, size * direction)
+            out.append((element.ends[0], at, size * direction))
             continue
         a, b = (body_point(alg, tree, end, env) for end in element.ends)
         t, u = _tension(alg, element, a, b, env)
-        T = T + point_force_joint_forces(alg, tree, a, t * u)
-        T = T + point_force_joint_forces(alg, tree, b, -t * u)
+        out += [(element.ends[0], a, t * u), (element.ends[1], b, -t * u)]
+    return out
+
+
+def element_joint_forces(
+    alg: Algebra, topology: Topology, tree: TreeOperators, tau: Mat, env: Mapping[str, Sym]
+) -> Mat:
+    """Joint forces (tree coordinates) of every force element."""
+    T = alg.zeros(tree.nv, 1)
+    for _, at, f in element_point_forces(alg, topology, tree, tau, env):
+        T = T + point_force_joint_forces(alg, tree, at, f)
     return T
 
 

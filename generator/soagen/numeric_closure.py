@@ -479,8 +479,32 @@ class ClosedChainNumeric:
         a, lam = _solve_constrained(
             m, rhs, self.constraint_jacobian(q_), self.constraint_bias(q_, qd_), self.rcond
         )
-        wrenches = self.constraint_selection(q_).T @ lam
-        return a[:nv], a[nv:].reshape(-1, 6), wrenches.reshape(-1, 6)
+        wrenches = (self.constraint_selection(q_).T @ lam).reshape(-1, 6)
+        return a[:nv], a[nv:].reshape(-1, 6), self._on_load_forces_moved(q_, qd_, tau, wrenches)
+
+    def _on_load_forces_moved(
+        self, q: np.ndarray, qd: np.ndarray, tau: object, wrenches: np.ndarray
+    ) -> np.ndarray:
+        """Wrenches with force elements on a load taken off its first grasp's wrench.
+
+        NumericModel applies a force element's force on a load point through the carrier
+        arm (the load rides on that tip), so the solve's first-grasp wrench carries it;
+        the physical wrench of that tip on the load is the rest (statics about the tip).
+        """
+        on_load = {load.name: i for i, load in enumerate(self.topology.loads)}
+        if not any(end.body in on_load for e in self.topology.forces for end in e.ends):
+            return wrenches
+        out = wrenches.copy()
+        tips = self.tree.tip_poses(q)
+        for element, (_, points, forces) in zip(
+            self.topology.forces, self.tree.element_point_forces(q, qd, tau), strict=True
+        ):
+            for end, p, f in zip(element.ends, points, forces, strict=True):
+                if end.body in on_load:
+                    g = self.loads[on_load[end.body]].grasps[0]
+                    p_tip = tips[self.grasps[g].arm][1]
+                    out[g] -= np.concatenate([np.cross(p - p_tip, f), f])
+        return out
 
     def forward_dynamics_welded(
         self, q: object, qd: object, tau: object
@@ -535,7 +559,7 @@ class ClosedChainNumeric:
             for i in load.grasps[1:]:
                 net = net - _transport(lever[i]).T @ wrenches[i]
             wrenches[load.grasps[0]] = x_inv[load.grasps[0]].T @ net
-        return qdd, alpha.reshape(-1, 6), wrenches
+        return qdd, alpha.reshape(-1, 6), self._on_load_forces_moved(q_, qd_, tau, wrenches)
 
     # ------------------------------------------------------------------ closure
 

@@ -38,7 +38,7 @@ def generate(
     try:
         built = build_model(topology, progress)
     except ClosureError as exc:
-        raise TopologyError(str(topology_file), None, str(exc), exc.fix) from exc
+        raise TopologyError(str(topology_file), exc.line, str(exc), exc.fix) from exc
     extra = eom_files(topology, progress) if backend == "sympy" else {}
     if progress:
         progress(f"writing {out_dir}")

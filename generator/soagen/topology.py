@@ -330,7 +330,7 @@ class Topology:
 
     @property
     def actuated_dofs(self) -> tuple[int, ...]:
-        """Indices into q of the actuated DOF (the order of tau)."""
+        """Indices into the tree coordinates of the actuated DOF (the order of tau)."""
         out: list[int] = []
         k = 0
         for joint in self.joints:
@@ -1086,6 +1086,33 @@ def _check_link(
     return mass
 
 
+def _carried_mass(topology: Topology, masses: list[list[float]]) -> list[list[float]]:
+    """Mass moved by each joint, at the parameters' defaults.
+
+    Its link, the links after it, loads carried at the arm's tip (their first grasps) and
+    arms whose bases sit on those links.
+    """
+    env = topology.parameter_defaults
+    tip_load = {a: 0.0 for a in range(len(topology.arms))}
+    index = {arm.name: a for a, arm in enumerate(topology.arms)}
+    for load in topology.loads:
+        a = index[load.grasps[0].arm]
+        tip_load[a] += max(0.0, evaluate_float(load.mass, env))
+    carried = [[0.0] * len(arm.links) for arm in topology.arms]
+    for a in reversed(range(len(topology.arms))):
+        arm = topology.arms[a]
+        total = tip_load[a]
+        for k in reversed(range(len(arm.links))):
+            riders = sum(
+                carried[b][0]
+                for b, other in enumerate(topology.arms)
+                if other.base_body == arm.links[k].name
+            )
+            total += masses[a][k] + riders
+            carried[a][k] = total
+    return carried
+
+
 def _check_mass_properties(topology: Topology, doc: _Located) -> None:
     """Check values at the parameter defaults.
 
@@ -1106,9 +1133,10 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
         _eval_or_fail(g, env, doc, ("gravity", i))
     if not any(m > 0 for arm_masses in masses for m in arm_masses):
         raise doc.error(("arms",), "every link is massless", "give the links their masses")
+    carried = _carried_mass(topology, masses)
     for a, arm in enumerate(topology.arms):
         for k, link in enumerate(arm.links):
-            if link.joint.nv and not any(m > 0 for m in masses[a][k:]):
+            if link.joint.nv and carried[a][k] <= 0:
                 raise doc.error(
                     ("arms", a, "links", k, "joint"),
                     f"joint {link.joint.name!r} moves only massless links "
@@ -1280,8 +1308,8 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
         forces=tuple(builder.force(s, ("forces", i)) for i, s in enumerate(data.get("forces", []))),
     )
     _check_unique_names(topology, doc)
-    _check_mass_properties(topology, doc)
     _check_grasps(topology, doc)
+    _check_mass_properties(topology, doc)
     _check_supports(topology, doc)
     _check_independent(topology, doc)
     _check_forces(topology, doc)
