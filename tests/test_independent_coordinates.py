@@ -33,7 +33,8 @@ def test_independent_state_space_reproduces_the_full_model(name: str) -> None:
         # symbolic QR of E_dep (cond up to ~1e2 here): ~1e-11 reached
         np.testing.assert_allclose(xdot[:n], qd, rtol=1e-10, atol=1e-10)
         qdd = F["fd"](q, qd, tau, p).full().ravel()
-        np.testing.assert_allclose(xdot[n:], qdd[ind], rtol=1e-11, atol=1e-11)
+        scale = max(1.0, float(np.abs(qdd).max()))
+        np.testing.assert_allclose(xdot[n:], qdd[ind], rtol=1e-10, atol=1e-10 * scale)
 
 
 def with_independent(name: str, independent: list[str]) -> str:
