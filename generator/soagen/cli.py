@@ -172,6 +172,28 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0 if worst <= args.tol else 1
 
 
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from soagen.pipeline import generate
+    from soagen.runtime import load_model
+    from soagen.scenario import ScenarioError, describe, load_scenario, run, write_outputs
+
+    out = Path(args.out)
+    with tempfile.TemporaryDirectory() as tmp:
+        generate(args.topology, Path(tmp) / "model")
+        model = load_model(Path(tmp) / "model")
+        try:
+            scenario = load_scenario(args.scenario, model)
+        except ScenarioError as exc:
+            print(f"soagen: {exc}", file=sys.stderr)
+            return 2
+        result = run(model, scenario)
+        csv_path, png = write_outputs(result, out)
+        print(describe(result, {"csv": csv_path, "png": png}))
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     print(json.dumps(SCHEMA, indent=2, sort_keys=True))
     return 0
@@ -206,6 +228,11 @@ def parser() -> argparse.ArgumentParser:
     v.add_argument("--duration", type=float, default=0.5, help="trajectory length (s)")
     v.add_argument("--tol", type=float, default=1e-8, help="largest relative difference")
     v.set_defaults(run=cmd_validate)
+    m = sub.add_parser("simulate", help="integrate a model under a scenario: CSV and PNG")
+    m.add_argument("topology")
+    m.add_argument("--scenario", required=True, help="scenario YAML (see soagen.scenario)")
+    m.add_argument("--out", required=True, help="output folder")
+    m.set_defaults(run=cmd_simulate)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
     s.set_defaults(run=cmd_schema)
     return ap
