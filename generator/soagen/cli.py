@@ -28,7 +28,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     say = _progress(start) if not args.quiet else None
     if out is None:
         out = Path("generated") / load_topology(args.topology).name
-    generate(args.topology, out, backend=args.backend, progress=say)
+    generate(args.topology, out, backend=args.backend, progress=say, target=args.target)
     info = json.loads((out / "model.json").read_text(encoding="utf-8"))
     dof = info["dof"]
     print(
@@ -216,6 +216,12 @@ def parser() -> argparse.ArgumentParser:
         help="sympy also writes the simplified equations as LaTeX and text",
     )
     g.add_argument("--quiet", action="store_true", help="no progress messages")
+    g.add_argument(
+        "--target",
+        choices=("model", "c-runtime"),
+        default="model",
+        help="c-runtime also writes simulate.c (RK4 + CSV) and a Makefile",
+    )
     g.set_defaults(run=cmd_generate)
     i = sub.add_parser("info", help="print a table of arms, joints and DOF")
     i.add_argument("topology")

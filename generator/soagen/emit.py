@@ -132,6 +132,7 @@ def write_model_files(
     built: BuiltModel,
     extra: Mapping[str, str] | None = None,
     backend: str = "casadi",
+    target: str = "model",
 ) -> None:
     """Write every file of the model into the (new, empty) ``folder``."""
     functions = built.functions
@@ -153,6 +154,23 @@ def write_model_files(
     _write_text(folder / "README.md", readme)
     for filename, text in (extra or {}).items():
         _write_text(folder / filename, text)
+    if target == "c-runtime":
+        write_c_runtime(folder, description)
+
+
+def write_c_runtime(folder: Path, description: dict[str, Any]) -> None:
+    """simulate.c (fixed-step RK4 + CSV on the generated ode) and its Makefile."""
+    names = description["names"]
+    fields = {
+        "model": description["name"],
+        "ode": description["functions"]["ode"]["c_name"],
+        "nx": description["sizes"]["x"],
+        "nu": description["sizes"]["tau"],
+        "np": description["sizes"]["p"],
+        "names": names["x"],
+    }
+    _write_text(folder / "simulate.c", render_template("c_runtime/simulate.c.j2", **fields))
+    _write_text(folder / "Makefile", render_template("c_runtime/Makefile.j2", **fields))
 
 
 def _write_text(path: Path, text: str) -> None:

@@ -17,6 +17,7 @@ def generate(
     out_dir: str | Path,
     backend: str = "casadi",
     progress: Callable[[str], None] | None = None,
+    target: str = "model",
 ) -> Topology:
     """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically)."""
     topology = load_topology(topology_file)
@@ -43,6 +44,6 @@ def generate(
     if progress:
         progress(f"writing {out_dir}")
     replace_dir_atomically(
-        Path(out_dir), lambda tmp: write_model_files(tmp, topology, built, extra, backend)
+        Path(out_dir), lambda tmp: write_model_files(tmp, topology, built, extra, backend, target)
     )
     return topology

@@ -1,0 +1,57 @@
+"""The C runtime (templates/c_runtime): builds with make/gcc, matches the Python runtime.
+
+Seven-link arm, 0.5 s, constant inputs: the C RK4 trajectory (dt = 1 ms) equals a Python
+RK4 on the saved CasADi ode to 1e-12 and the adaptive Python runtime (rtol 1e-11) to 1e-6
+(seen 6.8e-9: RK4's own error at 1 ms).
+"""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from soagen.pipeline import generate
+from soagen.runtime import load_model, simulate
+from tests.conftest import EXAMPLES
+
+
+def test_c_runtime_matches_python(tmp_path: Path) -> None:
+    folder = tmp_path / "arm"
+    generate(EXAMPLES / "seven_link_arm.yaml", folder, target="c-runtime")
+    subprocess.run(["make", "-s"], cwd=folder, check=True, capture_output=True)
+    x0 = np.zeros(14)
+    x0[1], x0[3] = 0.8, -0.5
+    u, p = np.array([0, 5.0, 0, 0, 0, 0, 0]), [2.0, 0.8, 0.3]
+    run = folder / "run.txt"
+    run.write_text(f"dt 0.001\nt_end 0.5\nevery 50\nx0 {' '.join(map(str, x0))}\n"
+                   f"u {' '.join(map(str, u))}\np {' '.join(map(str, p))}\n")  # fmt: skip
+    subprocess.run([str(folder / "simulate"), str(run), str(folder / "out.csv")], check=True)
+    with open(folder / "out.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:3] == ["t", "link1", "link2"]
+    data = np.array(rows[1:], dtype=float)
+    assert data[-1, 0] == 0.5
+    ode = load_model(folder).functions["ode"]
+    x, h = x0.copy(), 1e-3
+    for _ in range(500):
+        k1 = ode(x, u, p).full().ravel()
+        k2 = ode(x + h / 2 * k1, u, p).full().ravel()
+        k3 = ode(x + h / 2 * k2, u, p).full().ravel()
+        k4 = ode(x + h * k3, u, p).full().ravel()
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(data[-1, 1:], x, rtol=1e-12, atol=1e-12)
+    adaptive = simulate(load_model(folder), x0, 0.5, lambda _t: u, p, rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(data[-1, 1:], adaptive.x[-1], rtol=1e-6, atol=1e-6)
+
+
+def test_c_runtime_rejects_a_bad_run_file(tmp_path: Path) -> None:
+    folder = tmp_path / "dp"
+    generate(EXAMPLES / "double_pendulum.yaml", folder, target="c-runtime")
+    subprocess.run(["make", "-s"], cwd=folder, check=True, capture_output=True)
+    (folder / "run.txt").write_text("x0 1 2\n")
+    run = subprocess.run([str(folder / "simulate"), str(folder / "run.txt"), "o.csv"],
+                         capture_output=True, text=True)  # fmt: skip
+    assert run.returncode == 2 and "'x0' needs 4 values" in run.stderr
