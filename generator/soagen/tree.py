@@ -95,7 +95,9 @@ class TreeOperators:
 
     def index(self, op: LinkOperators) -> int:
         """Position of ``op`` in :attr:`links`."""
-        return next(i for i, x in enumerate(self.links) if x is op)
+        if len(getattr(self, "_positions", {})) != len(self.links):
+            self._positions = {id(x): i for i, x in enumerate(self.links)}
+        return self._positions[id(op)]
 
     def chain(self, op: LinkOperators) -> list[LinkOperators]:
         """The links from the root of ``op``'s branch down to ``op`` itself."""
@@ -143,10 +145,12 @@ def arm_operators(
     qd: Mat,
     env: Mapping[str, Sym],
     support: tuple[int, LinkOperators] | None = None,
+    first_index: int = 0,
 ) -> ArmOperators:
     """Forward kinematics and the per-link operators of one arm, base to tip, (1)-(3).
 
-    ``support`` = (index, link) when the arm's base frame is fixed in that link.
+    ``support`` = (index, link) when the arm's base frame is fixed in that link;
+    ``first_index`` is the position of the arm's first link in the global link list.
     """
     R_P, p_P = placement(alg, arm.base, env)
     V_P, origin, parent = alg.zeros(6, 1), p_P, -1
@@ -174,7 +178,8 @@ def arm_operators(
         a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k)
         b = bias_force(alg, M, m, c, V[0:3, :])
         links.append(LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b, parent))
-        R_P, p_P, V_P, origin, parent = R, p, V, p, None  # type: ignore[assignment]
+        R_P, p_P, V_P, origin = R, p, V, p
+        parent = first_index + len(links) - 1
         k += kind.nv
     R_t, p_t = placement(alg, arm.tip, env)
     l_tip = R_P @ p_t
@@ -194,10 +199,8 @@ def tree_operators(
         if arm.base_body:
             i = by_name[arm.base_body]
             support = (i, nodes[i])
-        ops = arm_operators(alg, arm, k, q, qd, env, support)
-        for j, op in enumerate(ops.links):
-            if j > 0:
-                op.parent = len(nodes) - 1
+        ops = arm_operators(alg, arm, k, q, qd, env, support, len(nodes))
+        for op in ops.links:
             by_name[op.link.name] = len(nodes)
             nodes.append(op)
         arms.append(ops)
