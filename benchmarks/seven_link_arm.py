@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 from soagen.emit import render_template  # noqa: E402
 from soagen.numeric import NumericModel  # noqa: E402
 from soagen.pipeline import generate  # noqa: E402
-from soagen.runtime import load_model  # noqa: E402
+from soagen.runtime import FastFunction, compile_fast_library, load_model  # noqa: E402
 from soagen.topology import load_topology  # noqa: E402
 from tests.reference.pin_model import build_pin_reference  # noqa: E402
 
@@ -79,11 +79,21 @@ def main() -> None:
         pin_ns = python_loop_ns(lambda: pin.aba(ref.model, data, q, qd, tau))
         p = model.parameter_defaults
         vm_ns = python_loop_ns(lambda: fd(q, qd, tau, p), 500)
+        fast = FastFunction(compile_fast_library(folder, folder / "libfast.so"), fd)
+        for buffer, value in zip(fast.inputs, (q, qd, tau, p), strict=True):
+            buffer[: len(value)] = value
+        ctypes_ns = python_loop_ns(fast.call, 20000)
+        batch_states = np.tile(q, (20000, 1))
+        t0 = time.perf_counter_ns()
+        fast.batch(batch_states, qd, tau, np.asarray(p))
+        batch_ns = (time.perf_counter_ns() - t0) / 20000
         num = NumericModel(topology)
         np_ns = python_loop_ns(lambda: num.forward_dynamics(q, qd, tau), 50)
     rows = [
         ("soagen generated C, C loop, gcc -O2", c_o2),
         ("soagen generated C, C loop, gcc -O3 -march=native", c_o3),
+        ("soagen C via ctypes, buffers bound once (FastFunction.call)", ctypes_ns),
+        ("soagen C batched, per state (FastFunction.batch, 20000)", batch_ns),
         ("Pinocchio pin.aba, called from Python", pin_ns),
         ("CasADi virtual machine, called from Python", vm_ns),
         ("soagen.numeric (numpy reference)", np_ns),
@@ -92,9 +102,9 @@ def main() -> None:
         f"forward dynamics of {topology.name} ({topology.nv} DOF), "
         f"{fd.n_instructions()} CasADi instructions"
     )
-    print(f"{'implementation':52s} {'median':>12s} {'ratio to C -O2':>15s}")
+    print(f"{'implementation':60s} {'median':>12s} {'ratio to C -O2':>15s}")
     for label, ns in rows:
-        print(f"{label:52s} {ns / 1000:9.3f} us {ns / c_o2:14.1f}x")
+        print(f"{label:60s} {ns / 1000:9.3f} us {ns / c_o2:14.1f}x")
 
 
 if __name__ == "__main__":
