@@ -211,9 +211,10 @@ class FastFunction:
     ``f.inputs`` / ``f.outputs`` are the bound numpy buffers: write inputs there and
     ``f.call()`` evaluates with no conversion at all (0.35-1.1 us over the C time in
     the benchmark runs here). ``f(*inputs)`` copies the inputs into the buffers and
-    returns views of the outputs (overwritten by the next call: copy what you keep). ``f.batch(*inputs)``
-    evaluates many states in one C loop: an input given as a 2-D array (n x size) varies
-    per call, a 1-D one is shared; outputs come back as (n x size) arrays.
+    returns views of the outputs (overwritten by the next call: copy what you keep).
+    ``f.batch(*inputs)`` evaluates many states in one C loop: an input given as a 2-D
+    array (n x size) varies per call, a 1-D one is shared; outputs come back as (n x size)
+    arrays.
     """
 
     def __init__(self, lib_path: str | Path, function: ca.Function) -> None:
