@@ -203,3 +203,16 @@ def test_docs_closed_chain_examples_build() -> None:
             assert build_model(topology).closure is not None
             built += 1
     assert built == 3
+
+
+def test_a_grasp_flipped_by_180_degrees_is_reported() -> None:
+    """vee(E - E^T) vanishes at a half turn; the alignment check catches it."""
+    import yaml
+
+    from soagen.analysis import ClosureError
+    from soagen.topology import parse_topology
+
+    data = yaml.safe_load((EXAMPLES / "two_arms_box.yaml").read_text())
+    data["loads"][0]["grasps"][1]["rpy"] = [float(np.pi), 0, 0]
+    with pytest.raises(ClosureError, match="turned by more than 90 degrees"):
+        build_model(parse_topology(yaml.safe_dump(data), "flipped.yaml"))

@@ -99,17 +99,27 @@ def closure_rank(
     p: list[float],
     first: int = 0,
     seed: int = 0,
+    alignment: ca.Function | None = None,
 ) -> RankReport:
     """Rank and independent rows of G at SAMPLES consistent random configurations.
 
-    G's rows [0, first) are preferred (pseudo-joint locks).
+    G's rows [0, first) are preferred (pseudo-joint locks). ``alignment`` (cosines of the
+    grasps' orientation errors) must stay positive: a loop closed with a grasp turned by
+    180 degrees satisfies the residual but is the wrong mechanism.
     """
     if not labels:  # loads with one grasp each: payloads, no loop
         return RankReport(0, 0, (), (), (), ())
     rng = np.random.default_rng(seed)
-    samples = [
-        G(assemble(residual, rng.uniform(-0.3, 0.3, n_state), p), p).full() for _ in range(SAMPLES)
-    ]
+    poses = [assemble(residual, rng.uniform(-0.3, 0.3, n_state), p) for _ in range(SAMPLES)]
+    for q in poses:
+        cosines = alignment(q, p).full().ravel() if alignment is not None else []
+        if len(cosines) and min(cosines) <= 0:
+            raise ClosureError(
+                "the loop closes only with a grasp turned by more than 90 degrees "
+                f"(orientation cosines {np.round(cosines, 3).tolist()})",
+                "check the grasps' rpy against the arms' tip frames at the rest pose",
+            )
+    samples = [G(q, p).full() for q in poses]
     rows = independent_rows(samples[0], first)
     for Gq in samples[1:]:
         tol = RANK_TOL * max(1.0, float(np.abs(Gq).max()))

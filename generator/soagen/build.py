@@ -358,7 +358,16 @@ def _closed_chain_expressions(
     residual = ca.Function("residual", [model.q, model.p], [closure.residual])
     G = ca.Function("G", [model.q, model.p], [rows.G])
     defaults = [par.default for par in topology.parameters]
-    report = closure_rank(residual, G, len(topology.state_dofs), rows.labels, defaults, n_locks)
+    alignment = ca.Function("alignment", [model.q, model.p], [closure.alignment])
+    report = closure_rank(
+        residual,
+        G,
+        len(topology.state_dofs),
+        rows.labels,
+        defaults,
+        n_locks,
+        alignment=alignment,
+    )
     if progress:
         progress(f"closure rank {report.rank} of {report.n_rows} rows; six-step dynamics")
     exprs["qdd_free"] = exprs["qdd"]

@@ -52,12 +52,18 @@ GRASP_ROWS = {
 
 @dataclass
 class ClosureOperators:
-    """All closure rows of a model: G (m x nv), gamma (m), position residual (m)."""
+    """All closure rows of a model: G (m x nv), gamma (m), position residual (m).
+
+    ``alignment`` holds, per rigid or revolute grasp, the cosine of the angle between the
+    grasped and the wanted orientation (rigid: (trace E - 1)/2; revolute: z_tip . z_G). The
+    residual's rotational rows also vanish at a 180-degree flip; alignment tells them apart.
+    """
 
     G: Mat
     gamma: Mat
     residual: Mat
     labels: list[str]
+    alignment: Mat | None = None
 
 
 def tip_bias_acceleration(alg: Algebra, tree: TreeOperators, arm: ArmOperators) -> Mat:
@@ -114,10 +120,10 @@ def closure_operators(
 ) -> ClosureOperators:
     """G, gamma and the position residual of every grasp after each load's first."""
     J_all = tip_jacobian(alg, tree)
-    G_rows, gammas, residuals, labels = [], [], [], []
+    G_rows, gammas, residuals, labels, aligned = [], [], [], [], []
     if not any(len(load.load.grasps) > 1 for load in tree.loads):
         empty = alg.zeros(0, 1)
-        return ClosureOperators(alg.zeros(0, tree.nv), empty, empty, [])
+        return ClosureOperators(alg.zeros(0, tree.nv), empty, empty, [], empty)
     for load in tree.loads:
         c = load.carrier
         arm_1 = tree.arms[c]
@@ -151,8 +157,17 @@ def closure_operators(
                 )
             )
             labels += [f"{load.load.name}.{grasp.arm}.{k}" for k in GRASP_ROWS[grasp.kind]]
+            if grasp.kind == "rigid":
+                E = arm_i.R_tip.T @ R_G
+                aligned.append(alg.matrix([[(E[0, 0] + E[1, 1] + E[2, 2] - 1) / 2]]))
+            elif grasp.kind == "revolute":
+                aligned.append(alg.matrix([[dot(arm_i.R_tip[:, 2], R_G[:, 2])]]))
     return ClosureOperators(
-        alg.vertcat(G_rows), alg.vertcat(gammas), alg.vertcat(residuals), labels
+        alg.vertcat(G_rows),
+        alg.vertcat(gammas),
+        alg.vertcat(residuals),
+        labels,
+        alg.vertcat(aligned) if aligned else alg.zeros(0, 1),
     )
 
 
@@ -181,6 +196,7 @@ def with_pseudo_locks(
         alg.vertcat(gam),
         closure.residual,
         [f"pseudo.{names[k]}" for k in pseudo_dofs] + closure.labels,
+        closure.alignment,
     )
 
 
