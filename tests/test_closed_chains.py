@@ -190,17 +190,19 @@ def test_examples_list_is_complete() -> None:
 
 
 def test_docs_closed_chain_examples_build() -> None:
-    """Every docs/topology.md example with loads or pseudo joints assembles and builds."""
+    """Every docs/topology.md example with loads or pseudo joints builds and validates."""
     import re
 
     from soagen.topology import parse_topology
+    from soagen.validate import validate
 
     docs = (Path(__file__).resolve().parents[1] / "docs" / "topology.md").read_text()
     built = 0
     for block in re.findall(r"```yaml\n(.*?)```", docs, re.S):
         topology = parse_topology(block, "docs.yaml")
         if topology.loads or topology.pseudo_dofs:
-            assert build_model(topology).closure is not None
+            worst = validate(topology, build_model(topology), states=3, duration=0.05).worst()
+            assert worst < 1e-9, f"{topology.name}: {worst:.1e}"
             built += 1
     assert built == 3
 

@@ -495,8 +495,9 @@ def test_revolute_residual_sees_axis_misalignment() -> None:
     q_m[-1] += 1e-3  # r4 turns about x, normal to the hinge z
     res = modified.closure_residual(q_m)
     assert np.abs(res[:2]).max() > 1e-4  # [b_x . z_tip, b_y . z_tip]
+    # first order in the 1e-3 turn; reached 1.7e-7 relative (the h^2/6 of sin h)
     np.testing.assert_allclose(res[:2], modified.closure_jacobian(q[p.common])[:2, -1] * 1e-3,
-                               rtol=1e-2)  # fmt: skip
+                               rtol=1e-6)  # fmt: skip
     # r5 turning about the hinge breaks the original's rigid grasp (its rotation rows)
     q_rot = q.copy()
     q_rot[-1] += 0.5
