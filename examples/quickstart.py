@@ -16,17 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from soagen.runtime import compile_shared_library, load_compiled, load_model
-
-
-def rk4_step(ode, x: np.ndarray, u: np.ndarray, p: list[float], h: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """One classical Runge-Kutta step of x' = ode(x, u, p)."""
-    f = lambda x_: ode(x_, u, p).full().ravel()  # noqa: E731
-    k1 = f(x)
-    k2 = f(x + h / 2 * k1)
-    k3 = f(x + h / 2 * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+from soagen.runtime import compile_shared_library, load_compiled, load_model, rk4_step
 
 
 def main(folder: str) -> None:

@@ -8,10 +8,13 @@ loops modelled in 3-D, coaxial joints) are reported with the self-stress they ca
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+
+from soagen.runtime import gauss_newton
 
 SAMPLES = 4
 RANK_TOL = 1e-9
@@ -40,24 +43,28 @@ class RankReport:
     singular_values: tuple[float, ...]
 
 
-def assemble(residual: ca.Function, q0: np.ndarray, p: list[float], iters: int = 60) -> np.ndarray:
-    """Joint positions near q0 with closure residual(q) = 0: Gauss-Newton (minimum-norm steps)."""
-    x, par = residual.mx_in(0), residual.mx_in(1)
-    jac = ca.Function("dr", [x, par], [ca.jacobian(residual(x, par), x)])
-    q = np.array(q0, dtype=float)
-    if residual.size1_out(0) == 0:  # no loops (pseudo joints only)
+def assembler(residual: ca.Function, p: list[float]) -> Callable[[np.ndarray], np.ndarray]:
+    """q0 -> joint positions near q0 with closure residual(q, p) = 0 (Gauss-Newton).
+
+    The residual's Jacobian is built once; an unassemblable closure is a ClosureError.
+    """
+    x = residual.mx_in(0)
+    rj = ca.Function("rj", [x], [residual(x, p), ca.jacobian(residual(x, p), x)])
+
+    def residual_and_jacobian(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, dr = rj(q)
+        return r.full().ravel(), dr.full()
+
+    def assemble(q0: np.ndarray) -> np.ndarray:
+        q, _, worst = gauss_newton(residual_and_jacobian, q0, 1e-13, 60)
+        if worst > 1e-9:
+            raise ClosureError(
+                "the closure could not be assembled from joint positions near zero",
+                "place bases, links and grasps so that the loops close near q = 0",
+            )
         return q
-    for _ in range(iters):
-        r = residual(q, p).full().ravel()
-        if np.abs(r).max() < 1e-13:
-            return q
-        q = q - np.linalg.lstsq(jac(q, p).full(), r, rcond=None)[0]
-    if np.abs(residual(q, p).full()).max() > 1e-9:
-        raise ClosureError(
-            "the closure could not be assembled from joint positions near zero",
-            "place bases, links and grasps so that the loops close near q = 0",
-        )
-    return q
+
+    return assemble
 
 
 def independent_rows(G: np.ndarray, first: int = 0, tol: float = RANK_TOL) -> list[int]:
@@ -92,7 +99,7 @@ def independent_rows(G: np.ndarray, first: int = 0, tol: float = RANK_TOL) -> li
 
 
 def closure_rank(
-    residual: ca.Function,
+    assemble: Callable[[np.ndarray], np.ndarray],
     G: ca.Function,
     n_state: int,
     labels: list[str],
@@ -110,7 +117,7 @@ def closure_rank(
     if not labels:  # loads with one grasp each: payloads, no loop
         return RankReport(0, 0, (), (), (), ())
     rng = np.random.default_rng(seed)
-    poses = [assemble(residual, rng.uniform(-0.3, 0.3, n_state), p) for _ in range(SAMPLES)]
+    poses = [assemble(rng.uniform(-0.3, 0.3, n_state)) for _ in range(SAMPLES)]
     for q in poses:
         cosines = alignment(q, p).full().ravel() if alignment is not None else []
         if len(cosines) and min(cosines) <= 0:

@@ -19,7 +19,7 @@ from soagen.algebra import Algebra, CasadiSX, Mat, pick
 from soagen.analysis import (
     Partition,
     RankReport,
-    assemble,
+    assembler,
     check_mass_matrix,
     choose_partition,
     closure_rank,
@@ -289,8 +289,8 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     closed = bool(topology.loads or topology.pseudo_dofs)
     report, partition = (None, None)
     if closed:
-        report = _closed_chain_expressions(model, exprs, progress)
-        partition = _independent_coordinates(model, exprs, report, inputs)
+        report, assemble = _closed_chain_expressions(model, exprs, progress)
+        partition = _independent_coordinates(model, exprs, report, inputs, assemble)
     if not closed:
         exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
     exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
@@ -312,7 +312,11 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
 
 
 def _independent_coordinates(
-    model: SymbolicModel, exprs: dict[str, Mat], report: RankReport, inputs: dict[str, Mat]
+    model: SymbolicModel,
+    exprs: dict[str, Mat],
+    report: RankReport,
+    inputs: dict[str, Mat],
+    assemble: Callable[[np.ndarray], np.ndarray],
 ) -> Partition:
     """Partition q at the assembled rest pose; the state-space model in q_ind (001 (17)).
 
@@ -325,8 +329,7 @@ def _independent_coordinates(
     kept = [r - n_locks for r in report.rows if r >= n_locks]
     G = pick(alg, exprs["closure_G"], rows=kept)
     defaults = [par.default for par in topology.parameters]
-    residual = ca.Function("residual", [model.q, model.p], [exprs["closure_residual"]])
-    q_nominal = assemble(residual, np.zeros(len(topology.state_dofs)), defaults)
+    q_nominal = assemble(np.zeros(len(topology.state_dofs)))
     G_nominal = ca.Function("G", [model.q, model.p], [G])(q_nominal, defaults).full()
     part = choose_partition(G_nominal, topology.state_names, topology.independent)
     ind, dep = list(part.independent), list(part.dependent)
@@ -346,7 +349,7 @@ def _independent_coordinates(
 
 def _closed_chain_expressions(
     model: SymbolicModel, exprs: dict[str, Mat], progress: Progress | None
-) -> RankReport:
+) -> tuple[RankReport, Callable[[np.ndarray], np.ndarray]]:
     """Closure and pseudo-joint rows and their rank; six-step dynamics; wrenches; torques."""
     alg, topology = model.alg, model.topology
     index = {arm.name: i for i, arm in enumerate(topology.arms)}
@@ -355,12 +358,13 @@ def _closed_chain_expressions(
     closure = closure_operators(alg, model.tree, model.env, index)
     n_locks = len(topology.pseudo_dofs)
     rows = with_pseudo_locks(alg, closure, topology.pseudo_dofs, topology.dof_names, topology.nv)
-    residual = ca.Function("residual", [model.q, model.p], [closure.residual])
-    G = ca.Function("G", [model.q, model.p], [rows.G])
     defaults = [par.default for par in topology.parameters]
+    residual = ca.Function("residual", [model.q, model.p], [closure.residual])
+    assemble = assembler(residual, defaults)
+    G = ca.Function("G", [model.q, model.p], [rows.G])
     alignment = ca.Function("alignment", [model.q, model.p], [closure.alignment])
     report = closure_rank(
-        residual,
+        assemble,
         G,
         len(topology.state_dofs),
         rows.labels,
@@ -381,4 +385,4 @@ def _closed_chain_expressions(
     exprs["T_pseudo"] = -lam[:n_locks, :]
     exprs["closure_residual"] = closure.residual
     exprs["closure_G"] = pick(alg, closure.G, cols=topology.state_dofs)
-    return report
+    return report, assemble

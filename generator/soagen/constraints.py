@@ -27,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, pick, scalar
+from soagen.algebra import Algebra, Mat, Sym, pick
 from soagen.forces import Point
 from soagen.spatial import (
     bias_force,
@@ -66,11 +66,19 @@ class ClosureOperators:
     alignment: Mat | None = None
 
 
-def tip_bias_acceleration(alg: Algebra, tree: TreeOperators, arm: ArmOperators) -> Mat:
-    """J_dot qd of an arm's tip: alpha_k = phi alpha_parent + a_k (2) with qdd = 0, g = 0."""
-    alpha = alg.zeros(6, 1)
+def tip_acceleration(
+    alg: Algebra, tree: TreeOperators, arm: ArmOperators, qdd: Mat | None = None
+) -> Mat:
+    """Spatial acceleration of an arm's tip point by (2) along its chain.
+
+    With ``qdd=None``: J_dot qd (qdd = 0 and no gravity). With qdd: the tip's acceleration
+    with gravity as the base acceleration alpha_0 (22).
+    """
+    alpha = alg.zeros(6, 1) if qdd is None else tree.alpha_0
     for op in tree.chain(arm.links[-1]):
         alpha = phi_times(alg, op.l, alpha) + op.a
+        if qdd is not None and op.H.shape[1]:
+            alpha = alpha + op.H @ qdd[op.dofs, :]
     w = arm.links[-1].V[0:3, :]
     return phi_times(alg, arm.l_tip, alpha) + alg.vertcat(
         [alg.zeros(3, 1), cross(alg, w, cross(alg, w, arm.l_tip))]
@@ -128,7 +136,7 @@ def closure_operators(
         c = load.carrier
         arm_1 = tree.arms[c]
         J_1 = J_all[6 * c : 6 * c + 6, :]
-        a_1 = tip_bias_acceleration(alg, tree, arm_1)
+        a_1 = tip_acceleration(alg, tree, arm_1)
         for grasp in load.load.grasps[1:]:
             i = arm_index[grasp.arm]
             arm_i = tree.arms[i]
@@ -137,7 +145,7 @@ def closure_operators(
             v_rel = arm_i.V_tip[3:6, :] - arm_1.V_tip[3:6, :]
             w_1 = arm_1.V_tip[0:3, :]
             gamma_i = (
-                tip_bias_acceleration(alg, tree, arm_i)
+                tip_acceleration(alg, tree, arm_i)
                 - phi_times(alg, l, a_1)
                 - alg.vertcat([alg.zeros(3, 1), cross(alg, w_1, v_rel)])
             )
@@ -224,19 +232,6 @@ def constrained_forward_dynamics(
     return qdd, alg.matrix([[v] for v in lam_all])
 
 
-def carrier_tip_acceleration(alg: Algebra, tree: TreeOperators, arm: ArmOperators, qdd: Mat) -> Mat:
-    """Alpha of the tip point, gravity included as the base acceleration (2), (22)."""
-    alpha = tree.alpha_0
-    for op in tree.chain(arm.links[-1]):
-        alpha = phi_times(alg, op.l, alpha) + op.a
-        if op.H.shape[1]:
-            alpha = alpha + op.H @ qdd[op.dofs, :]
-    w = arm.links[-1].V[0:3, :]
-    return phi_times(alg, arm.l_tip, alpha) + alg.vertcat(
-        [alg.zeros(3, 1), cross(alg, w, cross(alg, w, arm.l_tip))]
-    )
-
-
 def grasp_wrenches(
     alg: Algebra,
     tree: TreeOperators,
@@ -255,15 +250,10 @@ def grasp_wrenches(
     out, r = [], 0
     for load in tree.loads:
         arm_1 = tree.arms[load.carrier]
-        R_I = (
-            load.R
-            @ alg.matrix([[scalar(alg, v, env) for v in row] for row in load.load.inertia.rows()])
-            @ load.R.T
-        )
         c = load.c - arm_1.p_tip
-        M_L = spatial_inertia(alg, load.m, c, R_I)
+        M_L = spatial_inertia(alg, load.m, c, load.I_c)
         b_L = bias_force(alg, M_L, load.m, c, arm_1.V_tip[0:3, :])
-        F_1 = M_L @ carrier_tip_acceleration(alg, tree, arm_1, qdd) + b_L
+        F_1 = M_L @ tip_acceleration(alg, tree, arm_1, qdd) + b_L
         for end, at, f in external:
             if end.body == load.load.name:
                 F_1 = F_1 - alg.vertcat([cross(alg, at.p - arm_1.p_tip, f), f])

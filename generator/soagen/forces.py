@@ -101,14 +101,22 @@ def element_joint_forces(
     return T
 
 
+def _extension(
+    alg: Algebra, element: ForceElement, a: Point, b: Point, env: Mapping[str, Sym]
+) -> tuple[Sym, Mat, Sym, Sym]:
+    """(d, u, k, k3): extension beyond the free length, unit vector A -> B, spring rates."""
+    d_vec = b.p - a.p
+    length = alg.functions()["sqrt"](dot(d_vec, d_vec))
+    d = length - scalar(alg, element.free_length, env)
+    k, k3 = scalar(alg, element.stiffness, env), scalar(alg, element.cubic_stiffness, env)
+    return d, d_vec / length, k, k3
+
+
 def _tension(
     alg: Algebra, element: ForceElement, a: Point, b: Point, env: Mapping[str, Sym]
 ) -> tuple[Sym, Mat]:
-    d_vec = b.p - a.p
-    length = alg.functions()["sqrt"](dot(d_vec, d_vec))
-    u = d_vec / length
-    d = length - scalar(alg, element.free_length, env)
-    k, k3 = scalar(alg, element.stiffness, env), scalar(alg, element.cubic_stiffness, env)
+    """Tension t = k d + k3 d^3 + c u.(v_B - v_A) and the direction u from A to B."""
+    d, u, k, k3 = _extension(alg, element, a, b, env)
     c = scalar(alg, element.damping, env)
     return k * d + k3 * d * d * d + c * dot(u, b.v - a.v), u
 
@@ -122,8 +130,6 @@ def element_potential(
         if element.kind == "force":
             continue
         a, b = (body_point(alg, tree, end, env) for end in element.ends)
-        d_vec = b.p - a.p
-        d = alg.functions()["sqrt"](dot(d_vec, d_vec)) - scalar(alg, element.free_length, env)
-        k, k3 = scalar(alg, element.stiffness, env), scalar(alg, element.cubic_stiffness, env)
+        d, _, k, k3 = _extension(alg, element, a, b, env)
         total = total + k * d * d / 2 + k3 * d * d * d * d / 4
     return total

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -53,15 +54,18 @@ def load_model(folder: str | Path) -> GeneratedModel:
 
 
 def compile_shared_library(
-    folder: str | Path, out: str | Path | None = None, flags: tuple[str, ...] = C_FLAGS
+    folder: str | Path,
+    out: str | Path | None = None,
+    flags: tuple[str, ...] = C_FLAGS,
+    extra_sources: tuple[Path, ...] = (),
 ) -> Path:
-    """Compile ``<model>.c`` of a model folder into a shared library; return its path."""
+    """Compile a model folder's ``<model>.c`` and ``extra_sources`` into a shared library."""
     folder = Path(folder)
     info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
-    source = folder / f"{info['name']}.c"
+    sources = [str(folder / f"{info['name']}.c"), *map(str, extra_sources)]
     lib = Path(out) if out else folder / f"lib{info['name']}.so"
     subprocess.run(
-        ["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(lib), "-lm"],
+        ["gcc", *flags, "-fPIC", "-shared", *sources, "-o", str(lib), "-lm"],
         check=True,
         capture_output=True,
         text=True,
@@ -73,6 +77,21 @@ def load_compiled(folder: str | Path, lib: str | Path) -> dict[str, ca.Function]
     """The compiled C functions of a model folder, callable like the CasADi ones."""
     info = json.loads((Path(folder) / "model.json").read_text(encoding="utf-8"))
     return {name: ca.external(spec["c_name"], str(lib)) for name, spec in info["functions"].items()}
+
+
+def rk4_step(
+    ode: ca.Function, x: np.ndarray, u: np.ndarray, p: list[float], h: float
+) -> np.ndarray:
+    """One classical Runge-Kutta step of x' = ode(x, u, p) with step h (s)."""
+
+    def f(y: np.ndarray) -> np.ndarray:
+        return ode(y, u, p).full().ravel()
+
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 # Dormand-Prince 5(4) tableau (Hairer, Norsett, Wanner, Solving ODEs I, table 5.2).
@@ -113,6 +132,27 @@ def _dopri_step(f, t: float, x: np.ndarray, h: float) -> tuple[np.ndarray, np.nd
     return x_new, err
 
 
+def gauss_newton(
+    residual_and_jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    q0: np.ndarray,
+    tol: float,
+    iters: int,
+) -> tuple[np.ndarray, float, float]:
+    """Q near q0 with r(q) = 0 by minimum-norm Gauss-Newton steps.
+
+    Returns (q, sum of the largest step entries, final max |r|); stops at max |r| <= tol.
+    """
+    q, moved = np.array(q0, dtype=float), 0.0
+    for _ in range(iters):
+        r, dr = residual_and_jacobian(q)
+        if not r.size or np.abs(r).max() <= tol:
+            return q, moved, float(np.abs(r).max(initial=0.0))
+        step = np.linalg.lstsq(dr, r.ravel(), rcond=None)[0]
+        q -= step
+        moved += float(np.abs(step).max())
+    return q, moved, float(np.abs(residual_and_jacobian(q)[0]).max(initial=0.0))
+
+
 class ClosureProjection:
     """Holds a closed chain on its constraint manifold between integration steps.
 
@@ -124,20 +164,17 @@ class ClosureProjection:
     def __init__(self, closure: ca.Function, p: list[float]) -> None:
         q = ca.MX.sym("q", closure.size1_in(0))
         r, G = closure(q, p)
-        self.residual_and_jacobian = ca.Function("rj", [q], [r, ca.jacobian(r, q), G])
+        self.residual_and_jacobian = ca.Function("rj", [q], [r, ca.jacobian(r, q)])
+        self.G = ca.Function("G", [q], [G])
+
+    def _rj(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, dr = self.residual_and_jacobian(q)
+        return r.full().ravel(), dr.full()
 
     def __call__(self, x: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, float]:
         n = x.size // 2
-        q, qd = x[:n].copy(), x[n:].copy()
-        moved = 0.0
-        for _ in range(20):
-            r, dr, _ = (m.full() for m in self.residual_and_jacobian(q))
-            if np.abs(r).max() <= tol:
-                break
-            step = np.linalg.lstsq(dr, r.ravel(), rcond=None)[0]
-            q -= step
-            moved += float(np.abs(step).max())
-        G = self.residual_and_jacobian(q)[2].full()
+        q, moved, _ = gauss_newton(self._rj, x[:n], tol, 20)
+        G, qd = self.G(q).full(), x[n:].copy()
         qd -= np.linalg.lstsq(G, G @ qd, rcond=None)[0]
         return np.concatenate([q, qd]), moved
 
@@ -193,16 +230,9 @@ def compile_fast_library(folder: str | Path, out: str | Path) -> Path:
     """Compile ``<model>.c`` with the batched entry point (templates/c_runtime/batch.c.j2)."""
     from soagen.emit import render_template
 
-    folder, out = Path(folder), Path(out)
-    info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
-    batch = out.with_suffix(".batch.c")
+    batch = Path(out).with_suffix(".batch.c")
     batch.write_text(render_template("c_runtime/batch.c.j2"), encoding="utf-8")
-    subprocess.run(
-        ["gcc", *C_FLAGS, "-fPIC", "-shared", str(folder / f"{info['name']}.c"), str(batch),
-         "-o", str(out), "-lm"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
-    return out
+    return compile_shared_library(folder, out, extra_sources=(batch,))
 
 
 class FastFunction:

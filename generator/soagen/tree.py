@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
 from soagen.joints import joint_kind
 from soagen.spatial import bias_force, cross, dot, phi, phi_T_times, phi_times, rpy, spatial_inertia
-from soagen.topology import Arm, Grasp, Link, Load, Placement, Topology
+from soagen.topology import Arm, Grasp, Inertia, Link, Load, Placement, Topology
 
 
 @dataclass
@@ -69,9 +69,9 @@ class ArmOperators:
 class LoadOperators:
     """A common load carried by the tip of its first grasp's arm (world axes).
 
-    R, p: load frame L; c: its centre of mass (world position); m its mass. Its inertia
-    is added to the last link of ``carrier`` (index into arms), so every tree algorithm
-    sees it.
+    R, p: load frame L; c: its centre of mass (world position); m its mass; I_c its
+    inertia about c in world axes. Its inertia is added to the last link of ``carrier``
+    (index into arms), so every tree algorithm sees it.
     """
 
     load: Load
@@ -80,6 +80,7 @@ class LoadOperators:
     p: Mat
     c: Mat
     m: Sym
+    I_c: Mat
 
 
 @dataclass
@@ -114,9 +115,9 @@ def placement(alg: Algebra, place: Placement, env: Mapping[str, Sym]) -> tuple[M
     return rpy(alg, r, pitch, yaw), column(alg, place.position, env)
 
 
-def inertia_matrix(alg: Algebra, link: Link, env: Mapping[str, Sym]) -> Mat:
-    """The 3x3 inertia about the centre of mass, in link axes."""
-    return alg.matrix([[scalar(alg, v, env) for v in row] for row in link.inertia.rows()])
+def inertia_matrix(alg: Algebra, inertia: Inertia, env: Mapping[str, Sym]) -> Mat:
+    """The 3x3 inertia about the centre of mass, in the body's axes (kg m^2)."""
+    return alg.matrix([[scalar(alg, v, env) for v in row] for row in inertia.rows()])
 
 
 def bias_acceleration(alg: Algebra, w_prev: Mat, l: Mat, H: Mat, qd: Mat) -> Mat:
@@ -173,7 +174,7 @@ def arm_operators(
         l = p - origin
         m = scalar(alg, link.mass, env)
         c = R @ column(alg, link.com, env)
-        M = spatial_inertia(alg, m, c, R @ inertia_matrix(alg, link, env) @ R.T)
+        M = spatial_inertia(alg, m, c, R @ inertia_matrix(alg, link.inertia, env) @ R.T)
         V = phi_times(alg, l, V_P) + H @ qd_k  # (1)
         a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k)
         b = bias_force(alg, M, m, c, V[0:3, :])
@@ -231,11 +232,11 @@ def carry_load(
     c = p + R @ column(alg, load.com, env)
     m = scalar(alg, load.mass, env)
     last = arm.links[-1]
-    I_c = R @ alg.matrix([[scalar(alg, v, env) for v in row] for row in load.inertia.rows()])
-    M_L = spatial_inertia(alg, m, c - last.p, I_c @ R.T)
+    I_c = R @ inertia_matrix(alg, load.inertia, env) @ R.T
+    M_L = spatial_inertia(alg, m, c - last.p, I_c)
     last.M = last.M + M_L
     last.b = last.b + bias_force(alg, M_L, m, c - last.p, last.V[0:3, :])
-    return LoadOperators(load, carrier, R, p, c, m)
+    return LoadOperators(load, carrier, R, p, c, m, I_c)
 
 
 def joint_forces(

@@ -8,15 +8,17 @@ and along a simulated trajectory of the generated ``ode``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
+import casadi as ca
 import numpy as np
 
 from soagen.build import BuiltModel
 from soagen.expressions import evaluate_float
 from soagen.numeric import NumericModel
 from soagen.numeric_closure import ClosedChainNumeric
+from soagen.runtime import rk4_step
 from soagen.topology import (
     Attachment,
     ForceElement,
@@ -130,26 +132,12 @@ def _random_states(
 
 
 def _rk4_trajectory(
-    ode: Callable,
-    x0: np.ndarray,
-    u: np.ndarray,
-    p: list[float],  # type: ignore[type-arg]
-    duration: float,
-    steps: int,
+    ode: ca.Function, x0: np.ndarray, u: np.ndarray, p: list[float], duration: float, steps: int
 ) -> list[np.ndarray]:
     """States of the generated ode under constant input u, fixed-step RK4."""
-    h, x, out = duration / steps, x0.copy(), [x0.copy()]
-
-    def f(y: np.ndarray) -> np.ndarray:
-        return ode(y, u, p).full().ravel()
-
+    out = [x0.copy()]
     for _ in range(steps):
-        k1 = f(x)
-        k2 = f(x + h / 2 * k1)
-        k3 = f(x + h / 2 * k2)
-        k4 = f(x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out.append(x.copy())
+        out.append(rk4_step(ode, out[-1], u, p, duration / steps))
     return out
 
 
