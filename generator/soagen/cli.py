@@ -72,14 +72,10 @@ def info_table(topology: Topology) -> str:
 
 def closure_summary(topology: Topology) -> str:
     """Rank analysis of the closure rows, DOF counts, and kinematically deficient arms."""
-    from soagen.analysis import ClosureError
-    from soagen.build import build_model
     from soagen.emit import dof_counts
+    from soagen.pipeline import build_checked
 
-    try:
-        built = build_model(topology)
-    except ClosureError as exc:
-        raise TopologyError(topology.source, exc.line, str(exc), exc.fix) from exc
+    built = build_checked(topology)
     report = built.closure
     assert report is not None
     dof = dof_counts(topology, report)
@@ -151,15 +147,11 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from soagen.analysis import ClosureError
-    from soagen.build import build_model
+    from soagen.pipeline import build_checked
     from soagen.validate import validate
 
     topology = load_topology(args.topology)
-    try:
-        built = build_model(topology)
-    except ClosureError as exc:
-        raise TopologyError(topology.source, exc.line, str(exc), exc.fix) from exc
+    built = build_checked(topology)
     result = validate(topology, built, states=args.states, duration=args.duration)
     reference = "soagen.numeric_closure (KKT)" if topology.loads else "soagen.numeric"
     print(

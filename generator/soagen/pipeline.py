@@ -6,10 +6,18 @@ from collections.abc import Callable
 from pathlib import Path
 
 from soagen.analysis import ClosureError
-from soagen.build import build_model
+from soagen.build import BuiltModel, build_model
 from soagen.emit import replace_dir_atomically, write_model_files
 from soagen.equations import MAX_SYMPY_DOF, eom_files
 from soagen.topology import Topology, TopologyError, load_topology
+
+
+def build_checked(topology: Topology, progress: Callable[[str], None] | None = None) -> BuiltModel:
+    """build_model, with a failed analysis reported as the topology's one-line error."""
+    try:
+        return build_model(topology, progress)
+    except ClosureError as exc:
+        raise TopologyError(topology.source, exc.line, str(exc), exc.fix) from exc
 
 
 def generate(
@@ -36,10 +44,7 @@ def generate(
             f"{topology.nv} DOF is too many for the SymPy back end (at most {MAX_SYMPY_DOF})",
             "use --backend casadi",
         )
-    try:
-        built = build_model(topology, progress)
-    except ClosureError as exc:
-        raise TopologyError(str(topology_file), exc.line, str(exc), exc.fix) from exc
+    built = build_checked(topology, progress)
     extra = eom_files(topology, progress) if backend == "sympy" else {}
     if progress:
         progress(f"writing {out_dir}")
