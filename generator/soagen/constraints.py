@@ -197,11 +197,9 @@ def with_pseudo_locks(
     E = alg.zeros(len(pseudo_dofs), nv)
     for i, k in enumerate(pseudo_dofs):
         E[i, k] = 1
-    rows = [E] + ([closure.G] if closure.labels else [])
-    gam = [alg.zeros(len(pseudo_dofs), 1)] + ([closure.gamma] if closure.labels else [])
     return ClosureOperators(
-        alg.vertcat(rows),
-        alg.vertcat(gam),
+        alg.vertcat([E, closure.G]),
+        alg.vertcat([alg.zeros(len(pseudo_dofs), 1), closure.gamma]),
         closure.residual,
         [f"pseudo.{names[k]}" for k in pseudo_dofs] + closure.labels,
         closure.alignment,

@@ -22,7 +22,6 @@ projected onto G qd = 0); the report says how far the state had to move.
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from soagen.expressions import ExpressionError, parse_expression
+from soagen.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression
 from soagen.runtime import ClosureProjection, GeneratedModel, Trajectory, simulate
 
 
@@ -70,14 +69,7 @@ def _input_function(name: str, spec: Any, file: str) -> Callable[[float], float]
                 f"{file}: input {name!r} uses {sorted(expr.names - {'t'})} "
                 "(only t is known in scenario expressions)"
             )
-        fns = {
-            "sin": math.sin,
-            "cos": math.cos,
-            "tan": math.tan,
-            "sqrt": math.sqrt,
-            "atan2": math.atan2,
-        }
-        return lambda t: float(expr.evaluate({"t": t}, fns))
+        return lambda t: float(expr.evaluate({"t": t}, MATH_FUNCTIONS))
     if isinstance(spec, dict) and set(spec) == {"table"}:
         table = np.asarray(spec["table"], dtype=float)
         if table.ndim != 2 or table.shape[1] != 2 or np.any(np.diff(table[:, 0]) <= 0):

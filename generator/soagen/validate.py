@@ -141,6 +141,13 @@ def _rk4_trajectory(
     return out
 
 
+def _grasp_joint_forces(topology: Topology, J: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
+    """Sum over grasps of J_arm^T F_grasp: what the grasp wrenches do to the joints."""
+    arm = {a.name: i for i, a in enumerate(topology.arms)}
+    grasp_arm = [arm[g.arm] for load in topology.loads for g in load.grasps]
+    return sum(J[6 * a : 6 * a + 6].T @ wrenches[i] for i, a in enumerate(grasp_arm))
+
+
 def compare_state(
     built: BuiltModel,
     topology: Topology,
@@ -165,13 +172,8 @@ def compare_state(
     out.add(prefix + "qdd", qdd, qdd_ref)
     wrenches = F["grasp_wrenches"](q, qd, tau, p).full().T
     J = closed.tree.tip_jacobian(q)
-    arm = {a.name: i for i, a in enumerate(topology.arms)}
-    grasp_arm = [arm[g.arm] for load in topology.loads for g in load.grasps]
-    out.add(
-        prefix + "J^T F (grasp forces)",
-        sum(J[6 * a : 6 * a + 6].T @ wrenches[i] for i, a in enumerate(grasp_arm)),
-        sum(J[6 * a : 6 * a + 6].T @ welded[i] for i, a in enumerate(grasp_arm)),
-    )
+    out.add(prefix + "J^T F (grasp forces)", _grasp_joint_forces(topology, J, wrenches),
+            _grasp_joint_forces(topology, J, welded))  # fmt: skip
     report = built.closure
     if report is not None and not report.redundant:
         out.add(prefix + "grasp wrenches", wrenches, welded)
