@@ -94,10 +94,11 @@ class TreeOperators:
     links: list[LinkOperators]
     """Every link, parents before children; ``arms[a].links`` are views of these."""
 
+    def __post_init__(self) -> None:
+        self._positions = {id(x): i for i, x in enumerate(self.links)}
+
     def index(self, op: LinkOperators) -> int:
         """Position of ``op`` in :attr:`links`."""
-        if len(getattr(self, "_positions", {})) != len(self.links):
-            self._positions = {id(x): i for i, x in enumerate(self.links)}
         return self._positions[id(op)]
 
     def chain(self, op: LinkOperators) -> list[LinkOperators]:
