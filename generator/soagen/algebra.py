@@ -209,11 +209,3 @@ def _gaussian_elimination(alg: Algebra, A: Mat, b: Mat) -> Mat:
             x[i] = [x[i][j] - f * x[k][j] for j in range(len(x[i]))]
         x[k] = [v / A[k][k] for v in x[k]]
     return alg.matrix(x)
-
-
-BACKENDS: dict[str, Callable[[], Algebra]] = {"casadi": CasadiSX, "sympy": SymPy}
-
-
-def make_algebra(name: str) -> Algebra:
-    """The back end called ``name`` (``casadi`` or ``sympy``)."""
-    return BACKENDS[name]()

@@ -114,8 +114,8 @@ class Trajectory:
 
     t: np.ndarray
     x: np.ndarray
-    projections: int
     largest_correction: float
+    """Largest Newton correction of q in one projection (rad, m): the drift per step."""
 
 
 def _dopri_step(f, t: float, x: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
@@ -206,9 +206,9 @@ def simulate(
         return ode(x, u(t), p).full().ravel()
 
     t, x, h = 0.0, np.asarray(x0, float), min(h_max, 1e-3)
-    ts, xs, count, largest = [t], [x.copy()], 0, 0.0
-    if project is not None:
-        x, moved = project(x)
+    if project is not None:  # start on the constraint manifold; traj.x[0] is that state
+        x, _ = project(x)
+    ts, xs, largest = [t], [x.copy()], 0.0
     while t < t_end - 1e-15:
         h = min(h, t_end - t)
         x_new, err = _dopri_step(f, t, x, h)
@@ -218,12 +218,11 @@ def simulate(
             t, x = t + h, x_new
             if project is not None:
                 x, moved = project(x)
-                count += 1
                 largest = max(largest, moved)
             ts.append(t)
             xs.append(x.copy())
         h = min(h_max, h * min(5.0, max(0.2, 0.9 * e**-0.2 if e > 0 else 5.0)))
-    return Trajectory(np.array(ts), np.array(xs), count, largest)
+    return Trajectory(np.array(ts), np.array(xs), largest)
 
 
 def compile_fast_library(folder: str | Path, out: str | Path) -> Path:

@@ -31,7 +31,7 @@ import numpy as np
 import yaml
 
 from soagen.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression
-from soagen.runtime import ClosureProjection, GeneratedModel, Trajectory, simulate
+from soagen.runtime import GeneratedModel, Trajectory, simulate
 
 
 class ScenarioError(ValueError):
@@ -159,18 +159,14 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
                                                        strict=True)]  # fmt: skip
     x0 = np.array([scenario.q0.get(n, 0.0) for n in names["q"]]
                   + [scenario.qd0.get(n, 0.0) for n in names["q"]])  # fmt: skip
-    x = x0
-    if "closure" in model.functions:
-        x, _ = ClosureProjection(model.functions["closure"], p)(x0)
-    moved = float(np.abs(x - x0).max())
 
     def u(t: float) -> np.ndarray:
         return np.array([scenario.inputs[n](t) if n in scenario.inputs else 0.0
                          for n in names["tau"]])  # fmt: skip
 
-    traj = simulate(model, x, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
+    traj = simulate(model, x0, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
                     h_max=scenario.output_step)  # fmt: skip
-    return Run(model, scenario, traj, p, moved)
+    return Run(model, scenario, traj, p, float(np.abs(traj.x[0] - x0).max()))
 
 
 def _resample(run_: Run) -> tuple[np.ndarray, np.ndarray]:
