@@ -105,7 +105,7 @@ def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> 
     say("forward dynamics (articulated body)")
     out: dict[str, Mat] = {"T_tree": T, "qdd_tree": td.forward_dynamics_aba(alg, tree, T)}
     out["qdd"] = pick(alg, out["qdd_tree"], rows=s)
-    out["M_tree"] = M
+    out["M_tree"], out["C_tree"] = M, C
     out["M"], out["C"], out["T"] = pick(alg, M, s, s), pick(alg, C, s), pick(alg, T, s)
     say("inverse dynamics")
     out["T_id"] = pick(alg, td.inverse_dynamics(alg, tree, model.qdd_tree), rows=s)
@@ -292,7 +292,9 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
         report, assemble = _closed_chain_expressions(model, exprs, progress)
         partition = _independent_coordinates(model, exprs, report, inputs, assemble)
     if not closed:
-        exprs["qdd_composite"] = td.forward_dynamics_composite(model.alg, model.tree, exprs["T"])
+        exprs["qdd_composite"] = td.forward_dynamics_composite(
+            model.alg, model.tree, exprs["T_tree"], exprs["M_tree"], exprs["C_tree"]
+        )
     exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
     kind = "closed" if closed else "tree"
     out: dict[str, ca.Function] = {}

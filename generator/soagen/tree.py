@@ -334,9 +334,11 @@ def components(tree: TreeOperators) -> list[list[int]]:
     return [dofs for dofs in groups.values() if dofs]
 
 
-def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat) -> Mat:
-    """Qdd = M^-1 (T - C) (6), solving each independent subtree's block of M on its own."""
-    Mm, C = mass_matrix(alg, tree), bias_forces(alg, tree)
+def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat, Mm: Mat, C: Mat) -> Mat:
+    """Qdd = M^-1 (T - C) (6), solving each independent subtree's block of M on its own.
+
+    ``Mm`` and ``C`` are :func:`mass_matrix` and :func:`bias_forces` of ``tree``.
+    """
     rhs = T - C
     qdd = alg.zeros(tree.nv, 1)
     for dofs in components(tree):
