@@ -186,7 +186,7 @@ def test_closure_acceleration_is_satisfied() -> None:
 
 def test_examples_list_is_complete() -> None:
     with_loads = {p.stem for p in Path(EXAMPLES).glob("*.yaml") if "loads:" in p.read_text()}
-    assert with_loads == set(CLOSED)
+    assert with_loads == set(CLOSED) | {"two_wheeled_cart"}  # tests/test_two_wheeled_cart.py
 
 
 def test_docs_closed_chain_examples_build() -> None:

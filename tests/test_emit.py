@@ -63,7 +63,7 @@ def test_failed_generation_leaves_the_old_folder(
 def test_model_json_describes_every_function(arm_dir: Path) -> None:
     info = json.loads((arm_dir / "model.json").read_text())
     assert info["dof"] == {"total": 7, "joints": 7, "independent": 7, "dependent": 0, "pseudo": 0}
-    assert info["sizes"] == {"q": 7, "tau": 7, "p": 3, "x": 14}
+    assert info["sizes"] == {"q": 7, "qd": 7, "tau": 7, "p": 3, "x": 14}
     model = load_model(arm_dir)
     for name, spec in info["functions"].items():
         f = model.functions[name]

@@ -484,6 +484,7 @@ EXAMPLES_WITH_LOADS = [
     path
     for path in sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.yaml"))
     if "loads:" in path.read_text(encoding="utf-8")
+    and "rolling:" not in path.read_text(encoding="utf-8")  # Pinocchio has no rolling contact
 ]
 
 

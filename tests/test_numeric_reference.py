@@ -14,7 +14,11 @@ from tests.random_topologies import random_state, random_topology_yaml
 from tests.reference.pin_model import PinReference, build_pin_reference
 
 SEEDS = range(30)
-EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.yaml"))
+EXAMPLES = [  # Pinocchio has no rolling contact: the cart is checked against Kane's method
+    path
+    for path in sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.yaml"))
+    if "rolling:" not in path.read_text(encoding="utf-8")
+]
 RTOL = 1e-9
 
 

@@ -31,6 +31,7 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -42,6 +43,7 @@ extern "C" {
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
+#define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -82,13 +84,14 @@ static const casadi_int casadi_s0[3] = {4, 1, 1};
 static const casadi_int casadi_s1[3] = {1, 1, 1};
 static const casadi_int casadi_s2[3] = {5, 1, 1};
 static const casadi_int casadi_s3[3] = {2, 1, 1};
-static const casadi_int casadi_s4[3] = {2, 2, 1};
-static const casadi_int casadi_s5[3] = {6, 2, 1};
-static const casadi_int casadi_s6[3] = {3, 2, 1};
-static const casadi_int casadi_s7[3] = {3, 6, 1};
-static const casadi_int casadi_s8[3] = {3, 1, 1};
-static const casadi_int casadi_s9[3] = {3, 3, 1};
-static const casadi_int casadi_s10[3] = {6, 1, 1};
+static const casadi_int casadi_s4[3] = {6, 1, 1};
+static const casadi_int casadi_s5[3] = {2, 2, 1};
+static const casadi_int casadi_s6[3] = {6, 2, 1};
+static const casadi_int casadi_s7[3] = {3, 2, 1};
+static const casadi_int casadi_s8[3] = {3, 6, 1};
+static const casadi_int casadi_s9[3] = {3, 1, 1};
+static const casadi_int casadi_s10[3] = {3, 3, 1};
+static const casadi_int casadi_s11[3] = {3, 0, 1};
 
 /* double_pendulum_ode:(x[4],u,p[5])->(xdot[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -484,8 +487,253 @@ CASADI_SYMBOL_EXPORT int double_pendulum_fd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* double_pendulum_fd_composite:(q[2],qd[2],tau,p[5])->(qdd[2]) */
+/* double_pendulum_base_wrenches:(q[2],qd[2],tau,p[5])->(F_base[6]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[3]? arg[3][1] : 0;
+  a02=arg[3]? arg[3][3] : 0;
+  a03=casadi_sq(a02);
+  a03=(a01*a03);
+  a04=12.;
+  a03=(a03/a04);
+  a04=arg[0]? arg[0][0] : 0;
+  a05=cos(a04);
+  a06=2.;
+  a06=(a02/a06);
+  a07=(a05*a06);
+  a08=casadi_sq(a07);
+  a09=sin(a04);
+  a06=(a09*a06);
+  a10=casadi_sq(a06);
+  a08=(a08+a10);
+  a08=(a01*a08);
+  a03=(a03+a08);
+  a08=arg[2]? arg[2][0] : 0;
+  a10=arg[3]? arg[3][4] : 0;
+  a10=(a10*a04);
+  a08=(a08-a10);
+  a10=(a09*a02);
+  a04=arg[3]? arg[3][2] : 0;
+  a11=arg[1]? arg[1][0] : 0;
+  a02=(a05*a02);
+  a12=(a11*a02);
+  a12=(a11*a12);
+  a13=(a04*a12);
+  a14=arg[1]? arg[1][1] : 0;
+  a14=(a11+a14);
+  a15=-1.4999999999999999e-01;
+  a16=arg[0]? arg[0][1] : 0;
+  a17=cos(a16);
+  a18=(a05*a17);
+  a16=sin(a16);
+  a19=(a09*a16);
+  a18=(a18-a19);
+  a18=(a15*a18);
+  a19=(a14*a18);
+  a19=(a14*a19);
+  a19=(a04*a19);
+  a13=(a13-a19);
+  a05=(a05*a16);
+  a09=(a09*a17);
+  a05=(a05+a09);
+  a15=(a15*a05);
+  a05=(a04*a15);
+  a09=casadi_sq(a18);
+  a17=casadi_sq(a15);
+  a09=(a09+a17);
+  a09=(a04*a09);
+  a17=(a05/a09);
+  a16=(a04*a18);
+  a20=(a11*a10);
+  a20=(a11*a20);
+  a21=(a16*a20);
+  a22=(a04*a15);
+  a23=(a22*a12);
+  a21=(a21-a23);
+  a23=(a17*a21);
+  a13=(a13+a23);
+  a13=(a10*a13);
+  a23=(a04*a20);
+  a15=(a14*a15);
+  a14=(a14*a15);
+  a14=(a04*a14);
+  a23=(a23-a14);
+  a18=(a04*a18);
+  a15=(a18/a09);
+  a24=(a15*a21);
+  a23=(a23-a24);
+  a23=(a02*a23);
+  a13=(a13-a23);
+  a08=(a08-a13);
+  a13=(a17*a05);
+  a13=(a04-a13);
+  a23=(a10*a13);
+  a24=(a15*a05);
+  a24=(a02*a24);
+  a23=(a23-a24);
+  a23=(a23*a10);
+  a24=(a17*a18);
+  a25=(a10*a24);
+  a26=(a15*a18);
+  a26=(a04-a26);
+  a26=(a02*a26);
+  a25=(a25-a26);
+  a25=(a25*a02);
+  a23=(a23-a25);
+  a23=(a03+a23);
+  a08=(a08/a23);
+  a25=(a01*a06);
+  a13=(a13*a10);
+  a24=(a24*a02);
+  a13=(a13-a24);
+  a13=(a25+a13);
+  a13=(a13/a23);
+  a23=arg[3]? arg[3][0] : 0;
+  a13=(a13*a23);
+  a08=(a08-a13);
+  a03=(a03*a08);
+  a13=(a01*a06);
+  a13=(a13*a23);
+  a03=(a03+a13);
+  a21=(a21/a09);
+  a13=(a08*a02);
+  a15=(a15*a13);
+  a15=(a08-a15);
+  a13=(a08*a10);
+  a13=(a23+a13);
+  a17=(a17*a13);
+  a15=(a15-a17);
+  a21=(a21+a15);
+  a21=(a08-a21);
+  a09=(a09*a21);
+  a15=(a08*a02);
+  a20=(a20-a15);
+  a16=(a16*a20);
+  a09=(a09+a16);
+  a16=(a08*a10);
+  a16=(a23+a16);
+  a16=(a16+a12);
+  a22=(a22*a16);
+  a09=(a09-a22);
+  a16=(a04*a16);
+  a05=(a05*a21);
+  a16=(a16-a05);
+  a16=(a16-a19);
+  a10=(a10*a16);
+  a18=(a18*a21);
+  a04=(a04*a20);
+  a18=(a18+a04);
+  a18=(a18-a14);
+  a02=(a02*a18);
+  a10=(a10-a02);
+  a09=(a09+a10);
+  a03=(a03+a09);
+  if (res[0]!=0) res[0][1]=a03;
+  if (res[0]!=0) res[0][2]=a00;
+  a06=(a11*a06);
+  a06=(a11*a06);
+  a06=(a01*a06);
+  a03=(a01*a07);
+  a03=(a03*a08);
+  a06=(a06-a03);
+  a06=(a06+a18);
+  if (res[0]!=0) res[0][3]=a06;
+  if (res[0]!=0) res[0][4]=a00;
+  a25=(a25*a08);
+  a23=(a01*a23);
+  a25=(a25+a23);
+  a07=(a11*a07);
+  a11=(a11*a07);
+  a01=(a01*a11);
+  a25=(a25+a01);
+  a25=(a25+a16);
+  if (res[0]!=0) res[0][5]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_base_wrenches_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_base_wrenches_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_base_wrenches_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_base_wrenches_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_base_wrenches_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real double_pendulum_base_wrenches_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_base_wrenches_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_base_wrenches_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "F_base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_base_wrenches_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s1;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_base_wrenches_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* double_pendulum_fd_composite:(q[2],qd[2],tau,p[5])->(qdd[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=arg[2]? arg[2][0] : 0;
@@ -597,7 +845,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite_checkout(void) {
@@ -674,7 +922,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite_work_bytes(casadi_int *sz_
 }
 
 /* double_pendulum_id:(q[2],qd[2],qdd[2],p[5])->(T[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[3]? arg[3][1] : 0;
@@ -768,7 +1016,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_id_checkout(void) {
@@ -845,7 +1093,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_id_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* double_pendulum_mass_matrix:(q[2],p[5])->(M[2x2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[1]? arg[1][1] : 0;
   a01=arg[1]? arg[1][3] : 0;
@@ -913,7 +1161,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix_checkout(void) {
@@ -964,7 +1212,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_mass_matrix_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -986,7 +1234,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix_work_bytes(casadi_int *sz_a
 }
 
 /* double_pendulum_bias:(q[2],qd[2],p[5])->(C[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[2]? arg[2][1] : 0;
@@ -1049,7 +1297,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_bias_checkout(void) {
@@ -1124,7 +1372,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_bias_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* double_pendulum_joint_forces:(q[2],qd[2],tau,p[5])->(T[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[3]? arg[3][4] : 0;
@@ -1138,7 +1386,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces_checkout(void) {
@@ -1215,7 +1463,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces_work_bytes(casadi_int *sz_
 }
 
 /* double_pendulum_jacobian:(q[2],p[5])->(J[6x2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -1257,7 +1505,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_jacobian_checkout(void) {
@@ -1308,7 +1556,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_jacobian_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1329,8 +1577,8 @@ CASADI_SYMBOL_EXPORT int double_pendulum_jacobian_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* double_pendulum_kinematics:(q[2],qd[2],p[5])->(p_links[3x2],R_links[3x6],p_tips[3],R_tips[3x3],V_tip[6]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* double_pendulum_kinematics:(q[2],qd[2],p[5])->(p_links[3x2],R_links[3x6],p_tips[3],R_tips[3x3],V_tip[6],p_loads[3x0],R_loads[3x0]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=0.;
   if (res[0]!=0) res[0][0]=a00;
@@ -1419,7 +1667,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_kinematics_checkout(void) {
@@ -1437,7 +1685,7 @@ CASADI_SYMBOL_EXPORT void double_pendulum_kinematics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int double_pendulum_kinematics_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int double_pendulum_kinematics_n_out(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_kinematics_n_out(void) { return 7;}
 
 CASADI_SYMBOL_EXPORT casadi_real double_pendulum_kinematics_default_in(casadi_int i) {
   switch (i) {
@@ -1461,6 +1709,8 @@ CASADI_SYMBOL_EXPORT const char* double_pendulum_kinematics_name_out(casadi_int 
     case 2: return "p_tips";
     case 3: return "R_tips";
     case 4: return "V_tip";
+    case 5: return "p_loads";
+    case 6: return "R_loads";
     default: return 0;
   }
 }
@@ -1476,18 +1726,20 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_kinematics_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
-    case 2: return casadi_s8;
-    case 3: return casadi_s9;
-    case 4: return casadi_s10;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
+    case 2: return casadi_s9;
+    case 3: return casadi_s10;
+    case 4: return casadi_s4;
+    case 5: return casadi_s11;
+    case 6: return casadi_s11;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 5;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1495,14 +1747,14 @@ CASADI_SYMBOL_EXPORT int double_pendulum_kinematics_work(casadi_int *sz_arg, cas
 
 CASADI_SYMBOL_EXPORT int double_pendulum_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* double_pendulum_energy:(q[2],qd[2],p[5])->(E_kin,E_pot) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=arg[1]? arg[1][0] : 0;
@@ -1590,7 +1842,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_energy_checkout(void) {

@@ -53,6 +53,24 @@ int double_pendulum_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define double_pendulum_fd_SZ_RES 1
 #define double_pendulum_fd_SZ_IW 0
 #define double_pendulum_fd_SZ_W 0
+int double_pendulum_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int double_pendulum_base_wrenches_checkout(void);
+void double_pendulum_base_wrenches_release(int mem);
+void double_pendulum_base_wrenches_incref(void);
+void double_pendulum_base_wrenches_decref(void);
+casadi_int double_pendulum_base_wrenches_n_in(void);
+casadi_int double_pendulum_base_wrenches_n_out(void);
+casadi_real double_pendulum_base_wrenches_default_in(casadi_int i);
+const char* double_pendulum_base_wrenches_name_in(casadi_int i);
+const char* double_pendulum_base_wrenches_name_out(casadi_int i);
+const casadi_int* double_pendulum_base_wrenches_sparsity_in(casadi_int i);
+const casadi_int* double_pendulum_base_wrenches_sparsity_out(casadi_int i);
+int double_pendulum_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int double_pendulum_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define double_pendulum_base_wrenches_SZ_ARG 4
+#define double_pendulum_base_wrenches_SZ_RES 1
+#define double_pendulum_base_wrenches_SZ_IW 0
+#define double_pendulum_base_wrenches_SZ_W 0
 int double_pendulum_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int double_pendulum_fd_composite_checkout(void);
 void double_pendulum_fd_composite_release(int mem);
@@ -176,7 +194,7 @@ const casadi_int* double_pendulum_kinematics_sparsity_out(casadi_int i);
 int double_pendulum_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int double_pendulum_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define double_pendulum_kinematics_SZ_ARG 3
-#define double_pendulum_kinematics_SZ_RES 5
+#define double_pendulum_kinematics_SZ_RES 7
 #define double_pendulum_kinematics_SZ_IW 0
 #define double_pendulum_kinematics_SZ_W 0
 int double_pendulum_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

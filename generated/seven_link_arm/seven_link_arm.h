@@ -53,6 +53,24 @@ int seven_link_arm_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define seven_link_arm_fd_SZ_RES 1
 #define seven_link_arm_fd_SZ_IW 0
 #define seven_link_arm_fd_SZ_W 0
+int seven_link_arm_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seven_link_arm_base_wrenches_checkout(void);
+void seven_link_arm_base_wrenches_release(int mem);
+void seven_link_arm_base_wrenches_incref(void);
+void seven_link_arm_base_wrenches_decref(void);
+casadi_int seven_link_arm_base_wrenches_n_in(void);
+casadi_int seven_link_arm_base_wrenches_n_out(void);
+casadi_real seven_link_arm_base_wrenches_default_in(casadi_int i);
+const char* seven_link_arm_base_wrenches_name_in(casadi_int i);
+const char* seven_link_arm_base_wrenches_name_out(casadi_int i);
+const casadi_int* seven_link_arm_base_wrenches_sparsity_in(casadi_int i);
+const casadi_int* seven_link_arm_base_wrenches_sparsity_out(casadi_int i);
+int seven_link_arm_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seven_link_arm_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seven_link_arm_base_wrenches_SZ_ARG 4
+#define seven_link_arm_base_wrenches_SZ_RES 1
+#define seven_link_arm_base_wrenches_SZ_IW 0
+#define seven_link_arm_base_wrenches_SZ_W 0
 int seven_link_arm_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seven_link_arm_fd_composite_checkout(void);
 void seven_link_arm_fd_composite_release(int mem);
@@ -176,7 +194,7 @@ const casadi_int* seven_link_arm_kinematics_sparsity_out(casadi_int i);
 int seven_link_arm_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seven_link_arm_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define seven_link_arm_kinematics_SZ_ARG 3
-#define seven_link_arm_kinematics_SZ_RES 5
+#define seven_link_arm_kinematics_SZ_RES 7
 #define seven_link_arm_kinematics_SZ_IW 0
 #define seven_link_arm_kinematics_SZ_W 0
 int seven_link_arm_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -161,6 +161,24 @@ int three_leg_platform_closure_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define three_leg_platform_closure_SZ_RES 2
 #define three_leg_platform_closure_SZ_IW 0
 #define three_leg_platform_closure_SZ_W 0
+int three_leg_platform_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int three_leg_platform_base_wrenches_checkout(void);
+void three_leg_platform_base_wrenches_release(int mem);
+void three_leg_platform_base_wrenches_incref(void);
+void three_leg_platform_base_wrenches_decref(void);
+casadi_int three_leg_platform_base_wrenches_n_in(void);
+casadi_int three_leg_platform_base_wrenches_n_out(void);
+casadi_real three_leg_platform_base_wrenches_default_in(casadi_int i);
+const char* three_leg_platform_base_wrenches_name_in(casadi_int i);
+const char* three_leg_platform_base_wrenches_name_out(casadi_int i);
+const casadi_int* three_leg_platform_base_wrenches_sparsity_in(casadi_int i);
+const casadi_int* three_leg_platform_base_wrenches_sparsity_out(casadi_int i);
+int three_leg_platform_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int three_leg_platform_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define three_leg_platform_base_wrenches_SZ_ARG 4
+#define three_leg_platform_base_wrenches_SZ_RES 1
+#define three_leg_platform_base_wrenches_SZ_IW 0
+#define three_leg_platform_base_wrenches_SZ_W 0
 int three_leg_platform_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_leg_platform_id_checkout(void);
 void three_leg_platform_id_release(int mem);
@@ -266,7 +284,7 @@ const casadi_int* three_leg_platform_kinematics_sparsity_out(casadi_int i);
 int three_leg_platform_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_leg_platform_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define three_leg_platform_kinematics_SZ_ARG 3
-#define three_leg_platform_kinematics_SZ_RES 5
+#define three_leg_platform_kinematics_SZ_RES 7
 #define three_leg_platform_kinematics_SZ_IW 0
 #define three_leg_platform_kinematics_SZ_W 0
 int three_leg_platform_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -161,6 +161,24 @@ int two_arms_box_closure_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define two_arms_box_closure_SZ_RES 2
 #define two_arms_box_closure_SZ_IW 0
 #define two_arms_box_closure_SZ_W 0
+int two_arms_box_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_arms_box_base_wrenches_checkout(void);
+void two_arms_box_base_wrenches_release(int mem);
+void two_arms_box_base_wrenches_incref(void);
+void two_arms_box_base_wrenches_decref(void);
+casadi_int two_arms_box_base_wrenches_n_in(void);
+casadi_int two_arms_box_base_wrenches_n_out(void);
+casadi_real two_arms_box_base_wrenches_default_in(casadi_int i);
+const char* two_arms_box_base_wrenches_name_in(casadi_int i);
+const char* two_arms_box_base_wrenches_name_out(casadi_int i);
+const casadi_int* two_arms_box_base_wrenches_sparsity_in(casadi_int i);
+const casadi_int* two_arms_box_base_wrenches_sparsity_out(casadi_int i);
+int two_arms_box_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_arms_box_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_arms_box_base_wrenches_SZ_ARG 4
+#define two_arms_box_base_wrenches_SZ_RES 1
+#define two_arms_box_base_wrenches_SZ_IW 0
+#define two_arms_box_base_wrenches_SZ_W 0
 int two_arms_box_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_box_id_checkout(void);
 void two_arms_box_id_release(int mem);
@@ -266,7 +284,7 @@ const casadi_int* two_arms_box_kinematics_sparsity_out(casadi_int i);
 int two_arms_box_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_box_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define two_arms_box_kinematics_SZ_ARG 3
-#define two_arms_box_kinematics_SZ_RES 5
+#define two_arms_box_kinematics_SZ_RES 7
 #define two_arms_box_kinematics_SZ_IW 0
 #define two_arms_box_kinematics_SZ_W 0
 int two_arms_box_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -3,7 +3,9 @@
 Every function takes named inputs ``q`` (joint positions), ``qd`` (joint velocities),
 ``tau`` (actuator inputs, in the order of the actuated DOF) and ``p`` (parameters, in the
 order of the topology's ``parameters``), and returns named outputs, so that MPC code can
-use them without soagen. The state is x = [q; qd], the input u = tau.
+use them without soagen. The state is x = [q; qd], the input u = tau. q holds the joint
+positions and, for rolling bases, the contact points' ground coordinates, which have no
+velocity of their own: q_dot = [qd; N_c(q) qd].
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import numpy as np
 from soagen import tree as td
 from soagen.algebra import Algebra, CasadiSX, Mat, pick
 from soagen.analysis import (
+    RANK_TOL,
+    SAMPLES,
     Partition,
     RankReport,
     assembler,
@@ -25,9 +29,12 @@ from soagen.analysis import (
     closure_rank,
 )
 from soagen.constraints import (
+    base_wrenches,
     closure_operators,
     constrained_forward_dynamics,
+    contact_forces,
     grasp_wrenches,
+    tip_constraint_wrenches,
     with_pseudo_locks,
 )
 from soagen.forces import element_joint_forces, element_point_forces, element_potential
@@ -66,19 +73,28 @@ def tree_coordinates(alg: Algebra, topology: Topology, x: Mat) -> Mat:
 def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
     """Symbols for q, qd, qdd, tau, p and the tree operators at that state.
 
-    q, qd, qdd are the real joints' coordinates (``topology.state_names``); the tree is
-    built on the tree coordinates, where pseudo joints are held at zero.
+    qd, qdd are the real joints' rates (``topology.state_names``); q holds their positions
+    and then the rolling contacts' ground points (``topology.position_names``). The tree
+    is built on the tree coordinates, where pseudo joints are held at zero.
     """
     names = topology.state_names
-    q = alg.symbols("q", names)
+    q = alg.symbols("q", topology.position_names)
     qd = alg.symbols("qd", [f"{n}_d" for n in names])
     qdd = alg.symbols("qdd", [f"{n}_dd" for n in names])
     tau = alg.symbols("tau", topology.input_names)
     p = alg.symbols("p", [par.name for par in topology.parameters])
     env = {par.name: p[i] for i, par in enumerate(topology.parameters)}
+    n = len(names)
     q_t, qd_t, qdd_t = (tree_coordinates(alg, topology, x) for x in (q, qd, qdd))
-    tree = td.tree_operators(alg, topology, q_t, qd_t, env)
+    contacts = pick(alg, q, rows=range(n, q.shape[0])) if topology.contact_names else None
+    tree = td.tree_operators(alg, topology, q_t, qd_t, env, contacts)
     return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
+
+
+def position_rates(model: SymbolicModel) -> Mat:
+    """q_dot = [qd; P_dot of each rolling contact (x, y)]: the kinematic ODE of q."""
+    rates = [op.P_dot[0:2, :] for op in model.tree.links if op.P_dot is not None]
+    return model.alg.vertcat([model.qd, *rates])
 
 
 def applied_forces(model: SymbolicModel) -> Mat:
@@ -116,6 +132,9 @@ def tree_expressions(model: SymbolicModel, progress: Progress | None = None) -> 
     out["R_links"] = alg.horzcat([op.R for arm in tree.arms for op in arm.links])
     out["p_tips"] = alg.horzcat([arm.p_tip for arm in tree.arms])
     out["R_tips"] = alg.horzcat([arm.R_tip for arm in tree.arms])
+    loads = tree.loads
+    out["p_loads"] = alg.horzcat([ld.p for ld in loads]) if loads else alg.zeros(3, 0)
+    out["R_loads"] = alg.horzcat([ld.R for ld in loads]) if loads else alg.zeros(3, 0)
     out["E_kin"] = td.kinetic_energy(alg, tree)
     out["E_pot"] = td.potential_energy(alg, t, tree, model.q_tree, model.env) + element_potential(
         alg, t, tree, model.env
@@ -133,7 +152,18 @@ class FunctionSpec:
     outputs: tuple[tuple[str, str], ...]
     doc: str
     models: str = "all"
-    """Which models have it: ``all``, ``tree`` (no loads) or ``closed`` (with loads)."""
+    """Which models have it: ``all``, ``tree`` (no loops), ``closed`` (loops or pseudo
+    joints) or ``rolling`` (with rolling bases)."""
+
+    def applies(self, topology: Topology) -> bool:
+        """Whether a model of ``topology`` has this function."""
+        closed = bool(topology.loads or topology.pseudo_dofs)
+        return {
+            "all": True,
+            "tree": not closed,
+            "closed": closed,
+            "rolling": bool(topology.contact_names),
+        }[self.models]
 
     @property
     def output_names(self) -> tuple[str, ...]:
@@ -149,7 +179,8 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "ode",
         ("x", "u", "p"),
         (("xdot", "xdot"),),
-        "state derivative [qd; qdd] of x = [q; qd] under inputs u = tau",
+        "state derivative [q_dot; qdd] of x = [q; qd] under inputs u = tau (q_dot = qd, then "
+        "the rolling contact points' ground velocities)",
     ),
     FunctionSpec(
         "fd",
@@ -205,6 +236,23 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         models="closed",
     ),
     FunctionSpec(
+        "base_wrenches",
+        ("q", "qd", "tau", "p"),
+        _same("F_base"),
+        "wrench [torque; force] each arm's base passes to its first link (at that link's "
+        "origin, world axes), one column per arm; NaN where a self-stress leaves it "
+        "indeterminate (model.json: indeterminate)",
+    ),
+    FunctionSpec(
+        "contact_forces",
+        ("q", "qd", "tau", "p"),
+        _same("F_contact", "F_contact_total"),
+        "ground force on each rolling wheel [longitudinal; lateral; normal] in its heading "
+        "frame (N), one column per wheel, NaN where indeterminate; and their sum in world "
+        "axes",
+        models="rolling",
+    ),
+    FunctionSpec(
         "fd_composite",
         ("q", "qd", "tau", "p"),
         (("qdd", "qdd_composite"),),
@@ -239,8 +287,8 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
     FunctionSpec(
         "kinematics",
         ("q", "qd", "p"),
-        _same("p_links", "R_links", "p_tips", "R_tips", "V_tip"),
-        "world poses of link frames and tips (R as 3x3 blocks side by side), "
+        _same("p_links", "R_links", "p_tips", "R_tips", "V_tip", "p_loads", "R_loads"),
+        "world poses of link frames, tips and load frames (R as 3x3 blocks side by side), "
         "tip spatial velocities [omega; v] per arm",
     ),
     FunctionSpec(
@@ -260,6 +308,8 @@ class BuiltModel:
     functions: dict[str, ca.Function]
     closure: RankReport | None
     partition: Partition | None = None
+    indeterminate: tuple[str, ...] = ()
+    """Support-force entries a self-stress leaves indeterminate (NaN in the functions)."""
 
 
 def casadi_functions(
@@ -273,6 +323,7 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     """Build every function of :data:`FUNCTION_SPECS` that applies, with CasADi SX."""
     model = symbolic_model(topology, CasadiSX())
     exprs = tree_expressions(model, progress)
+    exprs["q_dot"] = position_rates(model)
     inputs = {
         "q": model.q,
         "qd": model.qd,
@@ -285,21 +336,22 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     defaults = [par.default for par in topology.parameters]
     M_tree = ca.Function("M_tree", [model.q, model.p], [exprs["M_tree"]])
     lines = tuple(j.line for j in topology.joints for _ in range(j.nv))
-    check_mass_matrix(M_tree, len(topology.state_dofs), topology.dof_names, defaults, lines)
+    n_q = len(topology.position_names)
+    check_mass_matrix(M_tree, n_q, topology.dof_names, defaults, lines)
     closed = bool(topology.loads or topology.pseudo_dofs)
     report, partition = (None, None)
     if closed:
         report, assemble = _closed_chain_expressions(model, exprs, progress)
         partition = _independent_coordinates(model, exprs, report, inputs, assemble)
-    if not closed:
+    else:
         exprs["qdd_composite"] = td.forward_dynamics_composite(
             model.alg, model.tree, exprs["T_tree"], exprs["M_tree"], exprs["C_tree"]
         )
-    exprs["xdot"] = ca.vertcat(model.qd, exprs["qdd"])
-    kind = "closed" if closed else "tree"
+        _reaction_forces(model, exprs, exprs["qdd_tree"])
+    exprs["xdot"] = ca.vertcat(exprs["q_dot"], exprs["qdd"])
     out: dict[str, ca.Function] = {}
     for spec in FUNCTION_SPECS:
-        if spec.models not in ("all", kind):
+        if not spec.applies(topology):
             continue
         if progress:
             progress(f"function {spec.name}")
@@ -310,7 +362,98 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
             list(spec.inputs),
             list(spec.output_names),
         )
-    return BuiltModel(out, report, partition)
+    return BuiltModel(out, report, partition, tuple(exprs["indeterminate"]))
+
+
+LoopData = tuple[Mat, int, dict[str, int], RankReport, ca.Function, Callable]
+"""(lambda, number of lock rows, arm index, rank report, G(q, p), assembler)."""
+
+
+def _reaction_forces(
+    model: SymbolicModel, exprs: dict[str, Mat], qdd: Mat, loops: LoopData | None = None
+) -> None:
+    """F_base (every arm), F_contact, F_contact_total (rolling wheels), T_pseudo at qdd.
+
+    T_pseudo = -lambda_lock, the torque holding each pseudo joint (paper 000 (15)-(17)).
+    In a closed chain they depend on the multipliers lambda; a self-stress s (G^T s = 0)
+    moves lambda without moving qdd, so an entry whose dependence on lambda has a
+    component along s is indeterminate: it is NaN in the generated function and named
+    in ``exprs["indeterminate"]`` (checked at the analysis' consistent configurations).
+    """
+    alg, topology, tree = model.alg, model.topology, model.tree
+    external = element_point_forces(alg, topology, tree, model.tau, model.env)
+    lam = ca.SX.sym("lam", loops[0].shape[0]) if loops else None
+    F_t = None
+    if loops:
+        _, n_locks, index, _, _, _ = loops
+        F_t = tip_constraint_wrenches(alg, tree, model.env, index, lam[n_locks:, :])
+    F_base = base_wrenches(alg, tree, model.qdd_tree, F_t, external)
+    outputs = {"F_base": alg.horzcat(F_base)}
+    if loops:
+        outputs["T_pseudo"] = -lam[: loops[1], :]
+    if topology.contact_names:
+        outputs["F_contact"] = contact_forces(alg, tree, F_base)
+        wheels = [F[3:6, :] for arm, F in zip(tree.arms, F_base, strict=True) if arm.arm.rolling]
+        outputs["F_contact_total"] = sum(wheels[1:], wheels[0])
+    labels = _reaction_labels(topology, list(outputs))
+    names, flat = list(outputs), ca.vertcat(*(ca.vec(outputs[k]) for k in outputs))
+    masked = [flat[i] for i in range(flat.shape[0])]
+    indeterminate: list[str] = []
+    if loops:
+        real, n_locks, index, report, G, assemble = loops
+        B = ca.Function("B", [model.q, model.p], [ca.jacobian(flat, lam)])
+        for i in _indeterminate_entries(B, G, assemble, report, topology):
+            masked[i] = ca.SX(np.nan)
+            indeterminate.append(labels[i])
+        masked = ca.substitute(
+            masked, [lam, model.qdd], [real, pick(alg, qdd, rows=topology.state_dofs)]
+        )
+    else:
+        masked = ca.substitute(masked, [model.qdd], [pick(alg, qdd, rows=topology.state_dofs)])
+    k = 0
+    for key in names:
+        rows, cols = outputs[key].shape
+        exprs[key] = ca.reshape(ca.vertcat(*masked[k : k + rows * cols]), rows, cols)
+        k += rows * cols
+    exprs["indeterminate"] = indeterminate
+
+
+def _reaction_labels(topology: Topology, keys: list[str]) -> list[str]:
+    """Names of the entries of vec(output) for the outputs ``keys``, in order."""
+    wheels = [arm.name for arm in topology.arms if arm.rolling]
+    names = {
+        "F_base": [
+            f"F_base.{arm.name}.{c}"
+            for arm in topology.arms
+            for c in ("tx", "ty", "tz", "fx", "fy", "fz")
+        ],
+        "T_pseudo": [f"T_pseudo.{topology.dof_names[k]}" for k in topology.pseudo_dofs],
+        "F_contact": [
+            f"F_contact.{w}.{c}" for w in wheels for c in ("longitudinal", "lateral", "normal")
+        ],
+        "F_contact_total": [f"F_contact_total.{c}" for c in ("x", "y", "z")],
+    }
+    return [label for key in keys for label in names[key]]
+
+
+def _indeterminate_entries(
+    B: ca.Function, G: ca.Function, assemble: Callable, report: RankReport, topology: Topology
+) -> list[int]:
+    """Entries i with (B s)_i != 0 for a self-stress s at any of the analysis' poses."""
+    if report.rank == report.n_rows:
+        return []
+    defaults = [par.default for par in topology.parameters]
+    rng = np.random.default_rng(0)
+    flags: set[int] = set()
+    for _ in range(SAMPLES):
+        q = assemble(rng.uniform(-0.3, 0.3, len(topology.position_names)))
+        u, _, _ = np.linalg.svd(G(q, defaults).full())
+        S = u[:, report.rank :]
+        Bq = B(q, defaults).full()
+        effect = np.abs(Bq @ S).max(axis=1)
+        scale = max(1.0, float(np.abs(Bq).max()))
+        flags |= {int(i) for i in np.flatnonzero(effect > RANK_TOL * scale)}
+    return sorted(flags)
 
 
 def _independent_coordinates(
@@ -331,7 +474,7 @@ def _independent_coordinates(
     kept = [r - n_locks for r in report.rows if r >= n_locks]
     G = pick(alg, exprs["closure_G"], rows=kept)
     defaults = [par.default for par in topology.parameters]
-    q_nominal = assemble(np.zeros(len(topology.state_dofs)))
+    q_nominal = assemble(np.zeros(len(topology.position_names)))
     G_nominal = ca.Function("G", [model.q, model.p], [G])(q_nominal, defaults).full()
     part = choose_partition(G_nominal, topology.state_names, topology.independent)
     ind, dep = list(part.independent), list(part.dependent)
@@ -342,9 +485,9 @@ def _independent_coordinates(
         N[k, i] = 1
     for i, k in enumerate(dep):
         N[k, :] = N_dep[i, :]  # (17) qd_dep = -E_dep^-1 E_ind qd_ind
-    qdd = ca.substitute(exprs["qdd"], model.qd, N @ qd_ind)
+    qdd, q_dot = ca.substitute([exprs["qdd"], exprs["q_dot"]], [model.qd], [N @ qd_ind])
     exprs["N"] = N
-    exprs["xdot_ind"] = ca.vertcat(N @ qd_ind, pick(alg, qdd, rows=ind))
+    exprs["xdot_ind"] = ca.vertcat(q_dot, pick(alg, qdd, rows=ind))
     inputs["x_ind"] = ca.vertcat(model.q, qd_ind)
     return part
 
@@ -368,7 +511,7 @@ def _closed_chain_expressions(
     report = closure_rank(
         assemble,
         G,
-        len(topology.state_dofs),
+        len(topology.position_names),
         rows.labels,
         defaults,
         n_locks,
@@ -384,7 +527,7 @@ def _closed_chain_expressions(
     lam_closure = lam[n_locks:, :]
     external = element_point_forces(alg, topology, model.tree, model.tau, model.env)
     exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam_closure, external)
-    exprs["T_pseudo"] = -lam[:n_locks, :]
+    _reaction_forces(model, exprs, qdd, (lam, n_locks, index, report, G, assemble))
     exprs["closure_residual"] = closure.residual
     exprs["closure_G"] = pick(alg, closure.G, cols=topology.state_dofs)
     return report, assemble

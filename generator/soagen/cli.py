@@ -63,6 +63,12 @@ def info_table(topology: Topology) -> str:
     summary = (
         f"{topology.name}: {len(topology.arms)} arm(s), {len(topology.loads)} load(s), "
         f"{topology.nv} joint DOF"
+        + (f" ({len(topology.pseudo_dofs)} pseudo)" if topology.pseudo_dofs else "")
+        + (
+            f", {len(topology.contact_names) // 2} rolling contact(s)"
+            if topology.contact_names
+            else ""
+        )
         + ("" if topology.loads or topology.pseudo_dofs else " (all independent: a tree)")
         + f", {len(topology.input_names)} input(s), "
         f"{len(topology.parameters)} parameter(s)"
@@ -89,6 +95,8 @@ def closure_summary(topology: Topology) -> str:
         lines.append(
             f"redundant rows (indeterminate forces, self-stress): {', '.join(report.redundant)}"
         )
+    if built.indeterminate:
+        lines.append(f"indeterminate outputs (NaN): {', '.join(built.indeterminate)}")
     lines += deficient_arms(topology, built.functions)
     return "\n".join(lines)
 
@@ -103,9 +111,9 @@ def deficient_arms(topology: Topology, functions) -> list[str]:  # type: ignore[
     import numpy as np
 
     p = [par.default for par in topology.parameters]
-    q = np.random.default_rng(0).uniform(-0.3, 0.3, len(topology.state_dofs))
+    q = np.random.default_rng(0).uniform(-0.3, 0.3, len(topology.position_names))
     J = functions["jacobian"](q, p).full()
-    R_links = functions["kinematics"](q, np.zeros_like(q), p)[1].full()
+    R_links = functions["kinematics"](q, np.zeros(len(topology.state_dofs)), p)[1].full()
     out, first = [], 0
     for i, arm in enumerate(topology.arms):
         J_i = J[6 * i : 6 * i + 6]

@@ -39,7 +39,15 @@ from soagen.spatial import (
     spatial_inertia,
 )
 from soagen.topology import Attachment
-from soagen.tree import ArmOperators, TreeOperators, grasp_frame, inverse_mass_times, tip_jacobian
+from soagen.tree import (
+    ArmOperators,
+    LinkOperators,
+    TreeOperators,
+    grasp_frame,
+    inverse_mass_times,
+    link_forces,
+    tip_jacobian,
+)
 
 COMPONENTS = ("wx", "wy", "wz", "vx", "vy", "vz")
 GRASP_ROWS = {
@@ -241,8 +249,9 @@ def grasp_wrenches(
 ) -> Mat:
     """Wrench [tau; f] each grasp's tip applies to its load (at the tip, world): 6 x grasps.
 
-    Grasps after the first: S_i^T lambda_i (their rows' multipliers as a world wrench).
-    The carrier's: from the load's Newton-Euler equation about t_1 (26)-(27):
+    Grasps after the first: S_i^T lambda_i (their rows' multipliers as a world wrench),
+    plus s_i (M_L alpha_ti + b_L) where the grasp carries a share s_i of the load in the
+    tree. The carrier's: from the load's Newton-Euler equation about t_1 (26)-(27):
     F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T F_ti - (force elements on the load).
     """
     out, r = [], 0
@@ -259,8 +268,14 @@ def grasp_wrenches(
         for grasp in load.load.grasps[1:]:
             rows = len(GRASP_ROWS[grasp.kind])
             R_LT, _ = grasp_frame(alg, grasp, env)
+            arm_i = tree.arms[arm_index[grasp.arm]]
             F_i = grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam[r : r + rows, :]
-            l = tree.arms[arm_index[grasp.arm]].p_tip - arm_1.p_tip
+            if grasp.share:  # its tip also accelerates its share of the load
+                c_i = load.c - arm_i.p_tip
+                M_i = spatial_inertia(alg, grasp.share * load.m, c_i, grasp.share * load.I_c)
+                b_i = bias_force(alg, M_i, grasp.share * load.m, c_i, arm_i.V_tip[0:3, :])
+                F_i = F_i + M_i @ tip_acceleration(alg, tree, arm_i, qdd) + b_i
+            l = arm_i.p_tip - arm_1.p_tip
             F_1 = F_1 - phi_T_times(alg, l, F_i)
             others.append(F_i)
             r += rows
@@ -268,9 +283,90 @@ def grasp_wrenches(
     return alg.horzcat(out)
 
 
+def tip_constraint_wrenches(
+    alg: Algebra,
+    tree: TreeOperators,
+    env: Mapping[str, Sym],
+    arm_index: Mapping[str, int],
+    lam: Mat,
+) -> list[Mat]:
+    """The wrench each arm's tip applies to its environment in the tree, from lambda.
+
+    A further grasp's tip applies S_i^T lambda_i (its load share included in the tree);
+    the carrier's tip receives them through the load: -sum phi(l_1i)^T S_i^T lambda_i.
+    Arms that hold nothing apply none.
+    """
+    F_t = [alg.zeros(6, 1) for _ in tree.arms]
+    r = 0
+    for load in tree.loads:
+        arm_1 = tree.arms[load.carrier]
+        for grasp in load.load.grasps[1:]:
+            rows = len(GRASP_ROWS[grasp.kind])
+            i = arm_index[grasp.arm]
+            R_LT, _ = grasp_frame(alg, grasp, env)
+            F_i = grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam[r : r + rows, :]
+            F_t[i] = F_t[i] + F_i
+            l = tree.arms[i].p_tip - arm_1.p_tip
+            F_t[load.carrier] = F_t[load.carrier] - phi_T_times(alg, l, F_i)
+            r += rows
+    return F_t
+
+
+def base_wrenches(
+    alg: Algebra,
+    tree: TreeOperators,
+    qdd: Mat,
+    F_t: Sequence[Mat] | None,
+    external: Sequence[tuple[Attachment, Point, Mat]] = (),
+) -> list[Mat]:
+    """Wrench [tau; f] each arm's base passes to its first link (at O_1, world axes).
+
+    By the force recursion (3) over the whole tree at the constrained qdd, with the
+    tips' constraint wrenches ``F_t`` (:func:`tip_constraint_wrenches`) and the force
+    elements. For a rolling base, f is the ground's contact force.
+    """
+    on_links = [
+        (tree.index(tree.arms[at.arm].links[at.link]), at.p, f)
+        for _, at, f in external
+        if at.arm is not None
+    ]
+    F = link_forces(alg, tree, qdd, F_t, on_links)
+    return [F[tree.index(arm.links[0])] for arm in tree.arms]
+
+
+def heading(wheel: LinkOperators) -> tuple[Sym, Sym]:
+    """(cos psi, sin psi) of a rolling wheel's heading, from its camber axis h_2.
+
+    h_2 = R_z(psi) e_x for sequence zxy, R_z(psi) e_y for zyx (= [-sin psi, cos psi, 0]).
+    """
+    h = wheel.H[0:3, 1]
+    if wheel.link.joint.sequence == "zxy":
+        return h[0], h[1]
+    return h[1], -h[0]
+
+
+def contact_forces(alg: Algebra, tree: TreeOperators, F_base: Sequence[Mat]) -> Mat:
+    """Ground force on each rolling wheel: [longitudinal; lateral; normal] (N), 3 x wheels.
+
+    In the wheel's heading frame: t = [cos psi, sin psi, 0] (rolling direction),
+    n = [-sin psi, cos psi, 0] (lateral, left), z (normal, up). f is the force part of the
+    base wrench (the contact point transmits no moment: the joint there is spherical).
+    """
+    cols = []
+    for arm, F in zip(tree.arms, F_base, strict=True):
+        if arm.arm.rolling is None:
+            continue
+        c, s_ = heading(arm.links[0])
+        f = F[3:6, :]
+        cols.append(alg.matrix([[c * f[0] + s_ * f[1]], [-s_ * f[0] + c * f[1]], [f[2]]]))
+    return alg.horzcat(cols)
+
+
 __all__ = [
     "ClosureOperators",
+    "base_wrenches",
     "closure_operators",
     "constrained_forward_dynamics",
+    "contact_forces",
     "grasp_wrenches",
 ]

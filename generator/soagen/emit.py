@@ -94,23 +94,26 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
             {"name": arm.name, "links": [lk.name for lk in arm.links], "dof": arm.nv}
             for arm in topology.arms
         ],
+        "indeterminate": list(built.indeterminate),
         "names": {
-            "q": list(names),
+            "q": list(topology.position_names),
             "qd": [f"{n}_d" for n in names],
             "tau": list(topology.input_names),
             "pseudo": [all_names[i] for i in topology.pseudo_dofs],
+            "contacts": list(topology.contact_names),
             "p": [p.name for p in topology.parameters],
-            "x": [*names, *(f"{n}_d" for n in names)],
+            "x": [*topology.position_names, *(f"{n}_d" for n in names)],
         },
         "parameters": {
             p.name: {"default": p.default, "unit": p.unit, "description": p.description}
             for p in topology.parameters
         },
         "sizes": {
-            "q": len(names),
+            "q": len(topology.position_names),
+            "qd": len(names),
             "tau": len(topology.input_names),
             "p": len(topology.parameters),
-            "x": 2 * len(names),
+            "x": len(topology.position_names) + len(names),
         },
         "functions": {
             spec.name: {

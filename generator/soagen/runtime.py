@@ -162,7 +162,8 @@ class ClosureProjection:
     """
 
     def __init__(self, closure: ca.Function, p: list[float]) -> None:
-        q = ca.MX.sym("q", closure.size1_in(0))
+        self.n_q = closure.size1_in(0)  # joints and rolling contacts: x = [q; qd]
+        q = ca.MX.sym("q", self.n_q)
         r, G = closure(q, p)
         self.residual_and_jacobian = ca.Function("rj", [q], [r, ca.jacobian(r, q)])
         self.G = ca.Function("G", [q], [G])
@@ -172,7 +173,7 @@ class ClosureProjection:
         return r.full().ravel(), dr.full()
 
     def __call__(self, x: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, float]:
-        n = x.size // 2
+        n = self.n_q
         q, moved, _ = gauss_newton(self._rj, x[:n], tol, 20)
         G, qd = self.G(q).full(), x[n:].copy()
         qd -= np.linalg.lstsq(G, G @ qd, rcond=None)[0]

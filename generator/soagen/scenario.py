@@ -8,8 +8,8 @@ A scenario file (YAML)::
     atol: 1e-9
     parameters: {h: 0.2}     # overrides of the model's parameter defaults
     initial:
-      q: {link1: 0.1}        # joint positions by name (rad, m); others 0
-      qd: {link1: 0.0}       # joint velocities by name; others 0
+      q: {link1: 0.1}        # positions by name (rad, m; model.json names.q); others 0
+      qd: {link1: 0.0}       # joint velocities by joint name; others 0
     inputs:                  # by input name (model.json names.tau); others 0
       tau_link1: 0.5                       # a constant
       tau_link2: "1.0*sin(2*t)"            # an expression of t
@@ -107,12 +107,13 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         )
     names = model.info["names"]
     initial = data.get("initial") or {}
-    for key, known in (("q", names["q"]), ("qd", names["q"])):
+    rates = [n.removesuffix("_d") for n in names["qd"]]
+    for key, known in (("q", names["q"]), ("qd", rates)):
         for name in initial.get(key) or {}:
             if name not in known:
                 raise ScenarioError(
-                    f"{file}: initial {key} names unknown joint {name!r} "
-                    f"(joints: {', '.join(known)})"
+                    f"{file}: initial {key} names unknown coordinate {name!r} "
+                    f"(known: {', '.join(known)})"
                 )
     inputs = data.get("inputs") or {}
     for name in inputs:
@@ -158,7 +159,7 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
     p = [scenario.parameters.get(n, d) for n, d in zip(names["p"], model.parameter_defaults,
                                                        strict=True)]  # fmt: skip
     x0 = np.array([scenario.q0.get(n, 0.0) for n in names["q"]]
-                  + [scenario.qd0.get(n, 0.0) for n in names["q"]])  # fmt: skip
+                  + [scenario.qd0.get(n.removesuffix("_d"), 0.0) for n in names["qd"]])  # fmt: skip
 
     def u(t: float) -> np.ndarray:
         return np.array([scenario.inputs[n](t) if n in scenario.inputs else 0.0
@@ -177,37 +178,86 @@ def _resample(run_: Run) -> tuple[np.ndarray, np.ndarray]:
     return t_out, x
 
 
-def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
-    """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    F, names, p = run_.model.functions, run_.model.info["names"], run_.p
-    t_out, xs = _resample(run_)
-    n = len(names["q"])
-    header = ["t", *names["q"], *(f"{q}_d" for q in names["q"]), *(f"{q}_dd" for q in names["q"]),
-              *names["tau"], "E_kin", "E_pot", "E_total"]  # fmt: skip
-    wrench_cols = 0
+def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) of R = Rz(yaw) Ry(pitch) Rx(roll) (rad; pitch in [-pi/2, pi/2])."""
+    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
+    return float(np.arctan2(R[1, 0], R[0, 0])), pitch, float(np.arctan2(R[2, 1], R[2, 2]))
+
+
+def output_columns(model: GeneratedModel) -> list[str]:
+    """Names of the CSV columns after t, in the order :func:`output_row` fills them."""
+    F, names = model.functions, model.info["names"]
+    cols = [
+        *names["q"],
+        *names["qd"],
+        *(f"{n.removesuffix('_d')}_dd" for n in names["qd"]),
+        *names["tau"],
+    ]
+    for load in range(F["kinematics"].size2_out("p_loads")):
+        cols += [f"load{load}_{c}" for c in ("x", "y", "z", "yaw", "pitch", "roll")]
+    cols += ["E_kin", "E_pot", "E_total"]
     if "grasp_wrenches" in F:
-        wrench_cols = F["grasp_wrenches"].size2_out(0)
-        header += [f"grasp{g}_{c}" for g in range(wrench_cols)
-                   for c in ("tx", "ty", "tz", "fx", "fy", "fz")]  # fmt: skip
+        cols += [f"grasp{g}_{c}" for g in range(F["grasp_wrenches"].size2_out(0))
+                 for c in ("tx", "ty", "tz", "fx", "fy", "fz")]  # fmt: skip
+    if "pseudo_torques" in F:
+        cols += [f"T_{n}" for n in names["pseudo"]]
+    if "contact_forces" in F:
+        wheels = [c.removesuffix("_contact_x") for c in names["contacts"][::2]]
+        cols += [f"{w}_{c}" for w in wheels for c in ("longitudinal", "lateral", "normal")]
+        cols += [f"contact_total_{c}" for c in ("x", "y", "z")]
+    return cols
+
+
+def output_row(model: GeneratedModel, x: np.ndarray, u: list[float], p: list[float]) -> list[float]:
+    """Every output at state x and input u: the values of :func:`output_columns`."""
+    F = model.functions
+    n = len(model.info["names"]["q"])
+    q, qd = x[:n], x[n:]
+    row = [*x, *F["fd"](q, qd, u, p).full().ravel(), *u]
+    kin = F["kinematics"](q=q, qd=qd, p=p)
+    p_loads, R_loads = kin["p_loads"].full(), kin["R_loads"].full()
+    for k in range(p_loads.shape[1]):
+        row += [*p_loads[:, k], *euler_zyx(R_loads[:, 3 * k : 3 * k + 3])]
+    e_kin, e_pot = (float(v) for v in F["energy"](q, qd, p))
+    row += [e_kin, e_pot, e_kin + e_pot]
+    if "grasp_wrenches" in F:
+        row += list(F["grasp_wrenches"](q, qd, u, p).full().T.ravel())
+    if "pseudo_torques" in F:
+        row += list(F["pseudo_torques"](q, qd, u, p).full().ravel())
+    if "contact_forces" in F:
+        per_wheel, total = F["contact_forces"](q, qd, u, p)
+        row += [*per_wheel.full().T.ravel(), *total.full().ravel()]
+    return row
+
+
+def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
+    """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there).
+
+    Columns: t, q, qd, qdd, inputs, load poses (position, ZYX angles), energies, grasp
+    wrenches, pseudo-joint torques, contact forces; NaN marks an indeterminate force.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = run_.model.info["names"]
+    t_out, xs = _resample(run_)
+    header = ["t", *output_columns(run_.model)]
     rows = []
     for t, x in zip(t_out, xs, strict=True):
         u = [run_.scenario.inputs[k](t) if k in run_.scenario.inputs else 0.0 for k in names["tau"]]
-        qdd = F["fd"](x[:n], x[n:], u, p).full().ravel()
-        kin, pot = (float(v) for v in F["energy"](x[:n], x[n:], p))
-        row = [t, *x, *qdd, *u, kin, pot, kin + pot]
-        if wrench_cols:
-            row += list(F["grasp_wrenches"](x[:n], x[n:], u, p).full().T.ravel())
-        rows.append(row)
+        rows.append([t, *output_row(run_.model, x, u, run_.p)])
+    table = np.array(rows)
+    for k, name in enumerate(header):  # continuous angles
+        if name.startswith("load") and name.endswith(("_yaw", "_roll")):
+            table[:, k] = np.unwrap(table[:, k])
     csv_path = out_dir / "trajectory.csv"
     with open(csv_path, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
-        writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
-    return csv_path, _plot(np.array(rows), header, n, out_dir / "trajectory.png")
+        writer.writerows([[f"{v:.12g}" for v in row] for row in table])
+    return csv_path, _plot(table, header, run_.model.info, out_dir / "trajectory.png")
 
 
-def _plot(rows: np.ndarray, header: list[str], n: int, path: Path) -> Path | None:
+def _plot(rows: np.ndarray, header: list[str], info: Mapping[str, Any], path: Path) -> Path | None:
+    """Pose (loads, or q), speeds qd, forces (contact or grasp) and energy, against t."""
     try:
         import matplotlib
 
@@ -215,23 +265,30 @@ def _plot(rows: np.ndarray, header: list[str], n: int, path: Path) -> Path | Non
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    panels = 4 if "grasp0_fx" in header else 3
-    fig, axes = plt.subplots(panels, 1, figsize=(8, 2.6 * panels), sharex=True)
+    names = info["names"]
+
+    def cols(pred: Callable[[str], bool]) -> list[str]:
+        return [h for h in header[1:] if pred(h)]
+
+    pose = cols(lambda h: h.startswith("load") and h[-2:] in ("_x", "_y", "_z", "aw", "ch"))
+    forces = cols(lambda h: h.endswith(("_normal", "_longitudinal", "_lateral")))
+    forces = forces or cols(lambda h: h.startswith("grasp") and h[-2:] in ("fx", "fy", "fz"))
+    panels = [
+        (pose or list(names["q"]), "pose (m, rad)"),
+        (list(names["qd"]), "speeds qd (rad/s, m/s)"),
+        (
+            forces,
+            "contact force (N)" if "contact_forces" in info["functions"] else "grasp force (N)",
+        ),
+        (["E_kin", "E_pot", "E_total"], "energy (J)"),
+    ]
+    panels = [(c, label) for c, label in panels if c]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.6 * len(panels)), sharex=True)
     t = rows[:, 0]
-    for k in range(n):
-        axes[0].plot(t, rows[:, 1 + k], label=header[1 + k])
-        axes[1].plot(t, rows[:, 1 + n + k], label=header[1 + n + k])
-    axes[0].set_ylabel("q (rad, m)")
-    axes[1].set_ylabel("qd (rad/s, m/s)")
-    for name in ("E_kin", "E_pot", "E_total"):
-        axes[2].plot(t, rows[:, header.index(name)], label=name)
-    axes[2].set_ylabel("energy (J)")
-    if panels == 4:
-        for k, name in enumerate(header):
-            if name.startswith("grasp") and name[-2:] in ("fx", "fy", "fz"):
-                axes[3].plot(t, rows[:, k], label=name)
-        axes[3].set_ylabel("grasp force (N)")
-    for ax in axes:
+    for ax, (names_k, label) in zip(axes, panels, strict=True):
+        for name in names_k:
+            ax.plot(t, rows[:, header.index(name)], label=name)
+        ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6, ncol=4, loc="upper right")
     axes[-1].set_xlabel("t (s)")
@@ -244,8 +301,9 @@ def _plot(rows: np.ndarray, header: list[str], n: int, path: Path) -> Path | Non
 def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
     """One-paragraph summary of a run for the terminal."""
     traj = run_.trajectory
-    kin, pot = (float(v) for v in run_.model.functions["energy"](
-        traj.x[0, : traj.x.shape[1] // 2], traj.x[0, traj.x.shape[1] // 2 :], run_.p))  # fmt: skip
+    n = len(run_.model.info["names"]["q"])
+    kin, pot = (float(v) for v in run_.model.functions["energy"](traj.x[0, :n], traj.x[0, n:],
+                                                                  run_.p))  # fmt: skip
     lines = [
         f"{run_.model.info['name']}: {run_.scenario.duration} s in {len(traj.t) - 1} steps "
         f"(rtol {run_.scenario.rtol:g}); initial energy {kin + pot:.6g} J",

@@ -106,8 +106,20 @@ _ARM = {
             "properties": {
                 **_PLACEMENT["properties"],
                 "body": {**_NAME, "description": "a link of an earlier arm the base sits on"},
+                "rolling": {
+                    "type": "object",
+                    "additionalProperties": False,
+                    "required": ["radius"],
+                    "properties": {
+                        "radius": {**_SCALAR, "description": "wheel radius (m)"},
+                        "ground": {**_SCALAR, "description": "ground plane height z (m), 0"},
+                    },
+                    "description": "the base is the ground contact of a wheel (the first "
+                    "link) rolling without slip on the plane z = ground",
+                },
             },
-            "description": "base frame O_0 in the world frame, or in the frame of `body`",
+            "description": "base frame O_0 in the world frame, or in the frame of `body`; "
+            "or a rolling contact",
         },
         "links": {
             "type": "array",
@@ -131,6 +143,13 @@ _GRASP = {
         },
         "position": {**_VEC3, "description": "tip frame origin in the load frame (m)"},
         "rpy": {**_VEC3, "description": "tip frame orientation in the load frame (rad)"},
+        "share": {
+            "type": "number",
+            "minimum": 0,
+            "maximum": 1,
+            "description": "fraction of the load's inertia this rigid grasp's tip carries in "
+            "the tree (shares add up to 1; default: all on the first grasp)",
+        },
     },
 }
 _LOAD = {

@@ -49,7 +49,10 @@ JOINT_DOF: dict[str, int] = {
     "spherical": 3,
     "fixed": 0,
     "pseudo": 1,
+    "rolling": 3,
 }
+ROLLING_ANGLES = ("heading", "camber", "spin")
+"""The rolling contact's three angles (its spherical joint's sequence z, x|y, y|x)."""
 MAX_NESTING = 16
 """Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
 MAX_VALUES = 100_000
@@ -133,6 +136,8 @@ class Joint:
     motion: str = "revolute"
     torque: tuple[Scalar, ...] = ()
     """Constant applied torque (N m) or force (N) per DOF (the parser gives one per DOF)."""
+    radius: Scalar = 0.0
+    """Rolling contacts only: the wheel radius (m), contact point to wheel centre."""
 
     @property
     def nv(self) -> int:
@@ -144,6 +149,8 @@ class Joint:
         """Names of the joint's coordinates, e.g. ``('j1',)`` or ``('s_1','s_2','s_3')``."""
         if self.nv == 1:
             return (self.name,)
+        if self.kind == "rolling":
+            return tuple(f"{self.name}_{a}" for a in ROLLING_ANGLES)
         return tuple(f"{self.name}_{i + 1}" for i in range(self.nv))
 
 
@@ -190,6 +197,20 @@ class Placement:
 
 
 @dataclass(frozen=True)
+class Rolling:
+    """A rolling base: the arm's first link is a wheel rolling without slip on a plane.
+
+    The plane is z = ``ground`` (world). The first joint (kind ``rolling``) pivots about
+    the wheel's material point at the contact, whose velocity is zero; the contact
+    point's ground position (x, y) is part of the configuration q.
+    """
+
+    radius: Scalar
+    ground: Scalar
+    line: int | None
+
+
+@dataclass(frozen=True)
 class Arm:
     """A serial manipulator: base frame in the world, links base to tip, tip frame."""
 
@@ -200,6 +221,13 @@ class Arm:
     line: int | None
     base_body: str = ""
     """A link of an earlier arm that carries this arm's base ("" for the world)."""
+    rolling: Rolling | None = None
+    """Set when the base is a rolling contact on the ground (then ``base`` is unused)."""
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        """Names of the contact point's ground coordinates (empty unless rolling)."""
+        return (f"{self.name}_contact_x", f"{self.name}_contact_y") if self.rolling else ()
 
     @property
     def nv(self) -> int:
@@ -217,6 +245,8 @@ class Grasp:
     line: int | None
     kind: str = "rigid"
     """rigid (6 constraints), ball (3), revolute (5: hinge about the grasp frame's z)."""
+    share: float = 0.0
+    """Fraction of the load's inertia this tip carries in the tree (rigid grasps)."""
 
 
 @dataclass(frozen=True)
@@ -327,6 +357,19 @@ class Topology:
     def state_names(self) -> tuple[str, ...]:
         """Names of the entries of q (real joints only)."""
         return tuple(self.dof_names[k] for k in self.state_dofs)
+
+    @property
+    def contact_names(self) -> tuple[str, ...]:
+        """Names of the rolling contacts' ground coordinates, arm by arm (x, y each)."""
+        return tuple(n for arm in self.arms for n in arm.contact_names)
+
+    @property
+    def position_names(self) -> tuple[str, ...]:
+        """Names of the entries of q: the real joints, then the rolling contacts' (x, y).
+
+        The contact coordinates have no velocity of their own: q_dot = [qd; N_c(q) qd].
+        """
+        return self.state_names + self.contact_names
 
     @property
     def actuated_dofs(self) -> tuple[int, ...]:
@@ -846,14 +889,74 @@ class _Builder:
     def arm(self, spec: Mapping[str, Any], path: tuple[Any, ...]) -> Arm:
         """Return one serial arm."""
         links = tuple(self.link(s, (*path, "links", i)) for i, s in enumerate(spec["links"]))
+        base = spec.get("base") or {}
+        rolling = None
+        if "rolling" in base:
+            rolling = self.rolling(base, (*path, "base"))
+            links = (self.rolling_wheel(links[0], rolling, (*path, "links", 0)), *links[1:])
         return Arm(
             name=spec["name"],
-            base=self.placement(spec.get("base"), (*path, "base")),
+            base=self.placement(base, (*path, "base")),
             links=links,
             tip=self.placement(spec.get("tip"), (*path, "tip")),
             line=self.doc.line((*path, "name")),
-            base_body=(spec.get("base") or {}).get("body", ""),
+            base_body=base.get("body", ""),
+            rolling=rolling,
         )
+
+    def rolling(self, base: Mapping[str, Any], path: tuple[Any, ...]) -> Rolling:
+        """Return a rolling base; it takes no frame of its own."""
+        for key in ("position", "rpy", "body"):
+            if key in base:
+                raise self.doc.error(
+                    (*path, key),
+                    f"a rolling base takes no {key}: the contact point moves on the ground",
+                    "remove it; the contact's (x, y) are states, the plane is rolling.ground",
+                )
+        spec = base["rolling"]
+        return Rolling(
+            radius=self.scalar(spec["radius"], (*path, "rolling", "radius")),
+            ground=self.scalar(spec.get("ground", 0.0), (*path, "rolling", "ground")),
+            line=self.doc.line((*path, "rolling")),
+        )
+
+    def rolling_wheel(self, wheel: Link, rolling: Rolling, path: tuple[Any, ...]) -> Link:
+        """The first link of a rolling arm: its spherical joint becomes the rolling contact.
+
+        The joint's sequence must be z (heading, about the ground normal), then the
+        wheel's forward and axle axes in either order (camber, spin); the link frame is
+        the wheel centre, placed by the contact, so the link takes no offset or rpy.
+        """
+        joint = wheel.joint
+        if joint.kind != "spherical" or joint.sequence not in ("zxy", "zyx"):
+            raise self.doc.error(
+                (*path, "joint"),
+                f"the wheel {wheel.name!r} of a rolling base needs a spherical joint with "
+                f"sequence zxy or zyx (heading, camber, spin), not {joint.kind}"
+                + (f" {joint.sequence}" if joint.kind == "spherical" else ""),
+                "use joint: {type: spherical, sequence: zxy} for a wheel spinning about y",
+            )
+        for key, value in (("offset", wheel.offset), ("rpy", wheel.rpy)):
+            if value != ZERO3:
+                raise self.doc.error(
+                    (*path, key),
+                    f"the wheel {wheel.name!r} of a rolling base takes no {key}: its frame "
+                    "is the wheel centre, radius above the contact",
+                    f"remove {key}",
+                )
+        for key, values in (
+            ("actuated", (joint.actuated,)),
+            ("stiffness", joint.stiffness),
+            ("torque", joint.torque),
+        ):
+            if any(v not in (0, 0.0, False) for v in values):
+                raise self.doc.error(
+                    (*path, "joint", key),
+                    f"the rolling contact of {wheel.name!r} takes no {key}: the ground "
+                    "exerts only contact forces",
+                    f"remove {key}; drive the wheel through the joint after it",
+                )
+        return replace(wheel, joint=replace(joint, kind="rolling", radius=rolling.radius))
 
     def attachment(self, spec: Mapping[str, Any] | None, path: tuple[Any, ...]) -> Attachment:
         """Return a point on a body (or the world)."""
@@ -927,9 +1030,12 @@ class _Builder:
                 rpy=self.vec3(g.get("rpy"), (*path, "grasps", i, "rpy")),
                 line=self.doc.line((*path, "grasps", i)),
                 kind=g.get("type", "rigid"),
+                share=float(g.get("share", 0.0)),
             )
             for i, g in enumerate(spec["grasps"])
         )
+        if not any("share" in g for g in spec["grasps"]):  # the first grasp carries it all
+            grasps = (replace(grasps[0], share=1.0), *grasps[1:])
         return Load(
             name=spec["name"],
             mass=self.scalar(spec["mass"], (*path, "mass")),
@@ -1089,15 +1195,15 @@ def _check_link(
 def _carried_mass(topology: Topology, masses: list[list[float]]) -> list[list[float]]:
     """Mass moved by each joint, at the parameters' defaults.
 
-    Its link, the links after it, loads carried at the arm's tip (their first grasps) and
-    arms whose bases sit on those links.
+    Its link, the links after it, the shares of loads carried at the arm's tip and arms
+    whose bases sit on those links.
     """
     env = topology.parameter_defaults
     tip_load = {a: 0.0 for a in range(len(topology.arms))}
     index = {arm.name: a for a, arm in enumerate(topology.arms)}
     for load in topology.loads:
-        a = index[load.grasps[0].arm]
-        tip_load[a] += max(0.0, evaluate_float(load.mass, env))
+        for grasp in load.grasps:
+            tip_load[index[grasp.arm]] += grasp.share * max(0.0, evaluate_float(load.mass, env))
     carried = [[0.0] * len(arm.links) for arm in topology.arms]
     for a in reversed(range(len(topology.arms))):
         arm = topology.arms[a]
@@ -1125,6 +1231,13 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
         masses.append([])
         for k, link in enumerate(arm.links):
             masses[a].append(_check_link(link, env, doc, ("arms", a, "links", k)))
+        if arm.rolling is not None:
+            where = ("arms", a, "base", "rolling")
+            _eval_or_fail(arm.rolling.ground, env, doc, (*where, "ground"))
+            if _eval_or_fail(arm.rolling.radius, env, doc, (*where, "radius")) <= 0:
+                raise doc.error(
+                    (*where, "radius"), "a wheel radius must be positive", "give radius > 0"
+                )
         for key, place in (("base", arm.base), ("tip", arm.tip)):
             for part, vec in (("position", place.position), ("rpy", place.rpy)):
                 for i, v in enumerate(vec):
@@ -1191,6 +1304,19 @@ def _check_grasps(topology: Topology, doc: _Located) -> None:
             for key, vec in (("position", grasp.position), ("rpy", grasp.rpy)):
                 for k, v in enumerate(vec):
                     _eval_or_fail(v, env, doc, (*path, "grasps", j, key, k))
+            if grasp.share < 0 or (grasp.share > 0 and grasp.kind != "rigid"):
+                raise doc.error(
+                    (*path, "grasps", j, "share"),
+                    f"share {grasp.share:g} on a {grasp.kind} grasp",
+                    "shares are fractions >= 0, and only rigid grasps carry inertia",
+                )
+        total = sum(g.share for g in load.grasps)
+        if abs(total - 1.0) > 1e-12:
+            raise doc.error(
+                (*path, "grasps"),
+                f"the shares of {load.name!r} add up to {total:g}",
+                "make the grasps' shares add up to 1 (a missing share is 0)",
+            )
 
 
 def _check_supports(topology: Topology, doc: _Located) -> None:
@@ -1342,6 +1468,7 @@ __all__ = [
     "Load",
     "Parameter",
     "Placement",
+    "Rolling",
     "Topology",
     "TopologyError",
     "load_topology",

@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
-from soagen.joints import joint_kind
+from soagen.joints import RollingContact, joint_kind
 from soagen.spatial import bias_force, cross, dot, phi, phi_T_times, phi_times, rpy, spatial_inertia
 from soagen.topology import Arm, Grasp, Inertia, Link, Load, Placement, Topology
 
@@ -51,6 +51,8 @@ class LinkOperators:
     b: Mat
     parent: int = -1
     """Index in ``TreeOperators.links`` of the parent link; -1 for a fixed base."""
+    P_dot: Mat | None = None
+    """A rolling wheel's contact-point velocity on the ground (world, m/s); else None."""
 
 
 @dataclass
@@ -69,9 +71,10 @@ class ArmOperators:
 class LoadOperators:
     """A common load carried by the tip of its first grasp's arm (world axes).
 
-    R, p: load frame L; c: its centre of mass (world position); m its mass; I_c its
-    inertia about c in world axes. Its inertia is added to the last link of ``carrier``
-    (index into arms), so every tree algorithm sees it.
+    R, p: load frame L (placed by ``carrier``, the first grasp's arm); c: its centre of
+    mass (world position); m its mass; I_c its inertia about c in world axes. Its inertia
+    is added to the last links of the arms whose grasps share it (all on ``carrier`` by
+    default), so every tree algorithm sees it.
     """
 
     load: Load
@@ -121,22 +124,20 @@ def inertia_matrix(alg: Algebra, inertia: Inertia, env: Mapping[str, Sym]) -> Ma
     return alg.matrix([[scalar(alg, v, env) for v in row] for row in inertia.rows()])
 
 
-def bias_acceleration(alg: Algebra, w_prev: Mat, l: Mat, H: Mat, qd: Mat) -> Mat:
+def bias_acceleration(alg: Algebra, w_prev: Mat, l: Mat, H: Mat, qd: Mat, own: Mat) -> Mat:
     """a_k = alpha_k - phi_{k,k-1} alpha_{k-1} - H_k qdd_k, the velocity-product term of (2).
 
-    angular: w_{k-1} x w_rel + sum_{j<i} (h_j qd_j) x (h_i qd_i)
-    linear:  w_{k-1} x (w_{k-1} x l_{k-1,k}) + 2 w_{k-1} x v_rel
-    with w_rel, v_rel = H_k qd_k. For one-DOF joints this is paper 000's
+    angular: w_{k-1} x w_rel + own_w
+    linear:  w_{k-1} x (w_{k-1} x l_{k-1,k}) + 2 w_{k-1} x v_rel + own_v
+    with w_rel, v_rel = H_k qd_k and ``own`` = H_dot_k qd_k, the joint's own term (world
+    axes; JointKind.bias). For one-DOF joints this is paper 000's
     a_k = [w^_{k-1} w_k; w^_{k-1} w^_{k-1} l_{k-1,k}] (plus the Coriolis term of a slider).
     """
     rel = H @ qd
     w_rel, v_rel = rel[0:3, :], rel[3:6, :]
     ang = cross(alg, w_prev, w_rel)
-    for i in range(H.shape[1]):
-        for j in range(i):
-            ang = ang + cross(alg, H[0:3, j] * qd[j], H[0:3, i] * qd[i])
     lin = cross(alg, w_prev, cross(alg, w_prev, l)) + 2 * cross(alg, w_prev, v_rel)
-    return alg.vertcat([ang, lin])
+    return alg.vertcat([ang, lin]) + own
 
 
 def arm_operators(
@@ -148,13 +149,18 @@ def arm_operators(
     env: Mapping[str, Sym],
     support: tuple[int, LinkOperators] | None = None,
     first_index: int = 0,
+    contact: Mat | None = None,
 ) -> ArmOperators:
     """Forward kinematics and the per-link operators of one arm, base to tip, (1)-(3).
 
     ``support`` = (index, link) when the arm's base frame is fixed in that link;
-    ``first_index`` is the position of the arm's first link in the global link list.
+    ``first_index`` is the position of the arm's first link in the global link list;
+    ``contact`` the ground (x, y) of a rolling base's contact point (m, world).
     """
     R_P, p_P = placement(alg, arm.base, env)
+    if arm.rolling is not None:  # the contact point P on the ground; V_b- = 0 there
+        assert contact is not None, "a rolling arm needs its contact coordinates"
+        p_P = alg.vertcat([contact, alg.matrix([[scalar(alg, arm.rolling.ground, env)]])])
     V_P, origin, parent = alg.zeros(6, 1), p_P, -1
     if support is not None:
         parent, body = support
@@ -163,7 +169,7 @@ def arm_operators(
     links: list[LinkOperators] = []
     k = first_dof
     for link in arm.links:
-        kind = joint_kind(link.joint)
+        kind = joint_kind(link.joint, scalar(alg, link.joint.radius, env))
         dofs = slice(k, k + kind.nv)
         q_k, qd_k = q[dofs, :], qd[dofs, :]
         R_fix, offset = placement(alg, Placement(link.offset, link.rpy), env)
@@ -177,9 +183,14 @@ def arm_operators(
         c = R @ column(alg, link.com, env)
         M = spatial_inertia(alg, m, c, R @ inertia_matrix(alg, link.inertia, env) @ R.T)
         V = phi_times(alg, l, V_P) + H @ qd_k  # (1)
-        a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k)
+        own = kind.bias(alg, q_k, qd_k)
+        own = alg.vertcat([R_J @ own[0:3, :], R_J @ own[3:6, :]])
+        a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k, own)
         b = bias_force(alg, M, m, c, V[0:3, :])
-        links.append(LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b, parent))
+        op = LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b, parent)
+        if isinstance(kind, RollingContact):
+            op.P_dot = R_J @ kind.contact_rate(alg, q_k, qd_k)
+        links.append(op)
         R_P, p_P, V_P, origin = R, p, V, p
         parent = first_index + len(links) - 1
         k += kind.nv
@@ -189,19 +200,31 @@ def arm_operators(
 
 
 def tree_operators(
-    alg: Algebra, topology: Topology, q: Mat, qd: Mat, env: Mapping[str, Sym]
+    alg: Algebra,
+    topology: Topology,
+    q: Mat,
+    qd: Mat,
+    env: Mapping[str, Sym],
+    contacts: Mat | None = None,
 ) -> TreeOperators:
-    """Operators of every arm at state (q, qd); env maps parameter names to scalars."""
+    """Operators of every arm at state (q, qd); env maps parameter names to scalars.
+
+    ``contacts`` holds the rolling bases' contact points (x, y) on the ground, arm by arm
+    (``topology.contact_names``); q, qd are the tree coordinates.
+    """
     arms: list[ArmOperators] = []
     nodes: list[LinkOperators] = []
     by_name: dict[str, int] = {}
-    k = 0
+    k, c = 0, 0
     for arm in topology.arms:
-        support = None
+        support, contact = None, None
         if arm.base_body:
             i = by_name[arm.base_body]
             support = (i, nodes[i])
-        ops = arm_operators(alg, arm, k, q, qd, env, support, len(nodes))
+        if arm.rolling is not None:
+            assert contacts is not None, "rolling bases need their contact coordinates"
+            contact, c = contacts[c : c + 2, :], c + 2
+        ops = arm_operators(alg, arm, k, q, qd, env, support, len(nodes), contact)
         for op in ops.links:
             by_name[op.link.name] = len(nodes)
             nodes.append(op)
@@ -222,22 +245,39 @@ def grasp_frame(alg: Algebra, grasp: Grasp, env: Mapping[str, Sym]) -> tuple[Mat
 def carry_load(
     alg: Algebra, arms: list[ArmOperators], carrier: int, load: Load, env: Mapping[str, Sym]
 ) -> LoadOperators:
-    """Weld ``load`` to the tip of arm ``carrier``: add its M and b to the last link.
+    """Weld ``load`` to the tips that share it: add their parts of its M and b (3).
 
-    L from the first grasp: R_WL = R_WT R_LT^T, p_WL = p_T - R_WL p_LT.
+    L from the first grasp: R_WL = R_WT R_LT^T, p_WL = p_T - R_WL p_LT. Each rigid grasp
+    with a share s carries s M_L on its arm's last link, placed by that arm's own tip (on
+    the closure all tips agree), so that no tip-side joint moves nothing.
     """
-    arm = arms[carrier]
-    R_LT, p_LT = grasp_frame(alg, load.grasps[0], env)
+    index = {arm.arm.name: i for i, arm in enumerate(arms)}
+    m = scalar(alg, load.mass, env)
+    pose = None
+    for grasp in load.grasps:
+        R, p, c, I_c = load_pose(alg, arms[index[grasp.arm]], grasp, load, env)
+        if pose is None:
+            pose = (R, p, c, I_c)
+        if grasp.share == 0:
+            continue
+        last = arms[index[grasp.arm]].links[-1]
+        M_L = spatial_inertia(alg, grasp.share * m, c - last.p, grasp.share * I_c)
+        last.M = last.M + M_L
+        last.b = last.b + bias_force(alg, M_L, grasp.share * m, c - last.p, last.V[0:3, :])
+    assert pose is not None
+    R, p, c, I_c = pose
+    return LoadOperators(load, carrier, R, p, c, m, I_c)
+
+
+def load_pose(
+    alg: Algebra, arm: ArmOperators, grasp: Grasp, load: Load, env: Mapping[str, Sym]
+) -> tuple[Mat, Mat, Mat, Mat]:
+    """(R_WL, p_WL, centre of mass, I_c in world axes) of a load as ``arm``'s tip holds it."""
+    R_LT, p_LT = grasp_frame(alg, grasp, env)
     R = arm.R_tip @ R_LT.T
     p = arm.p_tip - R @ p_LT
     c = p + R @ column(alg, load.com, env)
-    m = scalar(alg, load.mass, env)
-    last = arm.links[-1]
-    I_c = R @ inertia_matrix(alg, load.inertia, env) @ R.T
-    M_L = spatial_inertia(alg, m, c - last.p, I_c)
-    last.M = last.M + M_L
-    last.b = last.b + bias_force(alg, M_L, m, c - last.p, last.V[0:3, :])
-    return LoadOperators(load, carrier, R, p, c, m, I_c)
+    return R, p, c, R @ inertia_matrix(alg, load.inertia, env) @ R.T
 
 
 def joint_forces(
@@ -262,13 +302,19 @@ def _parent_value(values: list[Mat], op: LinkOperators, root: Mat) -> Mat:
     return root if op.parent < 0 else values[op.parent]
 
 
-def inverse_dynamics(
-    alg: Algebra, tree: TreeOperators, qdd: Mat | None, F_t: Sequence[Mat] | None = None
-) -> Mat:
-    """T = M qdd + C + J^T F_t by the recursions (2)-(4); qdd=None means zero (gives C).
+def link_forces(
+    alg: Algebra,
+    tree: TreeOperators,
+    qdd: Mat | None,
+    F_t: Sequence[Mat] | None = None,
+    external: Sequence[tuple[int, Mat, Mat]] = (),
+) -> list[Mat]:
+    """F_k, the spatial force (at O_k, world) that joint k passes to link k, by (2)-(3).
 
-    F_t[i] is the wrench [tau; f] that arm i's tip applies to its environment, at the tip
-    point, world axes.
+    F_k = sum phi^T F_child + M_k alpha_k + b_k - (external wrenches on link k) with
+    alpha from (2) at ``qdd`` (None: zero) and gravity as the base acceleration (22).
+    F_t[i] is the wrench [tau; f] arm i's tip applies to its environment (at the tip
+    point); ``external`` lists (link index, world point, world force) acting on links.
     """
     alphas: list[Mat] = []
     for op in tree.links:
@@ -281,13 +327,28 @@ def inverse_dynamics(
         for i, arm in enumerate(tree.arms):
             last = tree.index(arm.links[-1])
             F[last] = F[last] + phi_T_times(alg, arm.l_tip, F_t[i])
-    T = alg.zeros(tree.nv, 1)
+    for k, at, f in external:
+        F[k] = F[k] - alg.vertcat([cross(alg, at - tree.links[k].p, f), f])
     for i in reversed(range(len(tree.links))):
         op = tree.links[i]
-        if op.H.shape[1]:
-            T[op.dofs, :] = op.H.T @ F[i]  # (4)
         if op.parent >= 0:
             F[op.parent] = F[op.parent] + phi_T_times(alg, op.l, F[i])
+    return F
+
+
+def inverse_dynamics(
+    alg: Algebra, tree: TreeOperators, qdd: Mat | None, F_t: Sequence[Mat] | None = None
+) -> Mat:
+    """T = M qdd + C + J^T F_t by the recursions (2)-(4); qdd=None means zero (gives C).
+
+    F_t[i] is the wrench [tau; f] that arm i's tip applies to its environment, at the tip
+    point, world axes.
+    """
+    F = link_forces(alg, tree, qdd, F_t)
+    T = alg.zeros(tree.nv, 1)
+    for op, F_k in zip(tree.links, F, strict=True):
+        if op.H.shape[1]:
+            T[op.dofs, :] = op.H.T @ F_k  # (4)
     return T
 
 

@@ -58,11 +58,13 @@ class Comparison:
 
 
 def loads_welded_to_carriers(topology: Topology) -> Topology:
-    """The tree the generated M, C, J describe: each load a fixed last link of its carrier.
+    """The tree the generated M, C, J describe: each load's shares welded to their tips.
 
-    The carrier is the arm of the load's first grasp; the new link sits at that tip frame,
-    with the load's centre of mass and inertia expressed in the tip frame. Numbers only
-    (parameters at their defaults): this is reference-side code for comparisons.
+    A grasp with a share s of its load gets a fixed last link at its tip frame with s of
+    the load's mass and inertia (centre of mass and inertia expressed in the tip frame);
+    by default the first grasp's arm carries it all. Force elements on a load act on the
+    first grasp's link. Numbers only (parameters at their defaults): this is
+    reference-side code for comparisons.
     """
     from soagen.numeric import rpy_matrix
 
@@ -70,29 +72,42 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
     arms = list(topology.arms)
     forces = list(topology.forces)
     for load in topology.loads:
-        grasp = load.grasps[0]
-        a = next(i for i, arm in enumerate(arms) if arm.name == grasp.arm)
-        R_LT = rpy_matrix(*(evaluate_float(v, env) for v in grasp.rpy))
-        p_LT = np.array([evaluate_float(v, env) for v in grasp.position])
         com_L = np.array([evaluate_float(v, env) for v in load.com])
         I_L = np.array([[evaluate_float(v, env) for v in row] for row in load.inertia.rows()])
-        com_T = R_LT.T @ (com_L - p_LT)
-        I_T = R_LT.T @ I_L @ R_LT
-        arm = arms[a]
-        link = Link(
-            name=f"{load.name}_carried",
-            joint=Joint(
-                f"{load.name}_weld", "fixed", (0.0, 0.0, 1.0), "zxy", False, (), (), (), None
-            ),
-            offset=arm.tip.position,
-            rpy=arm.tip.rpy,
-            mass=evaluate_float(load.mass, env),
-            com=(float(com_T[0]), float(com_T[1]), float(com_T[2])),
-            inertia=Inertia(I_T[0, 0], I_T[1, 1], I_T[2, 2], I_T[0, 1], I_T[0, 2], I_T[1, 2]),
-            line=None,
-        )
-        arms[a] = replace(arm, links=(*arm.links, link), tip=Placement())
-        forces = [_moved_to_link(f, load.name, link.name, R_LT, p_LT, env) for f in forces]
+        for j, grasp in enumerate(load.grasps):
+            if grasp.share == 0 and j > 0:  # the carrier's link also takes the load's forces
+                continue
+            a = next(i for i, arm in enumerate(arms) if arm.name == grasp.arm)
+            R_LT = rpy_matrix(*(evaluate_float(v, env) for v in grasp.rpy))
+            p_LT = np.array([evaluate_float(v, env) for v in grasp.position])
+            com_T = R_LT.T @ (com_L - p_LT)
+            I_T = grasp.share * (R_LT.T @ I_L @ R_LT)
+            arm = arms[a]
+            link = Link(
+                name=f"{load.name}_carried" if j == 0 else f"{load.name}_share_{grasp.arm}",
+                joint=Joint(
+                    f"{load.name}_weld_{j}",
+                    "fixed",
+                    (0.0, 0.0, 1.0),
+                    "zxy",
+                    False,
+                    (),
+                    (),
+                    (),
+                    None,
+                ),
+                offset=arm.tip.position,
+                rpy=arm.tip.rpy,
+                mass=grasp.share * evaluate_float(load.mass, env),
+                com=(float(com_T[0]), float(com_T[1]), float(com_T[2])),
+                inertia=Inertia(I_T[0, 0], I_T[1, 1], I_T[2, 2], I_T[0, 1], I_T[0, 2], I_T[1, 2]),
+                line=None,
+            )
+            arms[a] = replace(arm, links=(*arm.links, link), tip=Placement())
+        R_LT = rpy_matrix(*(evaluate_float(v, env) for v in load.grasps[0].rpy))
+        p_LT = np.array([evaluate_float(v, env) for v in load.grasps[0].position])
+        carried = f"{load.name}_carried"
+        forces = [_moved_to_link(f, load.name, carried, R_LT, p_LT, env) for f in forces]
     return replace(topology, arms=tuple(arms), loads=(), forces=tuple(forces))
 
 
