@@ -132,6 +132,15 @@ def _dopri_step(f, t: float, x: np.ndarray, h: float) -> tuple[np.ndarray, np.nd
     return x_new, err
 
 
+RANK_RCOND = 1e-10
+"""Singular values below this (relative) count as zero in the projections' least squares.
+
+A redundant closure (self-stress) has an exactly singular G whose zero singular value
+comes out at ~1e-15 in floating point: numpy's default cut (eps * size) can keep it and
+divide roundoff by it (seen on the two-wheeled cart: a 0.46 rad/s jump in one step).
+"""
+
+
 def gauss_newton(
     residual_and_jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     q0: np.ndarray,
@@ -147,7 +156,7 @@ def gauss_newton(
         r, dr = residual_and_jacobian(q)
         if not r.size or np.abs(r).max() <= tol:
             return q, moved, float(np.abs(r).max(initial=0.0))
-        step = np.linalg.lstsq(dr, r.ravel(), rcond=None)[0]
+        step = np.linalg.lstsq(dr, r.ravel(), rcond=RANK_RCOND)[0]
         q -= step
         moved += float(np.abs(step).max())
     return q, moved, float(np.abs(residual_and_jacobian(q)[0]).max(initial=0.0))
@@ -176,7 +185,7 @@ class ClosureProjection:
         n = self.n_q
         q, moved, _ = gauss_newton(self._rj, x[:n], tol, 20)
         G, qd = self.G(q).full(), x[n:].copy()
-        qd -= np.linalg.lstsq(G, G @ qd, rcond=None)[0]
+        qd -= np.linalg.lstsq(G, G @ qd, rcond=RANK_RCOND)[0]
         return np.concatenate([q, qd]), moved
 
 

@@ -1,0 +1,226 @@
+"""The two-wheeled cart (docs/two_wheeled_cart.md) against an independent Kane model.
+
+tests/reference/kane_cart.py derives the same cart with sympy.physics.mechanics (Kane's
+method, nonholonomic rolling constraints) from the specification alone. Mapping to the
+generated model's coordinates: each wheel's rolling contact has heading psi, camber 0,
+spin phi_i; the hub joint turns the body about -y, so body pitch theta = spin - hub, i.e.
+hub_i = phi_i - theta; wheel 1 (left) touches the ground at (x - d sin psi, y + d cos psi).
+Measured (this machine): accelerations, contact forces and contact-point rates agree to
+2.3e-14 relative at 20 random states per h; scenario A and C trajectories (runtime rtol
+1e-10) to 2.6e-9 and 6.2e-10; scenario B's energy drift is 2.9e-12 relative over 1 s;
+dE/dt equals the input power to 3e-15; the C runtime (RK4, 1 ms) matches the Python
+runtime on scenario A to 1.8e-9. The asserts keep a margin over these figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from soagen.build import BuiltModel, build_model
+from soagen.pipeline import generate
+from soagen.runtime import load_model
+from soagen.scenario import load_scenario, run
+from soagen.topology import load_topology
+from tests.conftest import EXAMPLES, GENERATED
+from tests.reference import kane_cart
+
+R, D = 0.25, 0.3
+SCENARIOS = EXAMPLES / "scenarios"
+
+
+@cache
+def cart() -> BuiltModel:
+    return build_model(load_topology(EXAMPLES / "two_wheeled_cart.yaml"))
+
+
+def joint_state(s: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qd) of the generated model from the Kane model's physical state."""
+    psi, th, p1, p2 = s["psi"], s["theta"], s["phi1"], s["phi2"]
+    psi_d = R * (s["phi2_d"] - s["phi1_d"]) / (2 * D)
+    c, sn = np.cos(psi), np.sin(psi)
+    q = [psi, 0, p1, p1 - th, psi, 0, p2, p2 - th,
+         s["x"] - D * sn, s["y"] + D * c, s["x"] + D * sn, s["y"] - D * c]  # fmt: skip
+    qd = [psi_d, 0, s["phi1_d"], s["phi1_d"] - s["theta_d"],
+          psi_d, 0, s["phi2_d"], s["phi2_d"] - s["theta_d"]]  # fmt: skip
+    return np.array(q, float), np.array(qd, float)
+
+
+def random_physical_state(rng: np.random.Generator) -> dict[str, float]:
+    values = rng.uniform(-1.5, 1.5, len(kane_cart.STATE_NAMES))
+    return dict(zip(kane_cart.STATE_NAMES, values.tolist(), strict=True))
+
+
+def rel(a: float, b: float) -> float:
+    return abs(a - b) / max(1.0, abs(b))
+
+
+def test_dof_from_the_rank_analysis() -> None:
+    """3 independent DOF (two spins and the pitch), not the paper's 2 (docs say why)."""
+    info = json.loads((GENERATED / "two_wheeled_cart" / "model.json").read_text())
+    assert info["dof"] == {"total": 12, "joints": 8, "pseudo": 4, "dependent": 5,
+                           "independent": 3}  # fmt: skip
+    assert info["closure"]["rows"] == 10 and info["closure"]["rank"] == 9
+    assert info["closure"]["redundant_rows"] == ["body.right.vy"]  # the lateral self-stress
+    assert set(info["indeterminate"]) >= {"F_contact.left.lateral", "F_contact.right.lateral"}
+    assert not any("normal" in n or "longitudinal" in n for n in info["indeterminate"])
+    assert not any(n.startswith("F_contact_total") for n in info["indeterminate"])
+
+
+@pytest.mark.parametrize("h", [0.2, 0.0, 0.35])
+def test_matches_kane_at_random_states(h: float) -> None:
+    """Accelerations, contact forces and contact-point rates at 20 random states."""
+    F, rng = cart().functions, np.random.default_rng(int(100 * h))
+    worst = 0.0
+    for _ in range(20):
+        s = random_physical_state(rng)
+        tau = rng.uniform(-2, 2, 2)
+        ref = kane_cart.forward(h, s, tuple(tau))
+        q, qd = joint_state(s)
+        qdd = F["fd"](q, qd, tau, [h]).full().ravel()
+        per_wheel, total = (v.full() for v in F["contact_forces"](q, qd, tau, [h]))
+        xdot = F["ode"](np.r_[q, qd], tau, [h]).full().ravel()
+        lateral = np.array([-np.sin(s["psi"]), np.cos(s["psi"]), 0.0])
+        pairs = [
+            (qdd[2] - qdd[3], ref["theta_dd"]),
+            (qdd[6] - qdd[7], ref["theta_dd"]),
+            (qdd[2], ref["phi1_dd"]),
+            (qdd[6], ref["phi2_dd"]),
+            (qdd[0], ref["psi_dd"]),
+            (qdd[4], ref["psi_dd"]),
+            (abs(qdd[1]) + abs(qdd[5]), 0.0),  # camber stays zero on flat ground
+            (per_wheel[2, 0], ref["N1"]),
+            (per_wheel[2, 1], ref["N2"]),
+            (per_wheel[0, 0], ref["F1"]),
+            (per_wheel[0, 1], ref["F2"]),
+            (float(lateral @ total.ravel()), ref["L_sum"]),
+            ((xdot[8] + xdot[10]) / 2, ref["x_d"]),  # axle midpoint = mean of contacts
+            ((xdot[9] + xdot[11]) / 2, ref["y_d"]),
+        ]
+        worst = max(worst, *(rel(a, b) for a, b in pairs))
+        assert np.isnan(per_wheel[1]).all()  # the individual lateral forces: self-stress
+    assert worst < 1e-12  # seen 2.3e-14
+
+
+def test_normal_forces_at_rest_upright() -> None:
+    q, qd = joint_state(dict.fromkeys(kane_cart.STATE_NAMES, 0.0))
+    per_wheel, total = (v.full() for v in cart().functions["contact_forces"](q, qd, [0, 0], [0.2]))
+    np.testing.assert_allclose(per_wheel[2], [58.86, 58.86], rtol=1e-13)
+    np.testing.assert_allclose(per_wheel[0], [0, 0], atol=1e-12)
+    np.testing.assert_allclose(total.ravel(), [0, 0, 117.72], rtol=1e-13, atol=1e-12)
+
+
+def test_contact_acceleration_is_not_zero() -> None:
+    """A wheel spinning at s: its material contact point accelerates at r s^2 upward.
+
+    known-traps.md: zeroing it changes the normal forces (63.51 N vs 32.49 N at one state).
+    Checked through the tree: the wheel centre of a wheel rolling straight at constant spin
+    has zero acceleration, so the ground must carry exactly the weight and the spin's
+    centripetal term is absent from the normal force.
+    """
+    s = dict.fromkeys(kane_cart.STATE_NAMES, 0.0)
+    s.update(phi1_d=4.0, phi2_d=4.0, theta_d=4.0)  # rolling straight, body spinning along
+    q, qd = joint_state(s)
+    ref = kane_cart.forward(0.0, s, (0.0, 0.0))
+    per_wheel, _ = (v.full() for v in cart().functions["contact_forces"](q, qd, [0, 0], [0.0]))
+    assert ref["N1"] == pytest.approx(58.86, rel=1e-12)
+    np.testing.assert_allclose(per_wheel[2], [ref["N1"], ref["N2"]], rtol=1e-12)
+
+
+def _scenario_run(name: str):  # type: ignore[no-untyped-def]
+    model = load_model(GENERATED / "two_wheeled_cart")
+    return model, run(model, load_scenario(SCENARIOS / f"two_wheeled_cart_{name}.yaml", model))
+
+
+def _kane_initial(pitch: float) -> dict[str, float]:
+    s = dict.fromkeys(kane_cart.STATE_NAMES, 0.0)
+    s["theta"] = pitch
+    return s
+
+
+@pytest.mark.parametrize(
+    ("name", "h", "pitch", "tau"),
+    [
+        ("A", 0.2, 0.1, lambda t: (0.5, 0.2)),
+        ("C", 0.0, 0.0, lambda t: (np.sin(2 * t), np.cos(2 * t))),
+    ],
+)
+def test_scenario_trajectories_match_kane(name: str, h: float, pitch: float, tau) -> None:  # type: ignore[no-untyped-def]
+    model, result = _scenario_run(name)
+    traj = result.trajectory
+    assert result.moved_by == 0.0  # the scenario's start is consistent as written
+    t = traj.t[:: max(1, len(traj.t) // 40)]
+    ref = kane_cart.simulate(h, _kane_initial(pitch), tau, float(t[-1]), t)
+    kin = model.functions["kinematics"]
+    worst = 0.0
+    for k, tk in enumerate(t):
+        x = traj.x[np.searchsorted(traj.t, tk)]
+        q, qd = x[:12], x[12:]
+        p_body = kin(q=q, qd=qd, p=[h])["p_loads"].full().ravel()
+        ours = [p_body[0], p_body[1], q[0], q[2] - q[3], q[2], q[6], qd[2], qd[6]]
+        theirs = [ref[n][k] for n in ("x", "y", "psi", "theta", "phi1", "phi2")]
+        theirs += [ref["phi1_d"][k], ref["phi2_d"][k]]
+        worst = max(worst, *(rel(a, b) for a, b in zip(ours, theirs, strict=True)))
+    assert worst < 1e-8  # seen 2.6e-9 (A), 6.2e-10 (C) at runtime rtol 1e-10
+
+
+def test_scenario_b_conserves_energy() -> None:
+    model, result = _scenario_run("B")
+    E = model.functions["energy"]
+    energies = [float(sum(E(x[:12], x[12:], [0.2]))) for x in result.trajectory.x]
+    drift = (max(energies) - min(energies)) / abs(energies[0])
+    assert drift < 1e-10  # seen 2.9e-12 (runtime rtol 1e-11, closure projection each step)
+    pitch = result.trajectory.x[:, 2] - result.trajectory.x[:, 3]
+    assert pitch.max() > 5.5  # the body swings under the axle (known-traps.md)
+
+
+def test_energy_rate_equals_input_power_along_scenario_a() -> None:
+    """dE/dt = (dE/dx) x_dot from the generated functions equals tau_i * qd_hub_i."""
+    import casadi as ca
+
+    model, result = _scenario_run("A")
+    F = model.functions
+    x = ca.SX.sym("x", 20)
+    E = ca.sum1(ca.vertcat(*F["energy"](x[:12], x[12:], [0.2])))
+    rate = ca.Function("rate", [x], [ca.jacobian(E, x) @ F["ode"](x, [0.5, 0.2], [0.2])])
+    worst = 0.0
+    for xk in result.trajectory.x[::5]:
+        power = 0.5 * xk[12 + 3] + 0.2 * xk[12 + 7]
+        worst = max(worst, abs(float(rate(xk)) - power) / max(1.0, abs(power)))
+    assert worst < 1e-12  # seen 3e-15
+
+
+def test_csv_has_every_named_output(tmp_path: Path) -> None:
+    from soagen.scenario import write_outputs
+
+    _, result = _scenario_run("A")
+    csv_path, png = write_outputs(result, tmp_path)
+    with open(csv_path, newline="") as fh:
+        header = next(csv.reader(fh))
+    for column in ("load0_x", "load0_y", "load0_yaw", "wheel_left_spin_d", "left_normal",
+                   "right_normal", "left_longitudinal", "left_lateral", "contact_total_y",
+                   "T_pz_left", "T_py_left", "E_total", "wheel_left_heading_dd"):  # fmt: skip
+        assert column in header
+    assert png is not None and png.stat().st_size > 10_000
+
+
+def test_c_runtime_matches_python_on_scenario_a(tmp_path: Path) -> None:
+    folder = tmp_path / "cart"
+    generate(EXAMPLES / "two_wheeled_cart.yaml", folder, target="c-runtime")
+    subprocess.run(["make", "-s"], cwd=folder, check=True, capture_output=True)
+    _, result = _scenario_run("A")
+    x0 = " ".join(f"{v:.17g}" for v in result.trajectory.x[0])
+    (folder / "run.txt").write_text(f"dt 0.001\nt_end 1.5\nevery 100\nx0 {x0}\nu 0.5 0.2\np 0.2\n")
+    subprocess.run([str(folder / "simulate"), "run.txt", "out.csv"], cwd=folder, check=True)
+    with open(folder / "out.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], dtype=float)
+    assert data[-1, 0] == pytest.approx(1.5)
+    difference = np.abs(data[-1, 1:] - result.trajectory.x[-1]).max()
+    assert difference < 1e-6  # seen 1.8e-9 (RK4's own error at 1 ms)
