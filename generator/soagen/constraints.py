@@ -335,14 +335,9 @@ def base_wrenches(
 
 
 def heading(wheel: LinkOperators) -> tuple[Sym, Sym]:
-    """(cos psi, sin psi) of a rolling wheel's heading, from its camber axis h_2.
-
-    h_2 = R_z(psi) e_x for sequence zxy, R_z(psi) e_y for zyx (= [-sin psi, cos psi, 0]).
-    """
+    """(cos psi, sin psi) of a rolling wheel's heading: its camber axis h_2 = R_z(psi) e_x."""
     h = wheel.H[0:3, 1]
-    if wheel.link.joint.sequence == "zxy":
-        return h[0], h[1]
-    return h[1], -h[0]
+    return h[0], h[1]
 
 
 def contact_forces(alg: Algebra, tree: TreeOperators, F_base: Sequence[Mat]) -> Mat:

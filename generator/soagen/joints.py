@@ -103,12 +103,13 @@ class Spherical(JointKind):
 class RollingContact(Spherical):
     """A wheel rolling without slip on the ground: 3 DOF about the contact point.
 
-    Angles: heading (about the ground normal z), camber and spin (``sequence`` zxy or
-    zyx). The joint frame is the ground at the contact point P; the link frame is the
-    wheel centre C = P + rho, rho = R_z R_camber [0, 0, r] (only heading and camber turn
-    it). The wheel's material point at P has zero velocity (the base velocity V_b- = 0),
-    so V_C = [omega; omega x rho] and H = [h_i; h_i x rho]. The contact point itself moves
-    on the ground at P_dot = (h_spin x rho) qd_spin (see :meth:`contact_rate`).
+    Angles (``sequence`` zxy): heading about the ground normal z, camber about the wheel's
+    forward axis x, spin about its axle y. The joint frame is the ground at the contact
+    point P; the link frame is the wheel centre C = P + rho, rho = R_z R_x [0, 0, r] (only
+    heading and camber turn it). The wheel's material point at P has zero velocity (the base
+    velocity V_b- = 0), so V_C = [omega; omega x rho] and H = [h_i; h_i x rho]. The contact
+    point itself moves on the ground at P_dot = (h_spin x rho) qd_spin (see
+    :meth:`contact_rate`).
     """
 
     radius: Sym

@@ -27,13 +27,46 @@ Conventions
   first grasp's arm, with the load frame ``R_WL = R_WT R_LT^T``, ``p_WL = p_T - R_WL p_LT``.
   Each point force ``f`` (world axes) adds ``J_point^T f`` to the joint forces, with the
   point Jacobian from this module's own kinematics.
+
+Rolling bases
+-------------
+An arm with ``arm.rolling`` has a wheel as its first link, joined to the world by a
+*rolling contact* (joint kind ``rolling``; ``sequence`` "zxy", radius ``r``) with the
+three angles heading ``q1`` (about world z), camber ``q2`` and spin ``q3`` (about the 2nd
+and 3rd axes ``b`` = x, ``c`` = y of the sequence). The contact point ``P = (x, y, Z)``
+on the ground z = Z is part of the configuration: ``q`` is the joint coordinates
+(``nv`` of them) followed by ``(x, y)`` of every rolling contact in arm order
+(``nq = nv + 2 n_wheels``, the topology's ``position_names``); ``qd`` and ``qdd`` are joint
+rates only. Derived here (not taken from elsewhere):
+
+* the link frame is the wheel centre ``C = P + rho``, ``rho = R_z(q1) R_b(q2) [0, 0, r]``,
+  its axes ``R = R_z(q1) R_b(q2) R_c(q3)``; in link axes ``rho_L = R^T rho = R_c(q3)^T
+  [0, 0, r]`` depends on the spin only;
+* no slip: the wheel's material point at ``P`` (``-rho_L`` from the link origin) has zero
+  velocity, so the link twist in link coordinates is ``[w; w x rho_L]``, ``w = A(q) qd``
+  (``A``: the spherical joint's angular subspace), i.e. ``S = [A; -skew(rho_L) A]``;
+* the link frame is body fixed and the parent is the (inertial) world, so the spatial
+  acceleration in link coordinates is exactly ``S qdd + dS/dt qd``: ``c_J = [Adot qd;
+  Adot qd x rho_L + w x rho_L_dot]`` with ``rho_L_dot = -(e_c x rho_L) q3d``. Its classical
+  form gives the material contact point the acceleration ``-w x ((e_c q3d) x rho_L)``
+  (``r s^2`` towards the centre when rolling straight at spin rate ``s``), not zero;
+* the contact point moves on the ground with ``P_dot = v_C - rho_dot = R (e_c x rho_L) q3d``
+  (:meth:`NumericModel.contact_rates`); ``q_dot = N(q) qd``
+  (:meth:`NumericModel.position_rate_map`);
+* a pose change at fixed contact: ``dC/dq_i = (A_i x rho_L)`` (link axes) for heading and
+  camber, 0 for the spin, and ``dC/d(x, y) = e_x, e_y``: the configuration Jacobian
+  :meth:`NumericModel.tip_pose_jacobian` (``tip_jacobian = tip_pose_jacobian N``).
+
+The ground's contact force on a wheel (:meth:`NumericModel.contact_forces`) is the force
+part of the spatial force the RNEA transmits across the rolling joint (world to wheel),
+``R f[3:]``, in the heading frame: rows ``[R_z(q1) x; R_z(q1) y; world z]`` components.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -120,6 +153,9 @@ class _Body:
     stiffness: np.ndarray
     rest: np.ndarray
     damping: np.ndarray
+    radius: float = 0.0  # rolling contacts: wheel radius (m)
+    ground: float = 0.0  # rolling contacts: height of the ground plane (m, world z)
+    contact: slice = field(default_factory=lambda: slice(0, 0))  # rolling: (x, y) in q
 
 
 @dataclass(frozen=True)
@@ -165,6 +201,7 @@ class _Kinematics:
     s: list[np.ndarray]  # motion subspace (6 x n_i) in link coordinates
     c_j: list[np.ndarray]  # velocity-product acceleration of the joint
     v: list[np.ndarray]  # spatial velocity of the link, link coordinates
+    rho: list[np.ndarray]  # rolling contacts: centre minus contact point, link axes
 
 
 def _floats(values: Sequence[object], env: Mapping[str, float]) -> np.ndarray:
@@ -233,6 +270,29 @@ def _joint_pose(body: _Body, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.eye(3), np.zeros(3)
 
 
+def _rolling_motion(
+    body: _Body, q: np.ndarray, qd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A rolling contact: ``(R, C, S, c_J, rho_L)`` (see the module doc, "Rolling bases").
+
+    ``q`` is the full configuration (the contact point is ``q[body.contact]``), ``qd`` the
+    joint rates. ``R``, ``C``: world rotation and centre of the wheel (m); ``S`` (6 x 3)
+    and ``c_J`` in link coordinates; ``rho_L`` the centre relative to the contact point in
+    link axes (m).
+    """
+    angles, rates = q[body.dofs], qd[body.dofs]
+    rot, s_ang, sdot_qd = _spherical_motion(body.sequence, angles, rates)
+    e_c = _UNIT[body.sequence[2]]
+    rho_l = rot_axis(e_c, angles[2]).T @ np.array([0.0, 0.0, body.radius])
+    contact = np.array([q[body.contact][0], q[body.contact][1], body.ground])
+    centre = contact + rot @ rho_l
+    s = np.vstack([s_ang, np.cross(s_ang.T, rho_l).T])  # v = w x rho_L
+    omega = s_ang @ rates
+    rho_dot = -np.cross(e_c, rho_l) * rates[2]
+    c_j = np.concatenate([sdot_qd, np.cross(sdot_qd, rho_l) + np.cross(omega, rho_dot)])
+    return rot, centre, s, c_j, rho_l
+
+
 # --------------------------------------------------------------------------- the model
 
 
@@ -243,6 +303,12 @@ class NumericModel:
     Units are SI: q in rad (revolute, spherical) or m (prismatic), generalized forces in
     N m or N, wrenches ``[torque; force]`` in N m and N, everything world-frame unless
     stated otherwise.
+
+    With rolling arms (module doc, "Rolling bases") every method taking ``q`` takes the
+    full configuration (``nq`` entries: the ``nv`` joint coordinates, then ``(x, y)`` of
+    every contact point, ``topology.position_names``); ``qd``, ``qdd`` and generalized
+    forces have ``nv`` entries. ``wheels`` are the rolling contacts' bodies in arm order,
+    ``n_wheels`` their number. Without rolling arms ``nq == nv``.
     """
 
     def __init__(self, topology: Topology, params: Mapping[str, float] | None = None) -> None:
@@ -270,6 +336,16 @@ class NumericModel:
                 self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env, k == 0))
             tip_r, tip_p = _placement(arm.tip, env)
             self.tips.append(_Tip(len(self.bodies) - 1, tip_r, tip_p))
+        self.wheels: tuple[int, ...] = tuple(
+            i for i, b in enumerate(self.bodies) if b.kind == "rolling"
+        )
+        """Body indices of the rolling contacts (wheels), arm order."""
+        self.n_wheels: int = len(self.wheels)
+        self.nq: int = self.nv + 2 * self.n_wheels
+        for k, i in enumerate(self.wheels):  # contacts follow the joints in q
+            self.bodies[i] = replace(
+                self.bodies[i], contact=slice(self.nv + 2 * k, self.nv + 2 * k + 2)
+            )
         self.actuated: tuple[int, ...] = topology.actuated_dofs
         self.input_names: tuple[str, ...] = topology.input_names
         self.stiffness = np.concatenate([b.stiffness for b in self.bodies])
@@ -305,6 +381,16 @@ class NumericModel:
         p_tree = _floats(link.offset, env)
         if first:  # fold in the base placement (in the world or in the supporting link)
             r_tree, p_tree = base_r @ r_tree, base_p + base_r @ p_tree
+        radius = ground = 0.0
+        if joint.kind == "rolling":  # placed by the contact point: no tree transform
+            arm_ = self.topology.arms[arm]
+            if not first or arm_.rolling is None:
+                raise ValueError(f"rolling contact {joint.name!r} is not an arm's base joint")
+            if joint.sequence != "zxy":
+                raise ValueError(f"rolling contact {joint.name!r}: sequence zxy")
+            r_tree, p_tree = np.eye(3), np.zeros(3)
+            radius = evaluate_float(joint.radius, env)
+            ground = evaluate_float(arm_.rolling.ground, env)
         mass = evaluate_float(link.mass, env)
         com = _floats(link.com, env)
         inertia_com = np.array([_floats(row, env) for row in link.inertia.rows()])
@@ -326,6 +412,8 @@ class NumericModel:
             stiffness=_floats(joint.stiffness, env),
             rest=_floats(joint.rest, env),
             damping=_floats(joint.damping, env),
+            radius=radius,
+            ground=ground,
         )
 
     def _make_anchor(self, end: Attachment, env: Mapping[str, float]) -> _Anchor:
@@ -372,25 +460,45 @@ class NumericModel:
             raise ValueError(f"{name} has {arr.size} entries, expected nv = {self.nv}")
         return arr
 
+    def _positions(self, q: object, name: str = "q") -> np.ndarray:
+        """The full configuration: ``nq`` entries (joints, then the contacts' (x, y))."""
+        arr = np.asarray(q, dtype=float).reshape(-1)
+        if arr.shape != (self.nq,):
+            extra = f" ({self.nv} joints + 2 x {self.n_wheels} contacts)" if self.n_wheels else ""
+            raise ValueError(f"{name} has {arr.size} entries, expected nq = {self.nq}{extra}")
+        return arr
+
     def _kinematics(self, q: np.ndarray, qd: np.ndarray | None = None) -> _Kinematics:
         """Compute transforms, subspaces and (if ``qd`` is given) velocities of every body."""
         qd_ = np.zeros(self.nv) if qd is None else qd
-        kin = _Kinematics([], [], [], [])
+        kin = _Kinematics([], [], [], [], [])
         for body in self.bodies:
-            x_j, s, c_j = _joint_motion(body, q[body.dofs], qd_[body.dofs])
-            x_up = x_j @ body.x_tree
+            if body.kind == "rolling":
+                rot, centre, s, c_j, rho = _rolling_motion(body, q, qd_)
+                x_up = plucker(rot.T, centre)  # world -> wheel centre frame
+            else:
+                x_j, s, c_j = _joint_motion(body, q[body.dofs], qd_[body.dofs])
+                x_up, rho = x_j @ body.x_tree, np.zeros(3)
             v_parent = np.zeros(6) if body.parent < 0 else kin.v[body.parent]
             kin.x_up.append(x_up)
             kin.s.append(s)
             kin.c_j.append(c_j)
             kin.v.append(x_up @ v_parent + s @ qd_[body.dofs])
+            kin.rho.append(rho)
         return kin
 
     def body_poses(self, q: object) -> list[tuple[np.ndarray, np.ndarray]]:
-        """World pose ``(R_W_link, p_W_link)`` of every link frame, arm by arm (m)."""
-        q_ = self._vector(q, "q")
+        """World pose ``(R_W_link, p_W_link)`` of every link frame, arm by arm (m).
+
+        A wheel's link frame is its centre ``C = P + rho`` (module doc, "Rolling bases").
+        """
+        q_ = self._positions(q)
         poses: list[tuple[np.ndarray, np.ndarray]] = []
         for body in self.bodies:
+            if body.kind == "rolling":
+                rot, centre, *_ = _rolling_motion(body, q_, np.zeros(self.nv))
+                poses.append((rot, centre))
+                continue
             r_p, p_p = (np.eye(3), np.zeros(3)) if body.parent < 0 else poses[body.parent]
             r_j, p_j = r_p @ body.r_tree, p_p + r_p @ body.p_tree
             r_rel, p_rel = _joint_pose(body, q_[body.dofs])
@@ -427,8 +535,12 @@ class NumericModel:
         return jac
 
     def tip_jacobian(self, q: object) -> np.ndarray:
-        """``J`` (6 n_arms x nv): rows ``[omega; v_tip]`` per arm, world axes (rad/s, m/s)."""
-        q_ = self._vector(q, "q")
+        """``J`` (6 n_arms x nv): rows ``[omega; v_tip]`` per arm, world axes (rad/s, m/s).
+
+        The velocity Jacobian (tip twist ``= J qd``); with rolling arms it differs from the
+        derivative of the tip pose with respect to q (:meth:`tip_pose_jacobian`).
+        """
+        q_ = self._positions(q)
         kin = self._kinematics(q_)
         poses = self.body_poses(q_)
         jac = np.zeros((6 * len(self.tips), self.nv))
@@ -438,9 +550,63 @@ class NumericModel:
             )
         return jac
 
+    def tip_pose_jacobian(self, q: object) -> np.ndarray:
+        """``d(tip pose)/dq`` (6 n_arms x nq): rows ``[dtheta; dp_tip]`` per arm, world axes.
+
+        Column k is the tip's small rotation (rad, world axes: ``dR = skew(dtheta) R``) and
+        displacement (m) per unit change of ``q[k]``, all other entries of q fixed. For a
+        wheel the spin leaves its centre in place and the contact's (x, y) translate it
+        (module doc). Equal to :meth:`tip_jacobian` when there are no rolling arms;
+        always ``tip_jacobian(q) == tip_pose_jacobian(q) @ position_rate_map(q)``.
+        """
+        q_ = self._positions(q)
+        kin = self._kinematics(q_)
+        poses = self.body_poses(q_)
+        jac = np.zeros((6 * len(self.tips), self.nq))
+        for a, tip in enumerate(self.tips):
+            rows = slice(6 * a, 6 * a + 6)
+            x = plucker(poses[tip.body][0], tip.position)
+            i = tip.body
+            while i >= 0:  # x maps body-i motion vectors to the tip point, world axes
+                body = self.bodies[i]
+                s = kin.s[i]
+                if body.kind == "rolling":
+                    s = s.copy()
+                    s[3:, 2] = 0.0  # the spin does not move the centre (fixed contact)
+                    shift = np.vstack([np.zeros((3, 2)), poses[i][0].T[:, :2]])  # e_x, e_y
+                    jac[rows, body.contact] = x @ shift
+                jac[rows, body.dofs] = x @ s
+                x = x @ kin.x_up[i]
+                i = body.parent
+        return jac
+
+    def position_rate_map(self, q: object) -> np.ndarray:
+        """``N(q)`` (nq x nv) with ``q_dot = N qd``: identity on the joints, then the contacts.
+
+        A contact point moves with ``P_dot = R (e_c x rho_L) q3d`` (the wheel's spin rate
+        times r along its rolling direction; see the module doc).
+        """
+        q_ = self._positions(q)
+        out = np.zeros((self.nq, self.nv))
+        out[: self.nv] = np.eye(self.nv)
+        for i in self.wheels:
+            body = self.bodies[i]
+            rot, _, _, _, rho_l = _rolling_motion(body, q_, np.zeros(self.nv))
+            p_dot = rot @ np.cross(_UNIT[body.sequence[2]], rho_l)  # per unit spin rate
+            out[body.contact, body.dofs.start + 2] = p_dot[:2]
+        return out
+
+    def contact_rates(self, q: object, qd: object) -> np.ndarray:
+        """``(x_dot, y_dot)`` of every contact point, arm order (2 n_wheels, m/s, world)."""
+        return (self.position_rate_map(q) @ self._vector(qd, "qd"))[self.nv :]
+
+    def position_rates(self, q: object, qd: object) -> np.ndarray:
+        """``q_dot`` (nq): ``[qd; contact_rates(q, qd)]``, the configuration's time derivative."""
+        return self.position_rate_map(q) @ self._vector(qd, "qd")
+
     def tip_velocities(self, q: object, qd: object) -> np.ndarray:
         """Tip twists ``(n_arms, 6)``: ``[omega; v_tip]`` in world axes (rad/s, m/s)."""
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         kin = self._kinematics(q_, qd_)
         poses = self.body_poses(q_)
         return np.array(
@@ -455,7 +621,7 @@ class NumericModel:
         ``[domega/dt; a_tip] = J qdd + Jdot qd`` exactly. Computed by the forward
         (velocity-product) pass of the RNEA, not by differencing.
         """
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         kin = self._kinematics(q_, qd_)
         acc: list[np.ndarray] = []
         for i, body in enumerate(self.bodies):
@@ -477,6 +643,22 @@ class NumericModel:
         self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, f_ext: list[np.ndarray] | None
     ) -> np.ndarray:
         """Featherstone's RNEA; ``f_ext[i]`` is the force on body i in link coordinates."""
+        return self._rnea_wrenches(q, qd, qdd, f_ext)[0]
+
+    def _rnea_wrenches(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        qdd: np.ndarray,
+        f_ext: list[np.ndarray] | None,
+        inertial: bool = True,
+    ) -> tuple[np.ndarray, list[np.ndarray]]:
+        """RNEA: generalized forces and the spatial force each joint passes to its body.
+
+        ``forces[i]`` (link-i coordinates, about the link origin) is what the parent (the
+        world for a base joint) applies to body i across joint i. ``inertial=False`` is the
+        static pass: no inertia and no gravity, only ``f_ext`` (for self-stresses).
+        """
         kin = self._kinematics(q, qd)
         a_world = np.concatenate([np.zeros(3), -self.gravity])
         acc: list[np.ndarray] = []
@@ -488,6 +670,8 @@ class NumericModel:
             a = a + crm(kin.v[i]) @ v_j
             acc.append(a)
             f = body.inertia @ a + crf(kin.v[i]) @ body.inertia @ kin.v[i]
+            if not inertial:
+                f = np.zeros(6)
             forces.append(f if f_ext is None else f - f_ext[i])
         tau = np.zeros(self.nv)
         for i in reversed(range(len(self.bodies))):
@@ -495,11 +679,11 @@ class NumericModel:
             tau[body.dofs] = kin.s[i].T @ forces[i]
             if body.parent >= 0:
                 forces[body.parent] = forces[body.parent] + kin.x_up[i].T @ forces[i]
-        return tau
+        return tau, forces
 
     def mass_matrix(self, q: object) -> np.ndarray:
         """Joint-space inertia ``M(q)`` (nv x nv) by the CRBA (kg m^2, kg m, kg)."""
-        kin = self._kinematics(self._vector(q, "q"))
+        kin = self._kinematics(self._positions(q))
         composite = [b.inertia.copy() for b in self.bodies]
         for i in reversed(range(len(self.bodies))):
             parent = self.bodies[i].parent
@@ -521,7 +705,7 @@ class NumericModel:
 
     def bias_forces(self, q: object, qd: object) -> np.ndarray:
         """``C(q, qd)`` (nv): Coriolis, centrifugal and gravity forces (RNEA at qdd = 0)."""
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         return self._rnea(q_, qd_, np.zeros(self.nv), None)
 
     def _inputs(self, tau: object) -> np.ndarray:
@@ -584,13 +768,13 @@ class NumericModel:
         ``points`` (n x 3, m) are its ends' world positions, ``forces`` (n x 3, N, world
         axes) what it applies there; n = 2 for springs and dampers, 1 for a force.
         """
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         loads = self._element_loads(q_, qd_, self._inputs(tau))
         return [(e.name, p, f) for e, (p, f, _) in zip(self.elements, loads, strict=True)]
 
     def element_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
         """Generalized forces (nv) of all force elements: ``sum J_point^T f`` (N m or N)."""
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         out = np.zeros(self.nv)
         for _, forces, jacs in self._element_loads(q_, qd_, self._inputs(tau)):
             for f, jac in zip(forces, jacs, strict=True):
@@ -599,7 +783,7 @@ class NumericModel:
 
     def element_potential(self, q: object) -> float:
         """Potential energy (J) of the force elements' springs: ``k d^2/2 + k3 d^4/4``."""
-        q_ = self._vector(q, "q")
+        q_ = self._positions(q)
         poses = self.body_poses(q_) if self.elements else []
         energy = 0.0
         for element in self.elements:
@@ -618,9 +802,10 @@ class NumericModel:
 
         ``tau`` holds ``topology.input_names``: the actuated DOF, then the input forces.
         """
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         tau_ = self._inputs(tau)
-        out = -self.stiffness * (q_ - self.rest) - self.damping * qd_ + self.constant_torque
+        out = -self.stiffness * (q_[: self.nv] - self.rest) - self.damping * qd_
+        out = out + self.constant_torque
         out[list(self.actuated)] += tau_[: len(self.actuated)]
         for _, forces, jacs in self._element_loads(q_, qd_, tau_):
             for f, jac in zip(forces, jacs, strict=True):
@@ -651,16 +836,83 @@ class NumericModel:
         ``tip_wrenches`` (n_arms x 6, or flat) is ``F_t``: per arm ``[torque; force]`` at the
         tip point in world axes that the tip applies to its environment.
         """
-        q_, qd_, qdd_ = self._vector(q, "q"), self._vector(qd, "qd"), self._vector(qdd, "qdd")
+        q_, qd_, qdd_ = self._positions(q), self._vector(qd, "qd"), self._vector(qdd, "qdd")
         f_ext = None if tip_wrenches is None else self._tip_forces(q_, tip_wrenches)
         return self._rnea(q_, qd_, qdd_, f_ext)
 
+    def _element_body_forces(
+        self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
+    ) -> list[np.ndarray]:
+        """The force elements' loads as spatial forces on the bodies, link coordinates."""
+        f_ext = [np.zeros(6) for _ in self.bodies]
+        if not self.elements:
+            return f_ext
+        poses = self.body_poses(q)
+        for element, (points, forces, _) in zip(
+            self.elements, self._element_loads(q, qd, tau), strict=True
+        ):
+            for anchor, point, force in zip(element.anchors, points, forces, strict=True):
+                if anchor.body < 0:
+                    continue
+                r, p = poses[anchor.body]
+                f_link = r.T @ force
+                f_ext[anchor.body] = f_ext[anchor.body] + np.concatenate(
+                    [np.cross(r.T @ (point - p), f_link), f_link]
+                )
+        return f_ext
+
+    def _contact_rows(self, q: np.ndarray, forces: list[np.ndarray]) -> np.ndarray:
+        """``(3, n_wheels)``: the force parts of the base joints' wrenches, heading frame."""
+        poses = self.body_poses(q)
+        out = np.zeros((3, self.n_wheels))
+        for k, i in enumerate(self.wheels):
+            world = poses[i][0] @ forces[i][3:]
+            heading = q[self.bodies[i].dofs][0]
+            c, s = math.cos(heading), math.sin(heading)
+            out[:, k] = [c * world[0] + s * world[1], -s * world[0] + c * world[1], world[2]]
+        return out
+
+    def contact_forces_for_motion(
+        self,
+        q: object,
+        qd: object,
+        qdd: object,
+        tau: object,
+        tip_wrenches: object | None = None,
+    ) -> np.ndarray:
+        """Ground forces on the wheels ``(3, n_wheels)`` (N) for a given motion.
+
+        Inverse dynamics (Newton-Euler of every wheel's subtree) at ``(q, qd, qdd)``,
+        with the force elements (``tau`` holds their inputs) and the tip wrenches
+        ``F_t`` (n_arms x 6, ``[torque; force]`` at the tip, world axes, applied by the tip
+        to its environment, as in :meth:`inverse_dynamics`). Rows as
+        :meth:`contact_forces`.
+        """
+        q_, qd_, qdd_ = self._positions(q), self._vector(qd, "qd"), self._vector(qdd, "qdd")
+        f_ext = self._element_body_forces(q_, qd_, self._inputs(tau))
+        if tip_wrenches is not None:
+            f_tip = self._tip_forces(q_, tip_wrenches)
+            f_ext = [a + b for a, b in zip(f_ext, f_tip, strict=True)]
+        return self._contact_rows(q_, self._rnea_wrenches(q_, qd_, qdd_, f_ext)[1])
+
+    def contact_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """Ground force on every wheel ``(3, n_wheels)`` (N) of the tree, arm order.
+
+        Rows: the components along ``R_z(heading) x`` (longitudinal), ``R_z(heading) y``
+        (lateral) and world z (normal) of the force the ground applies to the wheel at its
+        contact point, for the motion :meth:`forward_dynamics` gives (``R_z(heading) x`` is
+        the rolling direction). Loads are not bodies of this tree (see the module doc); a rolling
+        resistance (``damping`` on the contact) is a couple and not part of the force.
+        """
+        qdd = self.forward_dynamics(q, qd, tau)
+        return self.contact_forces_for_motion(q, qd, qdd, tau)
+
     def energy(self, q: object, qd: object) -> tuple[float, float]:
         """``(kinetic, potential)`` in J; potential: gravity, joint and element springs."""
-        q_, qd_ = self._vector(q, "q"), self._vector(qd, "qd")
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
         kin = self._kinematics(q_, qd_)
         kinetic = sum(0.5 * v @ b.inertia @ v for v, b in zip(kin.v, self.bodies, strict=True))
-        potential = 0.5 * float(np.sum(self.stiffness * (q_ - self.rest) ** 2))
+        potential = 0.5 * float(np.sum(self.stiffness * (q_[: self.nv] - self.rest) ** 2))
         for body, (r, p) in zip(self.bodies, self.body_poses(q_), strict=True):
             potential -= body.mass * float(self.gravity @ (p + r @ body.com))
         potential += self.element_potential(q_)

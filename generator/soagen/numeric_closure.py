@@ -77,6 +77,29 @@ singular to within the accuracy claimed anyway.
 The load pose is not a state of its own: it follows from the **first** grasp of the load,
 ``R_WL = R_WT1 R_LT1^T``, ``p_WL = p_T1 - R_WL p_LT1``, and so does ``V_c``. On consistent
 states (:meth:`ClosedChainNumeric.project_consistent`) every grasp gives the same.
+
+Rolling bases
+-------------
+Arms on rolling contacts (see :mod:`soagen.numeric`, "Rolling bases") add the contact
+points' ground coordinates to the configuration: every ``q`` here has ``nq`` entries (the
+``nv`` joints, then ``(x, y)`` per contact, arm order), while ``qd``, ``qdd`` and the
+constraint Jacobians' velocity columns stay ``nv``. The velocity constraints are those of
+the tip twists as above (``J`` is the velocity Jacobian, no slip built in); the
+position-level closure depends on all of q, and :meth:`ClosedChainNumeric.closure_jacobian`
+is its derivative over all ``nq`` entries (the tree's configuration Jacobian), so that
+``closure_jacobian(q) @ N(q) == velocity_constraint(q)`` on a closed pose, ``q_dot = N qd``
+(:meth:`NumericModel.position_rate_map`). :meth:`ClosedChainNumeric.project_consistent`
+moves the contacts too (minimum-norm Newton steps over all of q).
+
+Contact forces (:meth:`ClosedChainNumeric.contact_forces`): the KKT solution's joint
+accelerations and minimum-norm grasp wrenches, then each wheel arm's Newton-Euler
+(inverse dynamics of its subtree with its tip wrench) gives the ground's force on the
+wheel. A self-stress of the grasps (``null(G^T)``) that reaches the ground (for the
+two-wheeled cart: equal and opposite lateral forces along the line through both contact
+points, reacted by the axle) makes those components indeterminate; they take the value of
+the minimum-norm ``lambda`` (the minimum is over the grasp wrenches, not over the contact
+forces themselves). :meth:`ClosedChainNumeric.contact_force_self_stresses` gives how each
+self-stress changes the contact forces, so which combinations are determinate.
 """
 
 from __future__ import annotations
@@ -219,7 +242,8 @@ class ClosedChainNumeric:
 
     ``params`` overrides parameter defaults as in :class:`NumericModel` (``self.tree``).
     ``rcond`` is the relative singular-value cut-off of the constraint Jacobians.
-    Coordinates: ``q``, ``qd`` (nv) as in the tree; ``V_c`` / ``a_c`` per load
+    Coordinates: ``q`` (nq: the joints, then the rolling contacts' (x, y)) and ``qd``
+    (nv) as in the tree; ``V_c`` / ``a_c`` per load
     ``[omega; v_com]`` / ``[domega/dt; a_com]`` in world axes at the load's COM. Grasps are
     numbered load by load in file order; wrenches are ``[torque; force]`` (N m, N) at the
     tip point in world axes, applied by the tip to the load.
@@ -241,6 +265,8 @@ class ClosedChainNumeric:
         self.topology = topology
         self.rcond = rcond
         self.nv: int = self.tree.nv
+        self.nq: int = self.tree.nq
+        """Entries of q: the joints, then (x, y) of every rolling contact (``nq >= nv``)."""
         env = self.tree.params
         arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
         self.grasps: list[_Grasp] = []
@@ -326,6 +352,9 @@ class ClosedChainNumeric:
 
     def _split(self, state: object, name: str) -> np.ndarray:
         return self.tree._vector(state, name)
+
+    def _positions(self, q: object, name: str = "q") -> np.ndarray:
+        return self.tree._positions(q, name)
 
     # ------------------------------------------------------------------ load kinematics
 
@@ -469,18 +498,71 @@ class ClosedChainNumeric:
         grasps (the load is a free body); redundant constraints do not change ``qdd``. A ball
         grasp's wrench has no torque, a revolute grasp's none about its hinge axis.
         """
-        q_, qd_ = self._split(q, "q"), self._split(qd, "qd")
-        f = self.tree.joint_forces(q_, qd_, tau) - self.tree.bias_forces(q_, qd_)
+        q_, qd_ = self._positions(q), self._split(qd, "qd")
+        qdd, alpha, wrenches = self._kkt(q_, qd_, tau)
+        return qdd, alpha, self._on_load_forces_moved(q_, qd_, tau, wrenches)
+
+    def _kkt(
+        self, q: np.ndarray, qd: np.ndarray, tau: object
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The free-load KKT solve: ``(qdd, alpha_c, wrenches)`` as the tree applies them.
+
+        The first grasp's wrench still carries the force elements on its load (the tree
+        applies those through the carrier arm); :meth:`forward_dynamics` takes them off.
+        """
+        f = self.tree.joint_forces(q, qd, tau) - self.tree.bias_forces(q, qd)
         nv, nc = self.nv, self.n_load_coords
         m = np.zeros((nv + nc, nv + nc))
-        m[:nv, :nv] = self.tree.mass_matrix(q_)
-        m[nv:, nv:] = self.load_mass_matrix(q_)
-        rhs = np.concatenate([f, -self.load_bias_forces(q_, qd_)])
+        m[:nv, :nv] = self.tree.mass_matrix(q)
+        m[nv:, nv:] = self.load_mass_matrix(q)
+        rhs = np.concatenate([f, -self.load_bias_forces(q, qd)])
         a, lam = _solve_constrained(
-            m, rhs, self.constraint_jacobian(q_), self.constraint_bias(q_, qd_), self.rcond
+            m, rhs, self.constraint_jacobian(q), self.constraint_bias(q, qd), self.rcond
         )
-        wrenches = (self.constraint_selection(q_).T @ lam).reshape(-1, 6)
-        return a[:nv], a[nv:].reshape(-1, 6), self._on_load_forces_moved(q_, qd_, tau, wrenches)
+        wrenches = (self.constraint_selection(q).T @ lam).reshape(-1, 6)
+        return a[:nv], a[nv:].reshape(-1, 6), wrenches
+
+    def _tip_wrenches(self, wrenches: np.ndarray) -> np.ndarray:
+        """Per arm ``(n_arms, 6)``: the wrench its tip applies to its load (0 if it holds none)."""
+        out = np.zeros((len(self.tree.tips), 6))
+        for grasp, wrench in zip(self.grasps, wrenches, strict=True):
+            out[grasp.arm] += wrench
+        return out
+
+    def contact_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """Ground force on every wheel ``(3, n_wheels)`` (N) of the closed chain, arm order.
+
+        Rows as :meth:`NumericModel.contact_forces`: components along ``R_z(heading) x``,
+        ``R_z(heading) y`` and world z of the ground's force on the wheel. From the KKT
+        solution of :meth:`forward_dynamics` (``qdd`` and the minimum-norm grasp
+        wrenches) and each wheel arm's Newton-Euler with its tip wrench. Components that a
+        self-stress changes (:meth:`contact_force_self_stresses`; for the two-wheeled cart
+        the individual lateral forces, not their sum) are indeterminate and take the
+        value of the minimum-norm ``lambda``.
+        """
+        q_, qd_ = self._positions(q), self._split(qd, "qd")
+        qdd, _, wrenches = self._kkt(q_, qd_, tau)  # consistent with the tree's elements
+        return self.tree.contact_forces_for_motion(q_, qd_, qdd, tau, self._tip_wrenches(wrenches))
+
+    def contact_force_self_stresses(self, q: object) -> np.ndarray:
+        """How each self-stress changes the contact forces: ``(n_self, 3, n_wheels)`` (N).
+
+        Entry k is the change of :meth:`contact_forces` (same rows) when the grasp
+        wrenches change by the unit self-stress ``self_stresses(q)[:, k]`` (which changes
+        no motion): a statics pass over the arms with only the tip wrenches. A linear
+        combination ``c`` of the contact forces is determinate iff ``c`` is orthogonal to
+        every entry.
+        """
+        q_ = self._positions(q)
+        basis = self.self_stresses(q_)
+        zero = np.zeros(self.nv)
+        out = np.zeros((basis.shape[1] if basis.size else 0, 3, self.tree.n_wheels))
+        for k in range(out.shape[0]):
+            tips = self._tip_wrenches(basis[:, k].reshape(-1, 6))
+            f_ext = self.tree._tip_forces(q_, tips)
+            forces = self.tree._rnea_wrenches(q_, zero, zero, f_ext, inertial=False)[1]
+            out[k] = self.tree._contact_rows(q_, forces)
+        return out
 
     def _on_load_forces_moved(
         self, q: np.ndarray, qd: np.ndarray, tau: object, wrenches: np.ndarray
@@ -519,7 +601,7 @@ class ClosedChainNumeric:
         the same as :meth:`forward_dynamics`'s; the wrenches agree whenever ``G`` has
         full row rank.
         """
-        q_, qd_ = self._split(q, "q"), self._split(qd, "qd")
+        q_, qd_ = self._positions(q), self._split(qd, "qd")
         tips, jac = self._tip_kinematics(q_)
         loads = self._load_poses(tips)
         sel = self._selections(tips)
@@ -578,15 +660,20 @@ class ClosedChainNumeric:
         return self._closure(q, jacobian=False)[0]
 
     def closure_jacobian(self, q: object) -> np.ndarray:
-        """Exact ``d closure_residual / dq`` (n_closure x nv), including ``J_r^-1`` of the log."""
+        """Exact ``d closure_residual / dq`` (n_closure x nq), including ``J_r^-1`` of the log.
+
+        Over all of q: with rolling arms the contacts' (x, y) columns too, from the tree's
+        configuration Jacobian :meth:`NumericModel.tip_pose_jacobian`.
+        """
         return self._closure(q, jacobian=True)[1]
 
     def _closure(self, q: object, jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
         tips = self.tree.tip_poses(q)
-        jac = self.tree.tip_jacobian(q).reshape(len(tips), 6, self.nv) if jacobian else None
+        nq = self.nq
+        jac = self.tree.tip_pose_jacobian(q).reshape(len(tips), 6, nq) if jacobian else None
         loads = self._load_poses(tips)
         res = np.zeros(self.n_closure)
-        d_res = np.zeros((self.n_closure, self.nv))
+        d_res = np.zeros((self.n_closure, nq))
         for load, (r_wl, p_wl, _) in zip(self.loads, loads, strict=True):
             first = self.grasps[load.grasps[0]]
             p_1 = tips[first.arm][1]
@@ -640,8 +727,10 @@ class ClosedChainNumeric:
         :meth:`closure_jacobian` at ``rcond``) until ``max |closure_residual| <= tol``;
         ``qd``: the orthogonal projection of ``qd0`` (zero if None) onto ``null(A)``,
         :meth:`velocity_constraint`. Raises ``RuntimeError`` if Newton does not converge.
+        ``q0`` has all ``nq`` entries: the steps move the rolling contacts' (x, y) as well
+        as the joints; ``qd0`` the ``nv`` joint rates.
         """
-        q = self._split(q0, "q0").copy()
+        q = self._positions(q0, "q0").copy()
         qd = np.zeros(self.nv) if qd0 is None else self._split(qd0, "qd0").copy()
         for _ in range(max_iter):
             res, d_res = self._closure(q, jacobian=True)

@@ -52,7 +52,7 @@ JOINT_DOF: dict[str, int] = {
     "rolling": 3,
 }
 ROLLING_ANGLES = ("heading", "camber", "spin")
-"""The rolling contact's three angles (its spherical joint's sequence z, x|y, y|x)."""
+"""The rolling contact's three angles (its spherical joint's sequence zxy)."""
 MAX_NESTING = 16
 """Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
 MAX_VALUES = 100_000
@@ -923,16 +923,16 @@ class _Builder:
     def rolling_wheel(self, wheel: Link, rolling: Rolling, path: tuple[Any, ...]) -> Link:
         """The first link of a rolling arm: its spherical joint becomes the rolling contact.
 
-        The joint's sequence must be z (heading, about the ground normal), then the
-        wheel's forward and axle axes in either order (camber, spin); the link frame is
-        the wheel centre, placed by the contact, so the link takes no offset or rpy.
+        The joint's sequence must be zxy: heading about the ground normal, camber about
+        the wheel's forward axis x, spin about its axle y; the link frame is the wheel
+        centre, placed by the contact, so the link takes no offset or rpy.
         """
         joint = wheel.joint
-        if joint.kind != "spherical" or joint.sequence not in ("zxy", "zyx"):
+        if joint.kind != "spherical" or joint.sequence != "zxy":
             raise self.doc.error(
                 (*path, "joint"),
                 f"the wheel {wheel.name!r} of a rolling base needs a spherical joint with "
-                f"sequence zxy or zyx (heading, camber, spin), not {joint.kind}"
+                f"sequence zxy (heading, camber, spin about y), not {joint.kind}"
                 + (f" {joint.sequence}" if joint.kind == "spherical" else ""),
                 "use joint: {type: spherical, sequence: zxy} for a wheel spinning about y",
             )

@@ -138,9 +138,9 @@ def _random_states(
     topology: Topology, ref: ClosedChainNumeric | None, n: int, seed: int
 ) -> Iterator[State]:
     rng = np.random.default_rng(seed)
-    n_q = len(topology.state_dofs)
+    n_q, n_v = len(topology.position_names), len(topology.state_dofs)
     for _ in range(n):
-        q, qd = rng.uniform(-0.3, 0.3, n_q), rng.normal(size=n_q)
+        q, qd = rng.uniform(-0.3, 0.3, n_q), rng.normal(size=n_v)
         if ref is not None:
             q, qd = ref.project_consistent(q, qd)
         yield q, qd, rng.normal(size=len(topology.input_names))
@@ -180,6 +180,14 @@ def compare_state(
     if closed is None:
         out.add(prefix + "J (tips)", F["jacobian"](q, p).full(), tree.tip_jacobian(q))
     qdd = F["fd"](q, qd, tau, p).full().ravel()
+    if topology.contact_names:
+        n_q = len(q)
+        q_dot = F["ode"](np.concatenate([q, qd]), tau, p).full().ravel()[len(qd) : n_q]
+        out.add(prefix + "contact-point rates", q_dot, tree.contact_rates(q, qd))
+        forces = F["contact_forces"](q, qd, tau, p)[0].full()
+        reference = (closed or tree).contact_forces(q, qd, tau)
+        determinate = ~np.isnan(forces)  # NaN: a self-stress leaves it indeterminate
+        out.add(prefix + "contact forces", forces[determinate], reference[determinate])
     if closed is None:
         out.add(prefix + "qdd", qdd, tree.forward_dynamics(q, qd, tau))
         return
