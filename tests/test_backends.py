@@ -95,3 +95,28 @@ def test_simplified_equations_match_casadi() -> None:
     np.testing.assert_allclose(
         T_s.ravel(), F["joint_forces"](q, qd, tau, p).full().ravel(), rtol=1e-13
     )
+
+
+def test_sympy_rolling_disc_matches_casadi() -> None:
+    """A rolling base (contact points in q) over both back ends: M and C agree."""
+    from soagen.build import build_model
+    from soagen.topology import parse_topology
+
+    text = """
+name: rolling_disc
+arms:
+  - name: disc
+    base: {rolling: {radius: 0.3}}
+    links:
+      - {name: wheel, joint: {type: spherical, sequence: zxy}, mass: 2.0,
+         inertia: {ixx: 0.045, iyy: 0.09, izz: 0.045}}
+"""
+    topology = parse_topology(text, "disc.yaml")
+    F, f = build_model(topology).functions, sympy_functions(topology)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q, qd = rng.uniform(-1, 1, 5), rng.normal(size=3)
+        M, C, _ = (np.asarray(v, dtype=float) for v in f(q, qd, [], []))
+        np.testing.assert_allclose(M, F["mass_matrix"](q, []).full(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(C.ravel(), F["bias"](q, qd, []).full().ravel(), rtol=1e-12,
+                                   atol=1e-12)  # fmt: skip

@@ -224,3 +224,23 @@ def test_c_runtime_matches_python_on_scenario_a(tmp_path: Path) -> None:
     assert data[-1, 0] == pytest.approx(1.5)
     difference = np.abs(data[-1, 1:] - result.trajectory.x[-1]).max()
     assert difference < 1e-6  # seen 1.8e-9 (RK4's own error at 1 ms)
+
+
+def test_an_inconsistent_start_is_moved_onto_the_constraints(tmp_path: Path) -> None:
+    """Contacts given 0.1 m too close together: the start moves by about 0.05 m, and says so."""
+    model = load_model(GENERATED / "two_wheeled_cart")
+    text = (
+        (SCENARIOS / "two_wheeled_cart_A.yaml")
+        .read_text()
+        .replace(
+            "left_contact_y: 0.3, right_contact_y: -0.3",
+            "left_contact_y: 0.25, right_contact_y: -0.25",
+        )
+    )
+    (tmp_path / "s.yaml").write_text(text)
+    result = run(model, load_scenario(tmp_path / "s.yaml", model))
+    assert 0.02 < result.moved_by < 0.1
+    q0 = result.trajectory.x[0, :12]
+    np.testing.assert_allclose(np.abs(model.functions["closure"](q0, [0.2])[0].full()), 0,
+                               atol=1e-12)  # fmt: skip
+    assert abs(q0[9] - q0[11]) == pytest.approx(2 * D, abs=1e-12)

@@ -365,8 +365,18 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     return BuiltModel(out, report, partition, tuple(exprs["indeterminate"]))
 
 
-LoopData = tuple[Mat, int, dict[str, int], RankReport, ca.Function, Callable]
-"""(lambda, number of lock rows, arm index, rank report, G(q, p), assembler)."""
+@dataclass(frozen=True)
+class LoopData:
+    """What the reaction forces of a closed chain need from its closure analysis."""
+
+    lam: Mat
+    """The multipliers of all rows (locks first), as expressions of the state."""
+    n_locks: int
+    arm_index: dict[str, int]
+    report: RankReport
+    G: ca.Function
+    """G(q, p) over all rows (locks and closure)."""
+    assemble: Callable[[np.ndarray], np.ndarray]
 
 
 def _reaction_forces(
@@ -382,15 +392,16 @@ def _reaction_forces(
     """
     alg, topology, tree = model.alg, model.topology, model.tree
     external = element_point_forces(alg, topology, tree, model.tau, model.env)
-    lam = ca.SX.sym("lam", loops[0].shape[0]) if loops else None
+    lam = ca.SX.sym("lam", loops.lam.shape[0]) if loops else None
     F_t = None
     if loops:
-        _, n_locks, index, _, _, _ = loops
-        F_t = tip_constraint_wrenches(alg, tree, model.env, index, lam[n_locks:, :])
+        F_t = tip_constraint_wrenches(
+            alg, tree, model.env, loops.arm_index, lam[loops.n_locks :, :]
+        )
     F_base = base_wrenches(alg, tree, model.qdd_tree, F_t, external)
     outputs = {"F_base": alg.horzcat(F_base)}
     if loops:
-        outputs["T_pseudo"] = -lam[: loops[1], :]
+        outputs["T_pseudo"] = -lam[: loops.n_locks, :]
     if topology.contact_names:
         outputs["F_contact"] = contact_forces(alg, tree, F_base)
         wheels = [F[3:6, :] for arm, F in zip(tree.arms, F_base, strict=True) if arm.arm.rolling]
@@ -400,13 +411,12 @@ def _reaction_forces(
     masked = [flat[i] for i in range(flat.shape[0])]
     indeterminate: list[str] = []
     if loops:
-        real, n_locks, index, report, G, assemble = loops
         B = ca.Function("B", [model.q, model.p], [ca.jacobian(flat, lam)])
-        for i in _indeterminate_entries(B, G, assemble, report, topology):
+        for i in _indeterminate_entries(B, loops, topology):
             masked[i] = ca.SX(np.nan)
             indeterminate.append(labels[i])
         masked = ca.substitute(
-            masked, [lam, model.qdd], [real, pick(alg, qdd, rows=topology.state_dofs)]
+            masked, [lam, model.qdd], [loops.lam, pick(alg, qdd, rows=topology.state_dofs)]
         )
     else:
         masked = ca.substitute(masked, [model.qdd], [pick(alg, qdd, rows=topology.state_dofs)])
@@ -436,18 +446,17 @@ def _reaction_labels(topology: Topology, keys: list[str]) -> list[str]:
     return [label for key in keys for label in names[key]]
 
 
-def _indeterminate_entries(
-    B: ca.Function, G: ca.Function, assemble: Callable, report: RankReport, topology: Topology
-) -> list[int]:
+def _indeterminate_entries(B: ca.Function, loops: LoopData, topology: Topology) -> list[int]:
     """Entries i with (B s)_i != 0 for a self-stress s at any of the analysis' poses."""
+    report = loops.report
     if report.rank == report.n_rows:
         return []
     defaults = [par.default for par in topology.parameters]
     rng = np.random.default_rng(0)
     flags: set[int] = set()
     for _ in range(SAMPLES):
-        q = assemble(rng.uniform(-0.3, 0.3, len(topology.position_names)))
-        u, _, _ = np.linalg.svd(G(q, defaults).full())
+        q = loops.assemble(rng.uniform(-0.3, 0.3, len(topology.position_names)))
+        u, _, _ = np.linalg.svd(loops.G(q, defaults).full())
         S = u[:, report.rank :]
         Bq = B(q, defaults).full()
         effect = np.abs(Bq @ S).max(axis=1)
@@ -527,7 +536,7 @@ def _closed_chain_expressions(
     lam_closure = lam[n_locks:, :]
     external = element_point_forces(alg, topology, model.tree, model.tau, model.env)
     exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam_closure, external)
-    _reaction_forces(model, exprs, qdd, (lam, n_locks, index, report, G, assemble))
+    _reaction_forces(model, exprs, qdd, LoopData(lam, n_locks, index, report, G, assemble))
     exprs["closure_residual"] = closure.residual
     exprs["closure_G"] = pick(alg, closure.G, cols=topology.state_dofs)
     return report, assemble

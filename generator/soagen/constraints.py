@@ -38,10 +38,11 @@ from soagen.spatial import (
     phi_times,
     spatial_inertia,
 )
-from soagen.topology import Attachment
+from soagen.topology import Attachment, Grasp
 from soagen.tree import (
     ArmOperators,
     LinkOperators,
+    LoadOperators,
     TreeOperators,
     grasp_frame,
     inverse_mass_times,
@@ -238,6 +239,14 @@ def constrained_forward_dynamics(
     return qdd, alg.matrix([[v] for v in lam_all])
 
 
+def constraint_wrench(
+    alg: Algebra, load: LoadOperators, grasp: Grasp, lam_i: Mat, env: Mapping[str, Sym]
+) -> Mat:
+    """S_i^T lambda_i: grasp i's rows' multipliers as a world wrench at its tip (26)."""
+    R_LT, _ = grasp_frame(alg, grasp, env)
+    return grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam_i
+
+
 def grasp_wrenches(
     alg: Algebra,
     tree: TreeOperators,
@@ -267,9 +276,8 @@ def grasp_wrenches(
         others = []
         for grasp in load.load.grasps[1:]:
             rows = len(GRASP_ROWS[grasp.kind])
-            R_LT, _ = grasp_frame(alg, grasp, env)
             arm_i = tree.arms[arm_index[grasp.arm]]
-            F_i = grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam[r : r + rows, :]
+            F_i = constraint_wrench(alg, load, grasp, lam[r : r + rows, :], env)
             if grasp.share:  # its tip also accelerates its share of the load
                 c_i = load.c - arm_i.p_tip
                 M_i = spatial_inertia(alg, grasp.share * load.m, c_i, grasp.share * load.I_c)
@@ -303,8 +311,7 @@ def tip_constraint_wrenches(
         for grasp in load.load.grasps[1:]:
             rows = len(GRASP_ROWS[grasp.kind])
             i = arm_index[grasp.arm]
-            R_LT, _ = grasp_frame(alg, grasp, env)
-            F_i = grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam[r : r + rows, :]
+            F_i = constraint_wrench(alg, load, grasp, lam[r : r + rows, :], env)
             F_t[i] = F_t[i] + F_i
             l = tree.arms[i].p_tip - arm_1.p_tip
             F_t[load.carrier] = F_t[load.carrier] - phi_T_times(alg, l, F_i)

@@ -10,6 +10,10 @@ Paper 000 §II-B, in world axes. For link k of an arm (k = 1..n, base k = 0):
 (6)  qdd = M^-1 (T - C - J^T F_t)
 (22) gravity enters as the base acceleration: alpha_0 = -g (a <- a + sigma_b g)
 
+A rolling base (a wheel on the ground) has V_b- = 0 at the wheel's material contact
+point; its non-zero acceleration there enters through the rolling joint's own bias term
+(joints.RollingContact), and its contact point's ground position is an input of the tree.
+
 The links of all arms form one tree: ``TreeOperators.links`` in topological order, each
 with the index of its parent link (-1: a fixed base in the world; an arm whose base sits
 on a link of an earlier arm continues that link's branch). An arm's first l is measured
