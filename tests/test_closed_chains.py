@@ -27,12 +27,13 @@ from soagen.topology import Topology, load_topology
 from tests.conftest import EXAMPLES
 from tests.reference.pin_model import build_pin_closed_chain
 
-CLOSED = ["five_bar", "two_arms_box", "two_arms_bar", "three_leg_platform"]
+CLOSED = ["five_bar", "two_arms_box", "two_arms_bar", "three_leg_platform", "three_arms_load"]
 EXPECTED_DOF = {  # joints, pseudo, dependent, independent
     "five_bar": (5, 0, 3, 2),
     "two_arms_box": (12, 0, 6, 6),
     "two_arms_bar": (8, 4, 6, 2),
     "three_leg_platform": (15, 0, 12, 3),
+    "three_arms_load": (18, 0, 12, 6),
 }
 
 

@@ -30,8 +30,8 @@ def test_independent_state_space_reproduces_the_full_model(name: str) -> None:
         G = F["closure"](q, p)[1].full()
         assert np.abs(G @ N).max() < 1e-12
         xdot = F["ode_ind"](np.concatenate([q, qd[ind]]), tau, p).full().ravel()
-        # symbolic QR of E_dep (cond up to ~1e2 here): ~1e-11 reached
-        np.testing.assert_allclose(xdot[:n], qd, rtol=1e-10, atol=1e-10)
+        # refined symbolic QR of E_dep (cond up to 231 here): 6.9e-13 reached
+        np.testing.assert_allclose(xdot[:n], qd, rtol=1e-11, atol=1e-11)
         qdd = F["fd"](q, qd, tau, p).full().ravel()
         scale = max(1.0, float(np.abs(qdd).max()))
         np.testing.assert_allclose(xdot[n:], qdd[ind], rtol=1e-10, atol=1e-10 * scale)

@@ -118,7 +118,14 @@ class CasadiSX:
         return _gaussian_elimination(self, A, b)
 
     def solve_regular(self, A: Mat, b: Mat) -> Mat:
-        return ca.solve(A, b)  # symbolic QR: valid wherever A is regular
+        """A^-1 b by symbolic QR (valid wherever A is regular), refined once.
+
+        CasADi's symbolic QR alone loses ~cond(A)^2 eps (1.3e-9 of 40 seen for a 12 x 12
+        E_dep of cond 231); one step of iterative refinement, which reuses the same
+        factorisation through common subexpressions, brings it to ~1e-13.
+        """
+        x = ca.solve(A, b)
+        return x + ca.solve(A, b - A @ x)
 
     def simplify(self, x: Mat) -> Mat:
         return x

@@ -17,6 +17,9 @@ import numpy as np
 from soagen.runtime import gauss_newton
 
 SAMPLES = 4
+SAMPLE_AMPLITUDES = (0.3, 0.1, 0.03)
+"""Joint offsets (rad, m) of the random starts of the assembly, tried in turn until the
+loop closes unflipped; a grasp that closes flipped even from 0.03 is a user error."""
 RANK_TOL = 1e-9
 """Singular values below RANK_TOL (relative to the largest entry of G) count as zero."""
 WELL_POSED = 1e-5
@@ -98,6 +101,27 @@ def independent_rows(G: np.ndarray, first: int = 0, tol: float = RANK_TOL) -> li
     return sorted(chosen)
 
 
+def self_stress(G: np.ndarray, rows: list[int], r: int) -> np.ndarray:
+    """The self-stress of redundant row r: s with s_r = 1 and G^T s = 0, normalised.
+
+    Row r of G is a combination x of the independent ``rows``; s = e_r - sum x_i e_i
+    (G^T s = 0: multipliers along s move no joint). Unique for a given row choice, unlike
+    an SVD basis of a null space of dimension > 1.
+    """
+    x = np.linalg.lstsq(G[rows].T, G[r], rcond=None)[0]
+    out = np.zeros(G.shape[0])
+    out[r], out[rows] = 1.0, -x
+    return out / np.linalg.norm(out)
+
+
+def _reported(value: float, scale: float = 1.0) -> float:
+    """``value`` to 6 significant digits, with roundoff (below 1e-9 of ``scale``) as 0.
+
+    Keeps model.json the same when only the last bits of the assembled poses change.
+    """
+    return 0.0 if abs(value) < 1e-9 * scale else float(f"{value:.6g}")
+
+
 def closure_rank(
     assemble: Callable[[np.ndarray], np.ndarray],
     G: ca.Function,
@@ -117,15 +141,24 @@ def closure_rank(
     if not labels:  # loads with one grasp each: payloads, no loop
         return RankReport(0, 0, (), (), (), ())
     rng = np.random.default_rng(seed)
-    poses = [assemble(rng.uniform(-0.3, 0.3, n_state)) for _ in range(SAMPLES)]
-    for q in poses:
-        cosines = alignment(q, p).full().ravel() if alignment is not None else []
-        if len(cosines) and min(cosines) <= 0:
+
+    def cosines(q: np.ndarray) -> np.ndarray:
+        return alignment(q, p).full().ravel() if alignment is not None else np.ones(1)
+
+    poses = []
+    for _ in range(SAMPLES):
+        direction = rng.uniform(-1.0, 1.0, n_state)
+        for amplitude in SAMPLE_AMPLITUDES:  # long chains can also close flipped far out
+            q = assemble(amplitude * direction)
+            if cosines(q).min(initial=1.0) > 0:
+                break
+        else:
             raise ClosureError(
                 "the loop closes only with a grasp turned by more than 90 degrees "
-                f"(orientation cosines {np.round(cosines, 3).tolist()})",
+                f"(orientation cosines {np.round(cosines(q), 3).tolist()})",
                 "check the grasps' rpy against the arms' tip frames at the rest pose",
             )
+        poses.append(q)
     samples = [G(q, p).full() for q in poses]
     rows = independent_rows(samples[0], first)
     for Gq in samples[1:]:
@@ -149,16 +182,17 @@ def closure_rank(
                 "at a bifurcation, or two arms can only make the same kind of motion",
                 "change the geometry or the axes of one arm, or the pseudo joints' axes",
             )
-    u, s, _ = np.linalg.svd(samples[0])
+    s = np.linalg.svd(samples[0], compute_uv=False)
     rank = len(rows)
-    stress = tuple(tuple(float(f"{v:.6g}") for v in u[:, k]) for k in range(rank, len(labels)))
+    redundant = [i for i in range(len(labels)) if i not in rows]
+    stress = tuple(tuple(_reported(v) for v in self_stress(samples[0], rows, r)) for r in redundant)
     return RankReport(
         len(labels),
         rank,
         tuple(rows),
         tuple(labels[i] for i in range(len(labels)) if i not in rows),
         stress,
-        tuple(float(f"{v:.6g}") for v in s),
+        tuple(_reported(v, float(s[0])) for v in s),
     )
 
 
