@@ -570,3 +570,81 @@ def test_docs_typical_messages_are_real(text: str) -> None:
     with pytest.raises(TopologyError) as info:
         parse_topology(text, "robot.yaml")
     assert f"\n{info.value}\n" in DOCS.read_text(encoding="utf-8")
+
+
+ROLLING = """name: cart
+arms:
+  - name: left
+    base: {rolling: {radius: 0.25}}
+    links:
+      - name: wheel_left
+        joint: {type: spherical, sequence: zxy}
+        mass: 2.0
+        inertia: {ixx: 0.03, iyy: 0.06, izz: 0.03}
+      - {name: hub_left, joint: {type: revolute, axis: [0, -1, 0], actuated: true}, mass: 0}
+  - name: right
+    base: {rolling: {radius: 0.25}}
+    links:
+      - name: wheel_right
+        joint: {type: spherical, sequence: zxy}
+        mass: 2.0
+        inertia: {ixx: 0.03, iyy: 0.06, izz: 0.03}
+      - {name: hub_right, joint: {type: revolute, axis: [0, -1, 0], actuated: true}, mass: 0}
+loads:
+  - name: body
+    mass: 8.0
+    inertia: {ixx: 0.4, iyy: 0.3, izz: 0.25}
+    grasps:
+      - {arm: left, position: [0, 0.3, 0], share: 0.5}
+      - {arm: right, position: [0, -0.3, 0], share: 0.5}
+"""
+
+
+def test_rolling_document_is_valid() -> None:
+    topology = parse_topology(ROLLING, "cart.yaml")
+    assert topology.contact_names == ("left_contact_x", "left_contact_y", "right_contact_x",
+                                      "right_contact_y")  # fmt: skip
+    assert topology.state_names[:3] == ("wheel_left_heading", "wheel_left_camber",
+                                        "wheel_left_spin")  # fmt: skip
+    assert topology.position_names[-4:] == topology.contact_names
+    assert [g.share for g in topology.loads[0].grasps] == [0.5, 0.5]
+
+
+# fmt: off
+ROLLING_CASES = [
+    ("rolling base with a position", ("base: {rolling: {radius: 0.25}}",
+     "base: {rolling: {radius: 0.25}, position: [0, 0, 0]}"), 4,
+     "a rolling base takes no position", "the contact's (x, y) are states"),
+    ("wheel not spherical", ("joint: {type: spherical, sequence: zxy}",
+     "joint: {type: revolute, axis: [0, 1, 0]}"), 7,
+     "needs a spherical joint with sequence zxy", "type: spherical, sequence: zxy"),
+    ("wheel sequence zyx", ("sequence: zxy}", "sequence: zyx}"), 7,
+     "not spherical zyx", "sequence: zxy"),
+    ("wheel with an offset",
+     ("        mass: 2.0\n", "        mass: 2.0\n        offset: [0, 0, 0.25]\n"), 9,
+     "takes no offset: its frame is the wheel centre", "remove offset"),
+    ("actuated rolling contact", ("joint: {type: spherical, sequence: zxy}",
+     "joint: {type: spherical, sequence: zxy, actuated: true}"), 7,
+     "takes no actuated", "drive the wheel through the joint after it"),
+    ("zero radius", ("rolling: {radius: 0.25}", "rolling: {radius: 0}"), 4,
+     "a wheel radius must be positive", "give radius > 0"),
+    ("shares not adding up",
+     ("share: 0.5}\n      - {arm: right", "share: 0.7}\n      - {arm: right"), 23,
+     "the shares of 'body' add up to 1.2", "add up to 1"),
+    ("share on a ball grasp", ("position: [0, -0.3, 0], share: 0.5",
+     "position: [0, -0.3, 0], type: ball, share: 0.5"), 25,
+     "share 0.5 on a ball grasp", "only rigid grasps carry inertia"),
+]
+# fmt: on
+
+
+@pytest.mark.parametrize("case", ROLLING_CASES, ids=[c[0] for c in ROLLING_CASES])
+def test_rolling_and_share_errors(case: tuple) -> None:  # type: ignore[type-arg]
+    _, (old, new), line, problem, fix = case
+    assert old in ROLLING
+    with pytest.raises(TopologyError) as info:
+        parse_topology(ROLLING.replace(old, new, 1), "cart.yaml")
+    err = info.value
+    assert "\n" not in str(err), str(err)
+    assert problem in err.problem and fix in err.fix, str(err)
+    assert err.line == line, str(err)
