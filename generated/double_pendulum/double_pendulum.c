@@ -29,9 +29,12 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
+#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -71,6 +74,17 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
+  casadi_int i;
+  if (y) {
+    if (x) {
+      for (i=0; i<n; ++i) *y++ = *x++;
+    } else {
+      for (i=0; i<n; ++i) *y++ = 0.;
+    }
+  }
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void double_pendulum_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -93,205 +107,18 @@ static const casadi_int casadi_s9[3] = {3, 1, 1};
 static const casadi_int casadi_s10[3] = {3, 3, 1};
 static const casadi_int casadi_s11[3] = {3, 0, 1};
 
-/* double_pendulum_ode:(x[4],u,p[5])->(xdot[4]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17;
-  a00=arg[0]? arg[0][2] : 0;
-  if (res[0]!=0) res[0][0]=a00;
-  a01=arg[0]? arg[0][3] : 0;
-  if (res[0]!=0) res[0][1]=a01;
-  a02=arg[1]? arg[1][0] : 0;
-  a03=arg[2]? arg[2][4] : 0;
-  a04=arg[0]? arg[0][0] : 0;
-  a03=(a03*a04);
-  a02=(a02-a03);
-  a03=sin(a04);
-  a05=arg[2]? arg[2][3] : 0;
-  a06=(a03*a05);
-  a07=arg[2]? arg[2][2] : 0;
-  a04=cos(a04);
-  a08=(a04*a05);
-  a09=(a00*a08);
-  a09=(a00*a09);
-  a10=(a07*a09);
-  a01=(a00+a01);
-  a11=-1.4999999999999999e-01;
-  a12=arg[0]? arg[0][1] : 0;
-  a13=cos(a12);
-  a14=(a04*a13);
-  a12=sin(a12);
-  a15=(a03*a12);
-  a14=(a14-a15);
-  a14=(a11*a14);
-  a15=(a01*a14);
-  a15=(a01*a15);
-  a15=(a07*a15);
-  a10=(a10-a15);
-  a12=(a04*a12);
-  a13=(a03*a13);
-  a12=(a12+a13);
-  a11=(a11*a12);
-  a12=(a07*a11);
-  a13=casadi_sq(a14);
-  a15=casadi_sq(a11);
-  a13=(a13+a15);
-  a13=(a07*a13);
-  a15=(a12/a13);
-  a16=(a07*a14);
-  a17=(a00*a06);
-  a00=(a00*a17);
-  a16=(a16*a00);
-  a17=(a07*a11);
-  a17=(a17*a09);
-  a16=(a16-a17);
-  a17=(a15*a16);
-  a10=(a10+a17);
-  a10=(a06*a10);
-  a00=(a07*a00);
-  a11=(a01*a11);
-  a01=(a01*a11);
-  a01=(a07*a01);
-  a00=(a00-a01);
-  a14=(a07*a14);
-  a01=(a14/a13);
-  a11=(a01*a16);
-  a00=(a00-a11);
-  a00=(a08*a00);
-  a10=(a10-a00);
-  a02=(a02-a10);
-  a10=arg[2]? arg[2][1] : 0;
-  a00=casadi_sq(a05);
-  a00=(a10*a00);
-  a11=12.;
-  a00=(a00/a11);
-  a11=2.;
-  a05=(a05/a11);
-  a04=(a04*a05);
-  a04=casadi_sq(a04);
-  a03=(a03*a05);
-  a05=casadi_sq(a03);
-  a04=(a04+a05);
-  a04=(a10*a04);
-  a00=(a00+a04);
-  a04=(a15*a12);
-  a04=(a07-a04);
-  a05=(a06*a04);
-  a12=(a01*a12);
-  a12=(a08*a12);
-  a05=(a05-a12);
-  a05=(a05*a06);
-  a12=(a15*a14);
-  a11=(a06*a12);
-  a14=(a01*a14);
-  a07=(a07-a14);
-  a07=(a08*a07);
-  a11=(a11-a07);
-  a11=(a11*a08);
-  a05=(a05-a11);
-  a00=(a00+a05);
-  a02=(a02/a00);
-  a10=(a10*a03);
-  a04=(a04*a06);
-  a12=(a12*a08);
-  a04=(a04-a12);
-  a10=(a10+a04);
-  a10=(a10/a00);
-  a00=arg[2]? arg[2][0] : 0;
-  a10=(a10*a00);
-  a02=(a02-a10);
-  if (res[0]!=0) res[0][2]=a02;
-  a16=(a16/a13);
-  a08=(a02*a08);
-  a01=(a01*a08);
-  a01=(a02-a01);
-  a02=(a02*a06);
-  a00=(a00+a02);
-  a15=(a15*a00);
-  a01=(a01-a15);
-  a16=(a16+a01);
-  a16=(-a16);
-  if (res[0]!=0) res[0][3]=a16;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int double_pendulum_ode(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int double_pendulum_ode_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void double_pendulum_ode_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void double_pendulum_ode_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void double_pendulum_ode_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int double_pendulum_ode_n_in(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_int double_pendulum_ode_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real double_pendulum_ode_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* double_pendulum_ode_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "x";
-    case 1: return "u";
-    case 2: return "p";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* double_pendulum_ode_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "xdot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_ode_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_ode_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int double_pendulum_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int double_pendulum_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+/* double_pendulum_position_rates:(q[2],qd[2],p[5])->(q_dot[2]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
 /* double_pendulum_fd:(q[2],qd[2],tau,p[5])->(qdd[2]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=arg[2]? arg[2][0] : 0;
@@ -410,85 +237,192 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int double_pendulum_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int double_pendulum_fd_checkout(void) {
+/* double_pendulum_ode:(x[4],u,p[5])->(xdot[4]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+18, *w1=w+22, *w2=w+24, *w3=w+26, *w4=w+31, w5;
+  const casadi_real **arg1=arg+3, *cs;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 4, w0);
+  /* #1: @1 = @0[:2] */
+  for (rr=w1, cs=w0+0; cs!=w0+2; cs+=1) *rr++ = *cs;
+  /* #2: @2 = @0[2:4] */
+  for (rr=w2, cs=w0+2; cs!=w0+4; cs+=1) *rr++ = *cs;
+  /* #3: @3 = input[2][0] */
+  casadi_copy(arg[2], 5, w3);
+  /* #4: @4 = double_pendulum_position_rates(@1, @2, @3) */
+  arg1[0]=w1;
+  arg1[1]=w2;
+  arg1[2]=w3;
+  res1[0]=w4;
+  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 2, res[0]);
+  /* #6: @5 = input[1][0] */
+  w5 = arg[1] ? arg[1][0] : 0;
+  /* #7: @4 = double_pendulum_fd(@1, @2, @5, @3) */
+  arg1[0]=w1;
+  arg1[1]=w2;
+  arg1[2]=(&w5);
+  arg1[3]=w3;
+  res1[0]=w4;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #8: output[0][1] = @4 */
+  if (res[0]) casadi_copy(w4, 2, res[0]+2);
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void double_pendulum_fd_release(int mem) {
+CASADI_SYMBOL_EXPORT int double_pendulum_ode(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT void double_pendulum_fd_incref(void) {
+CASADI_SYMBOL_EXPORT int double_pendulum_ode_checkout(void) {
+  return 0;
 }
 
-CASADI_SYMBOL_EXPORT void double_pendulum_fd_decref(void) {
+CASADI_SYMBOL_EXPORT void double_pendulum_ode_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int double_pendulum_fd_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT void double_pendulum_ode_incref(void) {
+}
 
-CASADI_SYMBOL_EXPORT casadi_int double_pendulum_fd_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT void double_pendulum_ode_decref(void) {
+}
 
-CASADI_SYMBOL_EXPORT casadi_real double_pendulum_fd_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_ode_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_ode_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real double_pendulum_ode_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* double_pendulum_fd_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* double_pendulum_ode_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_ode_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_ode_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_ode_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 33;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 33*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_position_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_position_rates_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_position_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_position_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_position_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_position_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real double_pendulum_position_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_position_rates_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "qd";
-    case 2: return "tau";
-    case 3: return "p";
+    case 2: return "p";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* double_pendulum_fd_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* double_pendulum_position_rates_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "qdd";
+    case 0: return "q_dot";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_fd_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_position_rates_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     case 1: return casadi_s3;
-    case 2: return casadi_s1;
-    case 3: return casadi_s2;
+    case 2: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_fd_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_position_rates_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int double_pendulum_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+CASADI_SYMBOL_EXPORT int double_pendulum_position_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int double_pendulum_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+CASADI_SYMBOL_EXPORT int double_pendulum_position_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* double_pendulum_base_wrenches:(q[2],qd[2],tau,p[5])->(F_base[6]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* double_pendulum_reactions:(q[2],qd[2],tau,p[5])->(F_base[6]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
@@ -655,8 +589,186 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int double_pendulum_reactions(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_reactions_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_reactions_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_reactions_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_reactions_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_reactions_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_reactions_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real double_pendulum_reactions_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_reactions_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_reactions_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "F_base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_reactions_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s1;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_reactions_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_fd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_fd_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_fd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void double_pendulum_fd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_fd_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_fd_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real double_pendulum_fd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_fd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* double_pendulum_fd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_fd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s1;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_fd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* double_pendulum_base_wrenches:(q[2],qd[2],tau,p[5])->(F_base[6]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+27, *w1=w+29, w2, *w3=w+31, *w4=w+36;
+  const casadi_real **arg1=arg+4;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 2, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 2, w1);
+  /* #2: @2 = input[2][0] */
+  w2 = arg[2] ? arg[2][0] : 0;
+  /* #3: @3 = input[3][0] */
+  casadi_copy(arg[3], 5, w3);
+  /* #4: @4 = double_pendulum_reactions(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=(&w2);
+  arg1[3]=w3;
+  res1[0]=w4;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 6, res[0]);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_checkout(void) {
@@ -717,23 +829,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_base_wrenches_sparsity_ou
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 42;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 42*sizeof(casadi_real);
   return 0;
 }
 
 /* double_pendulum_fd_composite:(q[2],qd[2],tau,p[5])->(qdd[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=arg[2]? arg[2][0] : 0;
@@ -845,7 +957,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite_checkout(void) {
@@ -922,7 +1034,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite_work_bytes(casadi_int *sz_
 }
 
 /* double_pendulum_id:(q[2],qd[2],qdd[2],p[5])->(T[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[3]? arg[3][1] : 0;
@@ -1016,7 +1128,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_id_checkout(void) {
@@ -1093,7 +1205,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_id_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* double_pendulum_mass_matrix:(q[2],p[5])->(M[2x2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[1]? arg[1][1] : 0;
   a01=arg[1]? arg[1][3] : 0;
@@ -1161,7 +1273,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix_checkout(void) {
@@ -1234,7 +1346,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix_work_bytes(casadi_int *sz_a
 }
 
 /* double_pendulum_bias:(q[2],qd[2],p[5])->(C[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[2]? arg[2][1] : 0;
@@ -1297,7 +1409,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_bias_checkout(void) {
@@ -1372,7 +1484,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_bias_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* double_pendulum_joint_forces:(q[2],qd[2],tau,p[5])->(T[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=arg[2]? arg[2][0] : 0;
   a1=arg[3]? arg[3][4] : 0;
@@ -1386,7 +1498,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces_checkout(void) {
@@ -1463,7 +1575,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces_work_bytes(casadi_int *sz_
 }
 
 /* double_pendulum_jacobian:(q[2],p[5])->(J[6x2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -1505,7 +1617,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_jacobian_checkout(void) {
@@ -1578,7 +1690,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_jacobian_work_bytes(casadi_int *sz_arg,
 }
 
 /* double_pendulum_kinematics:(q[2],qd[2],p[5])->(p_links[3x2],R_links[3x6],p_tips[3],R_tips[3x3],V_tip[6],p_loads[3x0],R_loads[3x0]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=0.;
   if (res[0]!=0) res[0][0]=a00;
@@ -1667,7 +1779,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_kinematics_checkout(void) {
@@ -1754,7 +1866,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_kinematics_work_bytes(casadi_int *sz_ar
 }
 
 /* double_pendulum_energy:(q[2],qd[2],p[5])->(E_kin,E_pot) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=arg[1]? arg[1][0] : 0;
@@ -1842,7 +1954,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_energy_checkout(void) {

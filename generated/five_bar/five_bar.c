@@ -29,6 +29,8 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
+#define casadi_clear CASADI_PREFIX(clear)
+#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
@@ -37,6 +39,8 @@ extern "C" {
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -45,6 +49,7 @@ extern "C" {
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -65,6 +70,7 @@ extern "C" {
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
+#define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -83,9 +89,49 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
+  casadi_int i;
+  if (y) {
+    if (x) {
+      for (i=0; i<n; ++i) *y++ = *x++;
+    } else {
+      for (i=0; i<n; ++i) *y++ = 0.;
+    }
+  }
+}
+
 #ifndef casadi_nan
   #define casadi_nan NAN
 #endif
+
+void casadi_clear(casadi_real* x, casadi_int n) {
+  casadi_int i;
+  if (x) {
+    for (i=0; i<n; ++i) *x++ = 0;
+  }
+}
+
+void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
+    const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
+  casadi_int i, j, k;
+  if (tr) {
+    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<ncol_x; ++j) {
+        for (k=0; k<nrow_x; ++k) {
+          z[j + i*ncol_x] += x[k + j*nrow_x] * y[k + i*nrow_x];
+        }
+      }
+    }
+  } else {
+    for (i=0; i<ncol_y; ++i) {
+      for (j=0; j<nrow_x; ++j) {
+        for (k=0; k<ncol_x; ++k) {
+          z[j + i*nrow_x] += x[j + k*nrow_x] * y[k + i*ncol_x];
+        }
+      }
+    }
+  }
+}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void five_bar_casadi_version(int* major, int* minor, int* patch) {
@@ -116,705 +162,27 @@ static const casadi_int casadi_s16[3] = {3, 1, 1};
 static const casadi_int casadi_s17[3] = {3, 3, 1};
 static const casadi_int casadi_s18[3] = {1, 1, 1};
 
-/* five_bar_ode:(x[10],u[2],p[0])->(xdot[10]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
-  a00=arg[0]? arg[0][5] : 0;
-  if (res[0]!=0) res[0][0]=a00;
-  a01=arg[0]? arg[0][6] : 0;
-  if (res[0]!=0) res[0][1]=a01;
-  a02=arg[0]? arg[0][7] : 0;
-  if (res[0]!=0) res[0][2]=a02;
-  a03=arg[0]? arg[0][8] : 0;
-  if (res[0]!=0) res[0][3]=a03;
-  a04=arg[0]? arg[0][9] : 0;
-  if (res[0]!=0) res[0][4]=a04;
-  a04=arg[1]? arg[1][0] : 0;
-  a05=2.9999999999999999e-01;
-  a06=-2.6295109980768649e-01;
-  a07=arg[0]? arg[0][0] : 0;
-  a08=cos(a07);
-  a09=(a06*a08);
-  a10=-9.6480916201595435e-01;
-  a07=sin(a07);
-  a11=(a10*a07);
-  a09=(a09+a11);
-  a11=(a05*a09);
-  a12=-5.9999999999999998e-02;
-  a13=1.1111142163032059e-01;
-  a14=(a13*a09);
-  a15=-9.9380795528275434e-01;
-  a10=(a10*a08);
-  a16=(a06*a07);
-  a10=(a10-a16);
-  a16=(a15*a10);
-  a14=(a14+a16);
-  a16=arg[0]? arg[0][1] : 0;
-  a17=cos(a16);
-  a14=(a14*a17);
-  a18=9.9380795528275434e-01;
-  a19=(a18*a09);
-  a10=(a13*a10);
-  a19=(a19+a10);
-  a16=sin(a16);
-  a19=(a19*a16);
-  a14=(a14+a19);
-  a19=(a12*a14);
-  a10=3.0000000000000001e-03;
-  a20=4.0000000000000002e-01;
-  a21=1.4999999999999999e-01;
-  a22=9.6480916201595435e-01;
-  a23=(a22*a08);
-  a24=(a06*a07);
-  a23=(a23+a24);
-  a24=(a13*a23);
-  a06=(a06*a08);
-  a22=(a22*a07);
-  a06=(a06-a22);
-  a22=(a15*a06);
-  a24=(a24+a22);
-  a24=(a24*a17);
-  a17=(a18*a23);
-  a06=(a13*a06);
-  a17=(a17+a06);
-  a17=(a17*a16);
-  a24=(a24+a17);
-  a17=(a21*a24);
-  a16=casadi_sq(a17);
-  a06=(a21*a14);
-  a22=casadi_sq(a06);
-  a16=(a16+a22);
-  a16=(a20*a16);
-  a16=(a10+a16);
-  a22=(a19/a16);
-  a07=5.9999999999999998e-02;
-  a08=(a07*a24);
-  a25=(a00*a11);
-  a25=(a00*a25);
-  a26=(a08*a25);
-  a27=(a07*a14);
-  a28=(a05*a23);
-  a29=(a00*a28);
-  a29=(a00*a29);
-  a30=(a27*a29);
-  a26=(a26-a30);
-  a30=(a22*a26);
-  a01=(a00+a01);
-  a17=(a01*a17);
-  a17=(a01*a17);
-  a17=(a20*a17);
-  a31=(a20*a29);
-  a17=(a17+a31);
-  a30=(a30-a17);
-  a30=(a11*a30);
-  a06=(a01*a06);
-  a06=(a01*a06);
-  a06=(a20*a06);
-  a17=(a20*a25);
-  a06=(a06+a17);
-  a17=(a12*a24);
-  a31=(a17/a16);
-  a32=(a31*a26);
-  a06=(a06+a32);
-  a06=(a28*a06);
-  a30=(a30+a06);
-  a04=(a04-a30);
-  a30=4.4999999999999997e-03;
-  a06=5.9999999999999998e-01;
-  a23=(a21*a23);
-  a23=casadi_sq(a23);
-  a32=(a21*a09);
-  a32=casadi_sq(a32);
-  a23=(a23+a32);
-  a23=(a06*a23);
-  a23=(a30+a23);
-  a32=(a27+a19);
-  a33=(a31*a19);
-  a33=(a28*a33);
-  a32=(a32-a33);
-  a33=(a22*a19);
-  a33=(a20-a33);
-  a34=(a11*a33);
-  a32=(a32+a34);
-  a32=(a32*a11);
-  a34=(a22*a17);
-  a35=(a11*a34);
-  a36=(a08+a17);
-  a37=(a31*a17);
-  a37=(a20-a37);
-  a37=(a28*a37);
-  a36=(a36+a37);
-  a35=(a35-a36);
-  a35=(a35*a28);
-  a32=(a32-a35);
-  a32=(a23+a32);
-  a04=(a04/a32);
-  a35=9.8100000000000005e+00;
-  a33=(a33*a11);
-  a34=(a34*a28);
-  a33=(a33-a34);
-  a34=-8.9999999999999997e-02;
-  a09=(a34*a09);
-  a33=(a33-a09);
-  a33=(a33/a32);
-  a33=(a35*a33);
-  a04=(a04-a33);
-  a33=-1.;
-  a32=(a17/a16);
-  a09=(a28*a32);
-  a09=(a33+a09);
-  a36=(a19/a16);
-  a37=(a11*a36);
-  a09=(a09+a37);
-  a09=(a33-a09);
-  a27=(a27+a19);
-  a37=(a32*a19);
-  a37=(a28*a37);
-  a27=(a27-a37);
-  a19=(a36*a19);
-  a19=(a20-a19);
-  a19=(a11*a19);
-  a27=(a27+a19);
-  a27=(a27*a11);
-  a19=(a36*a17);
-  a19=(a11*a19);
-  a08=(a08+a17);
-  a17=(a32*a17);
-  a17=(a20-a17);
-  a17=(a28*a17);
-  a08=(a08+a17);
-  a19=(a19-a08);
-  a19=(a19*a28);
-  a27=(a27-a19);
-  a23=(a23+a27);
-  a09=(a09/a23);
-  a26=(a26/a16);
-  a27=(a04*a28);
-  a31=(a31*a27);
-  a31=(a04-a31);
-  a27=(a04*a11);
-  a27=(a35+a27);
-  a22=(a22*a27);
-  a31=(a31-a22);
-  a26=(a26+a31);
-  a31=(a26-a04);
-  a22=arg[1]? arg[1][1] : 0;
-  a27=9.6480899015359334e-01;
-  a19=arg[0]? arg[0][2] : 0;
-  a08=cos(a19);
-  a17=(a27*a08);
-  a37=2.6295173039705111e-01;
-  a19=sin(a19);
-  a38=(a37*a19);
-  a17=(a17+a38);
-  a38=(a05*a17);
-  a39=5.0000000000000003e-02;
-  a03=(a02+a03);
-  a40=(a37*a08);
-  a41=-9.6480899015359334e-01;
-  a42=(a41*a19);
-  a40=(a40+a42);
-  a42=(a13*a40);
-  a41=(a41*a08);
-  a43=(a37*a19);
-  a41=(a41-a43);
-  a43=(a18*a41);
-  a42=(a42+a43);
-  a43=arg[0]? arg[0][3] : 0;
-  a44=cos(a43);
-  a42=(a42*a44);
-  a45=(a15*a40);
-  a41=(a13*a41);
-  a45=(a45+a41);
-  a43=sin(a43);
-  a45=(a45*a43);
-  a42=(a42+a45);
-  a45=(a05*a42);
-  a41=(a03*a45);
-  a41=(a03*a41);
-  a46=(a39*a41);
-  a47=(a21*a42);
-  a48=(a03*a47);
-  a48=(a03*a48);
-  a48=(a20*a48);
-  a48=(a46+a48);
-  a49=4.5000000000000001e-01;
-  a50=(a05*a40);
-  a51=(a02*a50);
-  a51=(a02*a51);
-  a52=(a49*a51);
-  a48=(a48+a52);
-  a52=(a13*a17);
-  a37=(a37*a08);
-  a27=(a27*a19);
-  a37=(a37-a27);
-  a18=(a18*a37);
-  a52=(a52+a18);
-  a52=(a52*a44);
-  a15=(a15*a17);
-  a13=(a13*a37);
-  a15=(a15+a13);
-  a15=(a15*a43);
-  a52=(a52+a15);
-  a15=(a12*a52);
-  a43=1.4999999999999999e-02;
-  a13=(a43*a52);
-  a13=(a15-a13);
-  a37=(a21*a52);
-  a44=casadi_sq(a37);
-  a47=casadi_sq(a47);
-  a44=(a44+a47);
-  a44=(a20*a44);
-  a10=(a10+a44);
-  a44=(a43*a52);
-  a47=(a05*a52);
-  a18=(a44*a47);
-  a27=(a43*a42);
-  a19=(a27*a45);
-  a18=(a18+a19);
-  a18=(a10+a18);
-  a19=(a13/a18);
-  a46=(a47*a46);
-  a08=(a03*a47);
-  a08=(a03*a08);
-  a39=(a39*a08);
-  a53=(a45*a39);
-  a46=(a46-a53);
-  a53=(a07*a52);
-  a44=(a53+a44);
-  a54=(a44*a51);
-  a07=(a07*a42);
-  a27=(a07+a27);
-  a55=(a02*a38);
-  a55=(a02*a55);
-  a56=(a27*a55);
-  a54=(a54-a56);
-  a46=(a46+a54);
-  a54=(a19*a46);
-  a48=(a48+a54);
-  a48=(a38*a48);
-  a37=(a03*a37);
-  a37=(a03*a37);
-  a37=(a20*a37);
-  a39=(a39+a37);
-  a37=(a49*a55);
-  a39=(a39+a37);
-  a37=(a43*a42);
-  a12=(a12*a42);
-  a37=(a37-a12);
-  a54=(a37/a18);
-  a56=(a54*a46);
-  a39=(a39+a56);
-  a39=(a50*a39);
-  a48=(a48-a39);
-  a22=(a22-a48);
-  a17=(a21*a17);
-  a17=casadi_sq(a17);
-  a21=(a21*a40);
-  a21=casadi_sq(a21);
-  a17=(a17+a21);
-  a06=(a06*a17);
-  a30=(a30+a06);
-  a44=(a44+a13);
-  a06=(a19*a13);
-  a06=(a49-a06);
-  a06=(a38*a06);
-  a44=(a44+a06);
-  a13=(a54*a13);
-  a06=(a50*a13);
-  a44=(a44+a06);
-  a44=(a44*a38);
-  a27=(a27-a37);
-  a06=(a19*a37);
-  a06=(a38*a06);
-  a27=(a27+a06);
-  a37=(a54*a37);
-  a37=(a49-a37);
-  a06=(a50*a37);
-  a27=(a27+a06);
-  a27=(a27*a50);
-  a44=(a44+a27);
-  a44=(a30+a44);
-  a22=(a22/a44);
-  a13=(a13*a38);
-  a37=(a37*a50);
-  a13=(a13+a37);
-  a34=(a34*a40);
-  a13=(a13-a34);
-  a13=(a13/a44);
-  a13=(a35*a13);
-  a22=(a22-a13);
-  a31=(a31+a22);
-  a46=(a46/a18);
-  a18=(a22*a38);
-  a19=(a19*a18);
-  a19=(a22-a19);
-  a18=(a22*a50);
-  a35=(a35+a18);
-  a54=(a54*a35);
-  a19=(a19+a54);
-  a46=(a46+a19);
-  a31=(a31-a46);
-  a19=(a22-a46);
-  a31=(a31-a19);
-  a54=(a20+a50);
-  a54=(a54+a45);
-  a14=(a05*a14);
-  a35=(a11+a14);
-  a35=(a54-a35);
-  a35=(a35+a14);
-  a18=(a32*a35);
-  a18=(a28*a18);
-  a18=(a18-a35);
-  a13=(a36*a35);
-  a13=(a11*a13);
-  a18=(a18+a13);
-  a18=(a54+a18);
-  a18=(a18/a23);
-  a13=(a35/a16);
-  a44=(a28*a18);
-  a44=(a32*a44);
-  a44=(a44-a18);
-  a34=(a11*a18);
-  a34=(a36*a34);
-  a44=(a44+a34);
-  a13=(a13+a44);
-  a44=(a18+a13);
-  a20=(a54-a20);
-  a34=(a43*a52);
-  a15=(a15-a34);
-  a52=(a43*a52);
-  a34=(a52*a47);
-  a40=(a43*a42);
-  a37=(a40*a45);
-  a34=(a34+a37);
-  a10=(a10+a34);
-  a34=(a15/a10);
-  a37=(a34*a45);
-  a37=(a38*a37);
-  a37=(a45-a37);
-  a43=(a43*a42);
-  a43=(a43-a12);
-  a12=(a43/a10);
-  a42=(a12*a45);
-  a42=(a50*a42);
-  a37=(a37+a42);
-  a37=(a20-a37);
-  a53=(a53+a52);
-  a53=(a53+a15);
-  a52=(a34*a15);
-  a52=(a49-a52);
-  a52=(a38*a52);
-  a53=(a53+a52);
-  a15=(a12*a15);
-  a15=(a50*a15);
-  a53=(a53+a15);
-  a53=(a53*a38);
-  a07=(a07+a40);
-  a07=(a07-a43);
-  a40=(a34*a43);
-  a40=(a38*a40);
-  a07=(a07+a40);
-  a43=(a12*a43);
-  a49=(a49-a43);
-  a49=(a50*a49);
-  a07=(a07+a49);
-  a07=(a07*a50);
-  a53=(a53+a07);
-  a30=(a30+a53);
-  a37=(a37/a30);
-  a44=(a44+a37);
-  a53=(a45/a10);
-  a07=(a38*a37);
-  a07=(a34*a07);
-  a07=(a37-a07);
-  a49=(a50*a37);
-  a49=(a12*a49);
-  a07=(a07+a49);
-  a53=(a53-a07);
-  a44=(a44+a53);
-  a07=(a37+a53);
-  a44=(a44-a07);
-  a49=(a54*a18);
-  a43=(a35*a13);
-  a49=(a49+a43);
-  a43=(a20*a37);
-  a49=(a49+a43);
-  a43=(a45*a53);
-  a49=(a49+a43);
-  a43=(a54*a09);
-  a33=(a33/a16);
-  a40=(a28*a09);
-  a40=(a32*a40);
-  a40=(a09-a40);
-  a15=(a11*a09);
-  a15=(a36*a15);
-  a40=(a40-a15);
-  a33=(a33-a40);
-  a40=(a35*a33);
-  a43=(a43+a40);
-  a40=9.9999999999999985e+04;
-  a15=(a09+a33);
-  a15=(a40-a15);
-  a43=(a43/a15);
-  a52=(a43*a44);
-  a49=(a49+a52);
-  a52=(a38+a47);
-  a42=(a34*a47);
-  a42=(a38*a42);
-  a42=(a42-a47);
-  a27=(a12*a47);
-  a27=(a50*a27);
-  a42=(a42-a27);
-  a42=(a52+a42);
-  a42=(a42/a30);
-  a10=(a47/a10);
-  a30=(a38*a42);
-  a34=(a34*a30);
-  a34=(a34-a42);
-  a30=(a50*a42);
-  a12=(a12*a30);
-  a34=(a34-a12);
-  a10=(a10+a34);
-  a34=(a42+a10);
-  a05=(a05*a24);
-  a24=(a28+a05);
-  a24=(a52-a24);
-  a24=(a24+a05);
-  a12=(a32*a24);
-  a12=(a28*a12);
-  a12=(a24-a12);
-  a30=(a36*a24);
-  a30=(a11*a30);
-  a12=(a12-a30);
-  a12=(a52-a12);
-  a12=(a12/a23);
-  a16=(a24/a16);
-  a23=(a28*a12);
-  a32=(a32*a23);
-  a32=(a12-a32);
-  a23=(a11*a12);
-  a36=(a36*a23);
-  a32=(a32-a36);
-  a16=(a16-a32);
-  a32=(a12+a16);
-  a32=(a32+a42);
-  a32=(a32+a10);
-  a32=(a34-a32);
-  a36=(a43*a32);
-  a23=(a54*a12);
-  a30=(a35*a16);
-  a23=(a23+a30);
-  a30=(a20*a42);
-  a23=(a23+a30);
-  a30=(a45*a10);
-  a23=(a23+a30);
-  a36=(a36-a23);
-  a23=(a52*a12);
-  a30=(a24*a16);
-  a23=(a23+a30);
-  a30=(a52*a42);
-  a23=(a23+a30);
-  a30=(a47*a10);
-  a23=(a23+a30);
-  a30=(a52*a09);
-  a27=(a24*a33);
-  a30=(a30+a27);
-  a30=(a30/a15);
-  a27=(a30*a32);
-  a23=(a23-a27);
-  a36=(a36/a23);
-  a27=(a52*a18);
-  a06=(a24*a13);
-  a27=(a27+a06);
-  a06=(a52*a37);
-  a27=(a27+a06);
-  a06=(a47*a53);
-  a27=(a27+a06);
-  a06=(a30*a44);
-  a27=(a27+a06);
-  a06=(a36*a27);
-  a49=(a49+a06);
-  a44=(a44/a49);
-  a35=(a35*a26);
-  a54=(a54*a04);
-  a35=(a35-a54);
-  a20=(a20*a22);
-  a35=(a35+a20);
-  a20=(a45*a46);
-  a35=(a35-a20);
-  a20=(a01*a05);
-  a20=(a01*a20);
-  a29=(a29+a20);
-  a55=(a55+a08);
-  a29=(a29-a55);
-  a28=(a00*a28);
-  a05=(a01*a05);
-  a28=(a28+a05);
-  a38=(a02*a38);
-  a05=(a03*a47);
-  a38=(a38+a05);
-  a28=(a28-a38);
-  a28=(a01*a28);
-  a29=(a29-a28);
-  a35=(a35+a29);
-  a43=(a43*a31);
-  a35=(a35+a43);
-  a43=(a52*a04);
-  a24=(a24*a26);
-  a43=(a43-a24);
-  a52=(a52*a22);
-  a43=(a43-a52);
-  a47=(a47*a46);
-  a43=(a43+a47);
-  a47=(a01*a14);
-  a47=(a01*a47);
-  a25=(a25+a47);
-  a51=(a51+a41);
-  a25=(a25-a51);
-  a02=(a02*a50);
-  a03=(a03*a45);
-  a02=(a02+a03);
-  a00=(a00*a11);
-  a14=(a01*a14);
-  a00=(a00+a14);
-  a02=(a02-a00);
-  a01=(a01*a02);
-  a25=(a25+a01);
-  a43=(a43+a25);
-  a30=(a30*a31);
-  a43=(a43-a30);
-  a36=(a36*a43);
-  a35=(a35-a36);
-  a44=(a44*a35);
-  a31=(a31-a44);
-  a32=(a32/a23);
-  a27=(a27/a49);
-  a27=(a27*a35);
-  a43=(a43+a27);
-  a32=(a32*a43);
-  a31=(a31-a32);
-  a31=(a31/a15);
-  a09=(a09*a31);
-  a43=(a43/a23);
-  a12=(a12*a43);
-  a09=(a09+a12);
-  a35=(a35/a49);
-  a18=(a18*a35);
-  a09=(a09-a18);
-  a04=(a04-a09);
-  if (res[0]!=0) res[0][5]=a04;
-  a33=(a33*a31);
-  a16=(a16*a43);
-  a33=(a33+a16);
-  a13=(a13*a35);
-  a33=(a33-a13);
-  a26=(a26+a33);
-  a26=(-a26);
-  if (res[0]!=0) res[0][6]=a26;
-  a37=(a37*a35);
-  a42=(a42*a43);
-  a37=(a37-a42);
-  a22=(a22-a37);
-  if (res[0]!=0) res[0][7]=a22;
-  a53=(a53*a35);
-  a10=(a10*a43);
-  a53=(a53-a10);
-  a46=(a46+a53);
-  a46=(-a46);
-  if (res[0]!=0) res[0][8]=a46;
-  a40=(a40*a31);
-  a34=(a34*a43);
-  a40=(a40+a34);
-  a07=(a07*a35);
-  a40=(a40-a07);
-  a19=(a19+a40);
-  a19=(-a19);
-  if (res[0]!=0) res[0][9]=a19;
-  return 0;
-}
+static const casadi_real casadi_zeros[10] = 
+  {0.};
 
-CASADI_SYMBOL_EXPORT int five_bar_ode(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void five_bar_ode_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void five_bar_ode_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void five_bar_ode_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_n_in(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real five_bar_ode_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* five_bar_ode_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "x";
-    case 1: return "u";
-    case 2: return "p";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* five_bar_ode_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "xdot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+/* five_bar_position_rates:(q[5],qd[5],p[0])->(q_dot[5]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[1]? arg[1][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[1]? arg[1][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
   return 0;
 }
 
 /* five_bar_fd:(q[5],qd[5],tau[2],p[0])->(qdd[5]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -1429,8 +797,1036 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int five_bar_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+/* five_bar_ode:(x[10],u[2],p[0])->(xdot[10]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w4=w+57, *w5=w+62;
+  const casadi_real **arg1=arg+3, *wr0, *wr1, *wr2;
+  /* #0: @0 = input[0][0] */
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  /* #1: @1 = @0[:5] */
+  wr1 = wr0+0;
+  /* #2: @2 = @0[5:10] */
+  wr2 = wr0+5;
+  /* #3: @3 = 0x1 */
+  /* #4: @4 = five_bar_position_rates(@1, @2, @3) */
+  arg1[0]=wr1;
+  arg1[1]=wr2;
+  arg1[2]=0;
+  res1[0]=w4;
+  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 5, res[0]);
+  /* #6: @5 = input[1][0] */
+  casadi_copy(arg[1], 2, w5);
+  /* #7: @4 = five_bar_fd(@1, @2, @5, @3) */
+  arg1[0]=wr1;
+  arg1[1]=wr2;
+  arg1[2]=w5;
+  arg1[3]=0;
+  res1[0]=w4;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #8: output[0][1] = @4 */
+  if (res[0]) casadi_copy(w4, 5, res[0]+5);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real five_bar_ode_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_ode_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_ode_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 64;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 64*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_position_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_position_rates_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_position_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_position_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_position_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_position_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real five_bar_position_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_position_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_position_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "q_dot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_position_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_position_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_position_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_position_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* five_bar_reactions:(q[5],qd[5],tau[2],p[0])->(F_grasp[6x2],T_pseudo[0],F_base[6x2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=5.9999999999999998e-02;
+  a02=1.1111142163032059e-01;
+  a03=9.6480916201595435e-01;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=-2.6295109980768649e-01;
+  a04=sin(a04);
+  a08=(a07*a04);
+  a06=(a06+a08);
+  a08=(a02*a06);
+  a09=-9.9380795528275434e-01;
+  a10=(a07*a05);
+  a03=(a03*a04);
+  a10=(a10-a03);
+  a03=(a09*a10);
+  a08=(a08+a03);
+  a03=arg[0]? arg[0][1] : 0;
+  a11=cos(a03);
+  a08=(a08*a11);
+  a12=9.9380795528275434e-01;
+  a13=(a12*a06);
+  a10=(a02*a10);
+  a13=(a13+a10);
+  a03=sin(a03);
+  a13=(a13*a03);
+  a08=(a08+a13);
+  a13=(a01*a08);
+  a10=arg[1]? arg[1][0] : 0;
+  a14=2.9999999999999999e-01;
+  a15=(a07*a05);
+  a16=-9.6480916201595435e-01;
+  a17=(a16*a04);
+  a15=(a15+a17);
+  a17=(a14*a15);
+  a18=(a10*a17);
+  a18=(a10*a18);
+  a19=(a13*a18);
+  a20=(a02*a15);
+  a16=(a16*a05);
+  a07=(a07*a04);
+  a16=(a16-a07);
+  a07=(a09*a16);
+  a20=(a20+a07);
+  a20=(a20*a11);
+  a11=(a12*a15);
+  a16=(a02*a16);
+  a11=(a11+a16);
+  a11=(a11*a03);
+  a20=(a20+a11);
+  a11=(a01*a20);
+  a03=(a14*a06);
+  a16=(a10*a03);
+  a16=(a10*a16);
+  a07=(a11*a16);
+  a19=(a19-a07);
+  a07=3.0000000000000001e-03;
+  a04=4.0000000000000002e-01;
+  a05=1.4999999999999999e-01;
+  a21=(a05*a08);
+  a22=casadi_sq(a21);
+  a23=(a05*a20);
+  a24=casadi_sq(a23);
+  a22=(a22+a24);
+  a22=(a04*a22);
+  a22=(a07+a22);
+  a24=(a19/a22);
+  a25=arg[2]? arg[2][0] : 0;
+  a26=-5.9999999999999998e-02;
+  a27=(a26*a20);
+  a28=(a27/a22);
+  a29=(a28*a19);
+  a30=arg[1]? arg[1][1] : 0;
+  a30=(a10+a30);
+  a21=(a30*a21);
+  a21=(a30*a21);
+  a21=(a04*a21);
+  a31=(a04*a16);
+  a31=(a21+a31);
+  a29=(a29-a31);
+  a29=(a17*a29);
+  a23=(a30*a23);
+  a23=(a30*a23);
+  a23=(a04*a23);
+  a31=(a04*a18);
+  a31=(a23+a31);
+  a32=(a26*a08);
+  a33=(a32/a22);
+  a19=(a33*a19);
+  a31=(a31+a19);
+  a31=(a03*a31);
+  a29=(a29+a31);
+  a25=(a25-a29);
+  a29=4.4999999999999997e-03;
+  a31=5.9999999999999998e-01;
+  a19=(a05*a06);
+  a34=casadi_sq(a19);
+  a35=(a05*a15);
+  a36=casadi_sq(a35);
+  a34=(a34+a36);
+  a34=(a31*a34);
+  a34=(a29+a34);
+  a36=(a11+a27);
+  a37=(a33*a27);
+  a37=(a03*a37);
+  a36=(a36-a37);
+  a37=(a28*a27);
+  a37=(a04-a37);
+  a38=(a17*a37);
+  a36=(a36+a38);
+  a36=(a36*a17);
+  a38=(a28*a32);
+  a39=(a17*a38);
+  a40=(a13+a32);
+  a41=(a33*a32);
+  a41=(a04-a41);
+  a41=(a03*a41);
+  a40=(a40+a41);
+  a39=(a39-a40);
+  a39=(a39*a03);
+  a36=(a36-a39);
+  a36=(a34+a36);
+  a25=(a25/a36);
+  a39=9.8100000000000005e+00;
+  a37=(a37*a17);
+  a38=(a38*a03);
+  a37=(a37-a38);
+  a38=-8.9999999999999997e-02;
+  a40=(a38*a15);
+  a37=(a37-a40);
+  a37=(a37/a36);
+  a37=(a39*a37);
+  a25=(a25-a37);
+  a37=(a25*a03);
+  a33=(a33*a37);
+  a33=(a25-a33);
+  a37=(a25*a17);
+  a37=(a39+a37);
+  a28=(a28*a37);
+  a33=(a33-a28);
+  a24=(a24+a33);
+  a33=(a24-a25);
+  a28=arg[2]? arg[2][1] : 0;
+  a37=9.6480899015359334e-01;
+  a36=arg[0]? arg[0][2] : 0;
+  a41=cos(a36);
+  a42=(a37*a41);
+  a43=2.6295173039705111e-01;
+  a36=sin(a36);
+  a44=(a43*a36);
+  a42=(a42+a44);
+  a44=(a14*a42);
+  a45=5.0000000000000003e-02;
+  a46=arg[1]? arg[1][2] : 0;
+  a47=arg[1]? arg[1][3] : 0;
+  a47=(a46+a47);
+  a48=(a43*a41);
+  a49=-9.6480899015359334e-01;
+  a50=(a49*a36);
+  a48=(a48+a50);
+  a50=(a02*a48);
+  a49=(a49*a41);
+  a51=(a43*a36);
+  a49=(a49-a51);
+  a51=(a12*a49);
+  a50=(a50+a51);
+  a51=arg[0]? arg[0][3] : 0;
+  a52=cos(a51);
+  a50=(a50*a52);
+  a53=(a09*a48);
+  a49=(a02*a49);
+  a53=(a53+a49);
+  a51=sin(a51);
+  a53=(a53*a51);
+  a50=(a50+a53);
+  a53=(a14*a50);
+  a49=(a47*a53);
+  a49=(a47*a49);
+  a54=(a45*a49);
+  a55=(a05*a50);
+  a56=(a47*a55);
+  a56=(a47*a56);
+  a56=(a04*a56);
+  a57=(a54+a56);
+  a58=4.5000000000000001e-01;
+  a59=(a14*a48);
+  a60=(a46*a59);
+  a60=(a46*a60);
+  a61=(a58*a60);
+  a57=(a57+a61);
+  a61=(a02*a42);
+  a43=(a43*a41);
+  a37=(a37*a36);
+  a43=(a43-a37);
+  a12=(a12*a43);
+  a61=(a61+a12);
+  a61=(a61*a52);
+  a09=(a09*a42);
+  a02=(a02*a43);
+  a09=(a09+a02);
+  a09=(a09*a51);
+  a61=(a61+a09);
+  a09=(a26*a61);
+  a51=1.4999999999999999e-02;
+  a02=(a51*a61);
+  a02=(a09-a02);
+  a43=(a05*a61);
+  a52=casadi_sq(a43);
+  a55=casadi_sq(a55);
+  a52=(a52+a55);
+  a52=(a04*a52);
+  a07=(a07+a52);
+  a52=(a51*a61);
+  a55=(a14*a61);
+  a12=(a52*a55);
+  a37=(a51*a50);
+  a36=(a37*a53);
+  a12=(a12+a36);
+  a12=(a07+a12);
+  a36=(a02/a12);
+  a54=(a55*a54);
+  a41=(a47*a55);
+  a41=(a47*a41);
+  a62=(a45*a41);
+  a63=(a53*a62);
+  a54=(a54-a63);
+  a63=(a01*a61);
+  a52=(a63+a52);
+  a64=(a52*a60);
+  a01=(a01*a50);
+  a37=(a01+a37);
+  a65=(a46*a44);
+  a65=(a46*a65);
+  a66=(a37*a65);
+  a64=(a64-a66);
+  a54=(a54+a64);
+  a64=(a36*a54);
+  a57=(a57+a64);
+  a57=(a44*a57);
+  a43=(a47*a43);
+  a43=(a47*a43);
+  a43=(a04*a43);
+  a62=(a62+a43);
+  a64=(a58*a65);
+  a62=(a62+a64);
+  a64=(a51*a50);
+  a26=(a26*a50);
+  a64=(a64-a26);
+  a66=(a64/a12);
+  a67=(a66*a54);
+  a62=(a62+a67);
+  a62=(a59*a62);
+  a57=(a57-a62);
+  a28=(a28-a57);
+  a57=(a05*a42);
+  a62=casadi_sq(a57);
+  a05=(a05*a48);
+  a67=casadi_sq(a05);
+  a62=(a62+a67);
+  a62=(a31*a62);
+  a29=(a29+a62);
+  a52=(a52+a02);
+  a62=(a36*a02);
+  a62=(a58-a62);
+  a62=(a44*a62);
+  a52=(a52+a62);
+  a02=(a66*a02);
+  a62=(a59*a02);
+  a52=(a52+a62);
+  a52=(a52*a44);
+  a37=(a37-a64);
+  a62=(a36*a64);
+  a62=(a44*a62);
+  a37=(a37+a62);
+  a64=(a66*a64);
+  a64=(a58-a64);
+  a62=(a59*a64);
+  a37=(a37+a62);
+  a37=(a37*a59);
+  a52=(a52+a37);
+  a52=(a29+a52);
+  a28=(a28/a52);
+  a02=(a02*a44);
+  a64=(a64*a59);
+  a02=(a02+a64);
+  a64=(a38*a48);
+  a02=(a02-a64);
+  a02=(a02/a52);
+  a02=(a39*a02);
+  a28=(a28-a02);
+  a33=(a33+a28);
+  a54=(a54/a12);
+  a12=(a28*a44);
+  a36=(a36*a12);
+  a36=(a28-a36);
+  a12=(a28*a59);
+  a12=(a39+a12);
+  a66=(a66*a12);
+  a36=(a36+a66);
+  a54=(a54+a36);
+  a33=(a33-a54);
+  a36=(a28-a54);
+  a33=(a33-a36);
+  a66=(a04+a59);
+  a66=(a66+a53);
+  a12=(a32/a22);
+  a20=(a14*a20);
+  a02=(a17+a20);
+  a52=(a66-a02);
+  a52=(a52+a20);
+  a37=(a12*a52);
+  a37=(a03*a37);
+  a37=(a37-a52);
+  a62=(a27/a22);
+  a67=(a62*a52);
+  a67=(a17*a67);
+  a37=(a37+a67);
+  a37=(a66+a37);
+  a67=(a11+a27);
+  a68=(a12*a27);
+  a68=(a03*a68);
+  a67=(a67-a68);
+  a68=(a62*a27);
+  a68=(a04-a68);
+  a68=(a17*a68);
+  a67=(a67+a68);
+  a67=(a67*a17);
+  a68=(a62*a32);
+  a68=(a17*a68);
+  a69=(a13+a32);
+  a70=(a12*a32);
+  a70=(a04-a70);
+  a70=(a03*a70);
+  a69=(a69+a70);
+  a68=(a68-a69);
+  a68=(a68*a03);
+  a67=(a67-a68);
+  a67=(a34+a67);
+  a37=(a37/a67);
+  a68=(a52/a22);
+  a69=(a03*a37);
+  a69=(a12*a69);
+  a69=(a69-a37);
+  a70=(a17*a37);
+  a70=(a62*a70);
+  a69=(a69+a70);
+  a68=(a68+a69);
+  a69=(a37+a68);
+  a70=(a66-a04);
+  a71=(a51*a61);
+  a71=(a09-a71);
+  a61=(a51*a61);
+  a72=(a61*a55);
+  a73=(a51*a50);
+  a74=(a73*a53);
+  a72=(a72+a74);
+  a72=(a07+a72);
+  a74=(a71/a72);
+  a75=(a74*a53);
+  a75=(a44*a75);
+  a75=(a53-a75);
+  a51=(a51*a50);
+  a51=(a51-a26);
+  a50=(a51/a72);
+  a76=(a50*a53);
+  a76=(a59*a76);
+  a75=(a75+a76);
+  a75=(a70-a75);
+  a61=(a63+a61);
+  a61=(a61+a71);
+  a76=(a74*a71);
+  a76=(a58-a76);
+  a76=(a44*a76);
+  a61=(a61+a76);
+  a71=(a50*a71);
+  a71=(a59*a71);
+  a61=(a61+a71);
+  a61=(a61*a44);
+  a73=(a01+a73);
+  a73=(a73-a51);
+  a71=(a74*a51);
+  a71=(a44*a71);
+  a73=(a73+a71);
+  a51=(a50*a51);
+  a58=(a58-a51);
+  a58=(a59*a58);
+  a73=(a73+a58);
+  a73=(a73*a59);
+  a61=(a61+a73);
+  a61=(a29+a61);
+  a75=(a75/a61);
+  a69=(a69+a75);
+  a73=(a53/a72);
+  a58=(a44*a75);
+  a58=(a74*a58);
+  a58=(a75-a58);
+  a51=(a59*a75);
+  a51=(a50*a51);
+  a58=(a58+a51);
+  a73=(a73-a58);
+  a69=(a69+a73);
+  a58=(a75+a73);
+  a69=(a69-a58);
+  a51=(a66*a37);
+  a71=(a52*a68);
+  a51=(a51+a71);
+  a71=(a70*a75);
+  a51=(a51+a71);
+  a71=(a53*a73);
+  a51=(a51+a71);
+  a71=-1.;
+  a76=(a03*a12);
+  a76=(a71+a76);
+  a77=(a17*a62);
+  a76=(a76+a77);
+  a76=(a71-a76);
+  a76=(a76/a67);
+  a77=(a66*a76);
+  a71=(a71/a22);
+  a78=(a03*a76);
+  a78=(a12*a78);
+  a78=(a76-a78);
+  a79=(a17*a76);
+  a79=(a62*a79);
+  a78=(a78-a79);
+  a71=(a71-a78);
+  a78=(a52*a71);
+  a77=(a77+a78);
+  a78=9.9999999999999985e+04;
+  a79=(a76+a71);
+  a79=(a78-a79);
+  a77=(a77/a79);
+  a80=(a77*a69);
+  a51=(a51+a80);
+  a80=(a44+a55);
+  a81=(a74*a55);
+  a81=(a44*a81);
+  a81=(a81-a55);
+  a82=(a50*a55);
+  a82=(a59*a82);
+  a81=(a81-a82);
+  a81=(a80+a81);
+  a81=(a81/a61);
+  a72=(a55/a72);
+  a61=(a44*a81);
+  a74=(a74*a61);
+  a74=(a74-a81);
+  a61=(a59*a81);
+  a50=(a50*a61);
+  a74=(a74-a50);
+  a72=(a72+a74);
+  a74=(a81+a72);
+  a14=(a14*a08);
+  a08=(a03+a14);
+  a50=(a80-a08);
+  a50=(a50+a14);
+  a61=(a12*a50);
+  a61=(a03*a61);
+  a61=(a50-a61);
+  a82=(a62*a50);
+  a82=(a17*a82);
+  a61=(a61-a82);
+  a61=(a80-a61);
+  a61=(a61/a67);
+  a67=(a50/a22);
+  a82=(a03*a61);
+  a12=(a12*a82);
+  a12=(a61-a12);
+  a82=(a17*a61);
+  a62=(a62*a82);
+  a12=(a12-a62);
+  a67=(a67-a12);
+  a12=(a61+a67);
+  a12=(a12+a81);
+  a12=(a12+a72);
+  a12=(a74-a12);
+  a62=(a77*a12);
+  a82=(a66*a61);
+  a83=(a52*a67);
+  a82=(a82+a83);
+  a83=(a70*a81);
+  a82=(a82+a83);
+  a83=(a53*a72);
+  a82=(a82+a83);
+  a62=(a62-a82);
+  a82=(a80*a61);
+  a83=(a50*a67);
+  a82=(a82+a83);
+  a83=(a80*a81);
+  a82=(a82+a83);
+  a83=(a55*a72);
+  a82=(a82+a83);
+  a83=(a80*a76);
+  a84=(a50*a71);
+  a83=(a83+a84);
+  a83=(a83/a79);
+  a84=(a83*a12);
+  a82=(a82-a84);
+  a62=(a62/a82);
+  a84=(a80*a37);
+  a85=(a50*a68);
+  a84=(a84+a85);
+  a85=(a80*a75);
+  a84=(a84+a85);
+  a85=(a55*a73);
+  a84=(a84+a85);
+  a85=(a83*a69);
+  a84=(a84+a85);
+  a85=(a62*a84);
+  a51=(a51+a85);
+  a69=(a69/a51);
+  a52=(a52*a24);
+  a85=(a66*a25);
+  a52=(a52-a85);
+  a70=(a70*a28);
+  a52=(a52+a70);
+  a70=(a53*a54);
+  a52=(a52-a70);
+  a70=(a30*a14);
+  a70=(a30*a70);
+  a70=(a16+a70);
+  a85=(a65+a41);
+  a70=(a70-a85);
+  a85=(a10*a03);
+  a86=(a30*a14);
+  a85=(a85+a86);
+  a86=(a46*a44);
+  a87=(a47*a55);
+  a86=(a86+a87);
+  a85=(a85-a86);
+  a85=(a30*a85);
+  a70=(a70-a85);
+  a52=(a52+a70);
+  a77=(a77*a33);
+  a52=(a52+a77);
+  a77=(a80*a25);
+  a50=(a50*a24);
+  a77=(a77-a50);
+  a50=(a80*a28);
+  a77=(a77-a50);
+  a50=(a55*a54);
+  a77=(a77+a50);
+  a50=(a30*a20);
+  a50=(a30*a50);
+  a50=(a18+a50);
+  a70=(a60+a49);
+  a50=(a50-a70);
+  a70=(a46*a59);
+  a47=(a47*a53);
+  a70=(a70+a47);
+  a47=(a10*a17);
+  a85=(a30*a20);
+  a47=(a47+a85);
+  a70=(a70-a47);
+  a30=(a30*a70);
+  a50=(a50+a30);
+  a77=(a77+a50);
+  a83=(a83*a33);
+  a77=(a77-a83);
+  a62=(a62*a77);
+  a52=(a52-a62);
+  a69=(a69*a52);
+  a33=(a33-a69);
+  a12=(a12/a82);
+  a84=(a84/a51);
+  a84=(a84*a52);
+  a77=(a77+a84);
+  a12=(a12*a77);
+  a33=(a33-a12);
+  a33=(a33/a79);
+  a79=(a66-a02);
+  a52=(a52/a51);
+  a79=(a79*a52);
+  a51=(a80-a08);
+  a77=(a77/a82);
+  a51=(a51*a77);
+  a79=(a79-a51);
+  a79=(a33+a79);
+  a79=(-a79);
+  if (res[0]!=0) res[0][2]=a79;
+  a79=(-a77);
+  if (res[0]!=0) res[0][3]=a79;
+  a79=(-a52);
+  if (res[0]!=0) res[0][4]=a79;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a33;
+  if (res[0]!=0) res[0][9]=a77;
+  if (res[0]!=0) res[0][10]=a52;
+  if (res[0]!=0) res[0][11]=a00;
+  a00=casadi_nan;
+  if (res[2]!=0) res[2][0]=a00;
+  if (res[2]!=0) res[2][1]=a00;
+  a76=(a76*a33);
+  a61=(a61*a77);
+  a76=(a76+a61);
+  a37=(a37*a52);
+  a76=(a76-a37);
+  a25=(a25-a76);
+  a34=(a34*a25);
+  a76=8.8290000000000002e-01;
+  a15=(a76*a15);
+  a34=(a34+a15);
+  a71=(a71*a33);
+  a67=(a67*a77);
+  a71=(a71+a67);
+  a68=(a68*a52);
+  a71=(a71-a68);
+  a24=(a24+a71);
+  a24=(a25-a24);
+  a22=(a22*a24);
+  a71=(a25*a03);
+  a71=(a71+a18);
+  a13=(a13*a71);
+  a22=(a22+a13);
+  a13=(a25*a17);
+  a13=(a39+a13);
+  a13=(a13-a16);
+  a11=(a11*a13);
+  a22=(a22+a11);
+  a14=(a14*a77);
+  a20=(a20*a52);
+  a14=(a14-a20);
+  a66=(a66-a02);
+  a66=(a66*a52);
+  a80=(a80-a08);
+  a80=(a80*a77);
+  a66=(a66-a80);
+  a66=(a33+a66);
+  a14=(a14-a66);
+  a22=(a22+a14);
+  a13=(a04*a13);
+  a27=(a27*a24);
+  a13=(a13-a27);
+  a13=(a13-a21);
+  a13=(a13-a52);
+  a17=(a17*a13);
+  a32=(a32*a24);
+  a71=(a04*a71);
+  a32=(a32-a71);
+  a32=(a32-a23);
+  a32=(a32-a77);
+  a03=(a03*a32);
+  a17=(a17-a03);
+  a22=(a22+a17);
+  a34=(a34+a22);
+  if (res[2]!=0) res[2][2]=a34;
+  a06=(a38*a06);
+  a06=(a06*a25);
+  a35=(a10*a35);
+  a35=(a10*a35);
+  a35=(a31*a35);
+  a06=(a06-a35);
+  a06=(a06+a32);
+  if (res[2]!=0) res[2][3]=a06;
+  a06=5.8860000000000001e+00;
+  a40=(a40*a25);
+  a40=(a06-a40);
+  a19=(a10*a19);
+  a10=(a10*a19);
+  a10=(a31*a10);
+  a40=(a40-a10);
+  a40=(a40+a13);
+  if (res[2]!=0) res[2][4]=a40;
+  if (res[2]!=0) res[2][5]=a00;
+  if (res[2]!=0) res[2][6]=a00;
+  if (res[2]!=0) res[2][7]=a00;
+  a75=(a75*a52);
+  a81=(a81*a77);
+  a75=(a75-a81);
+  a28=(a28-a75);
+  a29=(a29*a28);
+  a76=(a76*a48);
+  a29=(a29+a76);
+  a73=(a73*a52);
+  a72=(a72*a77);
+  a73=(a73-a72);
+  a54=(a54+a73);
+  a54=(a28-a54);
+  a07=(a07*a54);
+  a73=(a28*a44);
+  a73=(a73+a60);
+  a63=(a63*a73);
+  a07=(a07+a63);
+  a63=(a28*a59);
+  a39=(a39+a63);
+  a39=(a39-a65);
+  a01=(a01*a39);
+  a07=(a07+a01);
+  a01=1.0000000000000001e-05;
+  a78=(a78*a33);
+  a74=(a74*a77);
+  a78=(a78+a74);
+  a58=(a58*a52);
+  a78=(a78-a58);
+  a36=(a36+a78);
+  a36=(a54-a36);
+  a01=(a01*a36);
+  a01=(a01+a33);
+  a33=(a54*a53);
+  a33=(a39+a33);
+  a33=(a33-a41);
+  a33=(a45*a33);
+  a33=(a33+a52);
+  a53=(a53*a33);
+  a52=(a54*a55);
+  a52=(a73+a52);
+  a52=(a52+a49);
+  a45=(a45*a52);
+  a77=(a77-a45);
+  a55=(a55*a77);
+  a53=(a53-a55);
+  a01=(a01+a53);
+  a07=(a07+a01);
+  a39=(a04*a39);
+  a26=(a26*a54);
+  a39=(a39-a26);
+  a39=(a39-a43);
+  a39=(a39+a33);
+  a59=(a59*a39);
+  a09=(a09*a54);
+  a04=(a04*a73);
+  a09=(a09-a04);
+  a09=(a09-a56);
+  a09=(a09+a77);
+  a44=(a44*a09);
+  a59=(a59-a44);
+  a07=(a07+a59);
+  a29=(a29+a07);
+  if (res[2]!=0) res[2][8]=a29;
+  a38=(a38*a42);
+  a38=(a38*a28);
+  a05=(a46*a05);
+  a05=(a46*a05);
+  a05=(a31*a05);
+  a38=(a38-a05);
+  a38=(a38+a09);
+  if (res[2]!=0) res[2][9]=a38;
+  a64=(a64*a28);
+  a06=(a06-a64);
+  a57=(a46*a57);
+  a46=(a46*a57);
+  a31=(a31*a46);
+  a06=(a06-a31);
+  a06=(a06+a39);
+  if (res[2]!=0) res[2][10]=a06;
+  if (res[2]!=0) res[2][11]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_reactions(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_reactions_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_reactions_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_reactions_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_reactions_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_reactions_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_reactions_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real five_bar_reactions_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_reactions_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "tau";
+    case 3: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_reactions_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "F_grasp";
+    case 1: return "T_pseudo";
+    case 2: return "F_base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_reactions_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    case 2: return casadi_s1;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_reactions_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s2;
+    case 2: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_fd_checkout(void) {
@@ -1507,7 +1903,7 @@ CASADI_SYMBOL_EXPORT int five_bar_fd_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* five_bar_fd_free:(q[5],qd[5],tau[2],p[0])->(qdd[5]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34;
@@ -1822,7 +2218,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_fd_free(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_fd_free_checkout(void) {
@@ -1899,611 +2295,32 @@ CASADI_SYMBOL_EXPORT int five_bar_fd_free_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* five_bar_grasp_wrenches:(q[5],qd[5],tau[2],p[0])->(F_grasp[6x2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57;
-  a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a00;
-  a01=5.9999999999999998e-02;
-  a02=1.1111142163032059e-01;
-  a03=9.6480916201595435e-01;
-  a04=arg[0]? arg[0][0] : 0;
-  a05=cos(a04);
-  a06=(a03*a05);
-  a07=-2.6295109980768649e-01;
-  a04=sin(a04);
-  a08=(a07*a04);
-  a06=(a06+a08);
-  a08=(a02*a06);
-  a09=-9.9380795528275434e-01;
-  a10=(a07*a05);
-  a03=(a03*a04);
-  a10=(a10-a03);
-  a03=(a09*a10);
-  a08=(a08+a03);
-  a03=arg[0]? arg[0][1] : 0;
-  a11=cos(a03);
-  a08=(a08*a11);
-  a12=9.9380795528275434e-01;
-  a13=(a12*a06);
-  a10=(a02*a10);
-  a13=(a13+a10);
-  a03=sin(a03);
-  a13=(a13*a03);
-  a08=(a08+a13);
-  a13=(a01*a08);
-  a10=arg[1]? arg[1][0] : 0;
-  a14=2.9999999999999999e-01;
-  a15=(a07*a05);
-  a16=-9.6480916201595435e-01;
-  a17=(a16*a04);
-  a15=(a15+a17);
-  a17=(a14*a15);
-  a18=(a10*a17);
-  a18=(a10*a18);
-  a19=(a13*a18);
-  a20=(a02*a15);
-  a16=(a16*a05);
-  a07=(a07*a04);
-  a16=(a16-a07);
-  a07=(a09*a16);
-  a20=(a20+a07);
-  a20=(a20*a11);
-  a11=(a12*a15);
-  a16=(a02*a16);
-  a11=(a11+a16);
-  a11=(a11*a03);
-  a20=(a20+a11);
-  a11=(a01*a20);
-  a03=(a14*a06);
-  a16=(a10*a03);
-  a16=(a10*a16);
-  a07=(a11*a16);
-  a19=(a19-a07);
-  a07=3.0000000000000001e-03;
-  a04=4.0000000000000002e-01;
-  a05=1.4999999999999999e-01;
-  a21=(a05*a08);
-  a22=casadi_sq(a21);
-  a23=(a05*a20);
-  a24=casadi_sq(a23);
-  a22=(a22+a24);
-  a22=(a04*a22);
-  a22=(a07+a22);
-  a24=(a19/a22);
-  a25=arg[2]? arg[2][0] : 0;
-  a26=-5.9999999999999998e-02;
-  a27=(a26*a20);
-  a28=(a27/a22);
-  a29=(a28*a19);
-  a30=arg[1]? arg[1][1] : 0;
-  a30=(a10+a30);
-  a21=(a30*a21);
-  a21=(a30*a21);
-  a21=(a04*a21);
-  a31=(a04*a16);
-  a21=(a21+a31);
-  a29=(a29-a21);
-  a29=(a17*a29);
-  a23=(a30*a23);
-  a23=(a30*a23);
-  a23=(a04*a23);
-  a21=(a04*a18);
-  a23=(a23+a21);
-  a21=(a26*a08);
-  a31=(a21/a22);
-  a19=(a31*a19);
-  a23=(a23+a19);
-  a23=(a03*a23);
-  a29=(a29+a23);
-  a25=(a25-a29);
-  a29=4.4999999999999997e-03;
-  a23=5.9999999999999998e-01;
-  a06=(a05*a06);
-  a06=casadi_sq(a06);
-  a19=(a05*a15);
-  a19=casadi_sq(a19);
-  a06=(a06+a19);
-  a06=(a23*a06);
-  a06=(a29+a06);
-  a19=(a11+a27);
-  a32=(a31*a27);
-  a32=(a03*a32);
-  a19=(a19-a32);
-  a32=(a28*a27);
-  a32=(a04-a32);
-  a33=(a17*a32);
-  a19=(a19+a33);
-  a19=(a19*a17);
-  a33=(a28*a21);
-  a34=(a17*a33);
-  a35=(a13+a21);
-  a36=(a31*a21);
-  a36=(a04-a36);
-  a36=(a03*a36);
-  a35=(a35+a36);
-  a34=(a34-a35);
-  a34=(a34*a03);
-  a19=(a19-a34);
-  a19=(a06+a19);
-  a25=(a25/a19);
-  a34=9.8100000000000005e+00;
-  a32=(a32*a17);
-  a33=(a33*a03);
-  a32=(a32-a33);
-  a33=-8.9999999999999997e-02;
-  a15=(a33*a15);
-  a32=(a32-a15);
-  a32=(a32/a19);
-  a32=(a34*a32);
-  a25=(a25-a32);
-  a32=(a25*a03);
-  a31=(a31*a32);
-  a31=(a25-a31);
-  a32=(a25*a17);
-  a32=(a34+a32);
-  a28=(a28*a32);
-  a31=(a31-a28);
-  a24=(a24+a31);
-  a31=(a24-a25);
-  a28=arg[2]? arg[2][1] : 0;
-  a32=9.6480899015359334e-01;
-  a19=arg[0]? arg[0][2] : 0;
-  a15=cos(a19);
-  a35=(a32*a15);
-  a36=2.6295173039705111e-01;
-  a19=sin(a19);
-  a37=(a36*a19);
-  a35=(a35+a37);
-  a37=(a14*a35);
-  a38=5.0000000000000003e-02;
-  a39=arg[1]? arg[1][2] : 0;
-  a40=arg[1]? arg[1][3] : 0;
-  a40=(a39+a40);
-  a41=(a36*a15);
-  a42=-9.6480899015359334e-01;
-  a43=(a42*a19);
-  a41=(a41+a43);
-  a43=(a02*a41);
-  a42=(a42*a15);
-  a44=(a36*a19);
-  a42=(a42-a44);
-  a44=(a12*a42);
-  a43=(a43+a44);
-  a44=arg[0]? arg[0][3] : 0;
-  a45=cos(a44);
-  a43=(a43*a45);
-  a46=(a09*a41);
-  a42=(a02*a42);
-  a46=(a46+a42);
-  a44=sin(a44);
-  a46=(a46*a44);
-  a43=(a43+a46);
-  a46=(a14*a43);
-  a42=(a40*a46);
-  a42=(a40*a42);
-  a47=(a38*a42);
-  a48=(a05*a43);
-  a49=(a40*a48);
-  a49=(a40*a49);
-  a49=(a04*a49);
-  a49=(a47+a49);
-  a50=4.5000000000000001e-01;
-  a51=(a14*a41);
-  a52=(a39*a51);
-  a52=(a39*a52);
-  a53=(a50*a52);
-  a49=(a49+a53);
-  a53=(a02*a35);
-  a36=(a36*a15);
-  a32=(a32*a19);
-  a36=(a36-a32);
-  a12=(a12*a36);
-  a53=(a53+a12);
-  a53=(a53*a45);
-  a09=(a09*a35);
-  a02=(a02*a36);
-  a09=(a09+a02);
-  a09=(a09*a44);
-  a53=(a53+a09);
-  a09=(a26*a53);
-  a44=1.4999999999999999e-02;
-  a02=(a44*a53);
-  a02=(a09-a02);
-  a36=(a05*a53);
-  a45=casadi_sq(a36);
-  a48=casadi_sq(a48);
-  a45=(a45+a48);
-  a45=(a04*a45);
-  a07=(a07+a45);
-  a45=(a44*a53);
-  a48=(a14*a53);
-  a12=(a45*a48);
-  a32=(a44*a43);
-  a19=(a32*a46);
-  a12=(a12+a19);
-  a12=(a07+a12);
-  a19=(a02/a12);
-  a47=(a48*a47);
-  a15=(a40*a48);
-  a15=(a40*a15);
-  a38=(a38*a15);
-  a54=(a46*a38);
-  a47=(a47-a54);
-  a54=(a01*a53);
-  a45=(a54+a45);
-  a55=(a45*a52);
-  a01=(a01*a43);
-  a32=(a01+a32);
-  a56=(a39*a37);
-  a56=(a39*a56);
-  a57=(a32*a56);
-  a55=(a55-a57);
-  a47=(a47+a55);
-  a55=(a19*a47);
-  a49=(a49+a55);
-  a49=(a37*a49);
-  a36=(a40*a36);
-  a36=(a40*a36);
-  a36=(a04*a36);
-  a38=(a38+a36);
-  a36=(a50*a56);
-  a38=(a38+a36);
-  a36=(a44*a43);
-  a26=(a26*a43);
-  a36=(a36-a26);
-  a55=(a36/a12);
-  a57=(a55*a47);
-  a38=(a38+a57);
-  a38=(a51*a38);
-  a49=(a49-a38);
-  a28=(a28-a49);
-  a35=(a05*a35);
-  a35=casadi_sq(a35);
-  a05=(a05*a41);
-  a05=casadi_sq(a05);
-  a35=(a35+a05);
-  a23=(a23*a35);
-  a29=(a29+a23);
-  a45=(a45+a02);
-  a23=(a19*a02);
-  a23=(a50-a23);
-  a23=(a37*a23);
-  a45=(a45+a23);
-  a02=(a55*a02);
-  a23=(a51*a02);
-  a45=(a45+a23);
-  a45=(a45*a37);
-  a32=(a32-a36);
-  a23=(a19*a36);
-  a23=(a37*a23);
-  a32=(a32+a23);
-  a36=(a55*a36);
-  a36=(a50-a36);
-  a23=(a51*a36);
-  a32=(a32+a23);
-  a32=(a32*a51);
-  a45=(a45+a32);
-  a45=(a29+a45);
-  a28=(a28/a45);
-  a02=(a02*a37);
-  a36=(a36*a51);
-  a02=(a02+a36);
-  a33=(a33*a41);
-  a02=(a02-a33);
-  a02=(a02/a45);
-  a02=(a34*a02);
-  a28=(a28-a02);
-  a31=(a31+a28);
-  a47=(a47/a12);
-  a12=(a28*a37);
-  a19=(a19*a12);
-  a19=(a28-a19);
-  a12=(a28*a51);
-  a34=(a34+a12);
-  a55=(a55*a34);
-  a19=(a19+a55);
-  a47=(a47+a19);
-  a31=(a31-a47);
-  a19=(a28-a47);
-  a31=(a31-a19);
-  a19=(a04+a51);
-  a19=(a19+a46);
-  a55=(a21/a22);
-  a20=(a14*a20);
-  a34=(a17+a20);
-  a12=(a19-a34);
-  a12=(a12+a20);
-  a02=(a55*a12);
-  a02=(a03*a02);
-  a02=(a02-a12);
-  a45=(a27/a22);
-  a33=(a45*a12);
-  a33=(a17*a33);
-  a02=(a02+a33);
-  a02=(a19+a02);
-  a11=(a11+a27);
-  a33=(a55*a27);
-  a33=(a03*a33);
-  a11=(a11-a33);
-  a27=(a45*a27);
-  a27=(a04-a27);
-  a27=(a17*a27);
-  a11=(a11+a27);
-  a11=(a11*a17);
-  a27=(a45*a21);
-  a27=(a17*a27);
-  a13=(a13+a21);
-  a21=(a55*a21);
-  a21=(a04-a21);
-  a21=(a03*a21);
-  a13=(a13+a21);
-  a27=(a27-a13);
-  a27=(a27*a03);
-  a11=(a11-a27);
-  a06=(a06+a11);
-  a02=(a02/a06);
-  a11=(a12/a22);
-  a27=(a03*a02);
-  a27=(a55*a27);
-  a27=(a27-a02);
-  a13=(a17*a02);
-  a13=(a45*a13);
-  a27=(a27+a13);
-  a11=(a11+a27);
-  a27=(a02+a11);
-  a04=(a19-a04);
-  a13=(a44*a53);
-  a09=(a09-a13);
-  a53=(a44*a53);
-  a13=(a53*a48);
-  a21=(a44*a43);
-  a33=(a21*a46);
-  a13=(a13+a33);
-  a07=(a07+a13);
-  a13=(a09/a07);
-  a33=(a13*a46);
-  a33=(a37*a33);
-  a33=(a46-a33);
-  a44=(a44*a43);
-  a44=(a44-a26);
-  a26=(a44/a07);
-  a43=(a26*a46);
-  a43=(a51*a43);
-  a33=(a33+a43);
-  a33=(a04-a33);
-  a54=(a54+a53);
-  a54=(a54+a09);
-  a53=(a13*a09);
-  a53=(a50-a53);
-  a53=(a37*a53);
-  a54=(a54+a53);
-  a09=(a26*a09);
-  a09=(a51*a09);
-  a54=(a54+a09);
-  a54=(a54*a37);
-  a01=(a01+a21);
-  a01=(a01-a44);
-  a21=(a13*a44);
-  a21=(a37*a21);
-  a01=(a01+a21);
-  a44=(a26*a44);
-  a50=(a50-a44);
-  a50=(a51*a50);
-  a01=(a01+a50);
-  a01=(a01*a51);
-  a54=(a54+a01);
-  a29=(a29+a54);
-  a33=(a33/a29);
-  a27=(a27+a33);
-  a54=(a46/a07);
-  a01=(a37*a33);
-  a01=(a13*a01);
-  a01=(a33-a01);
-  a50=(a51*a33);
-  a50=(a26*a50);
-  a01=(a01+a50);
-  a54=(a54-a01);
-  a27=(a27+a54);
-  a01=(a33+a54);
-  a27=(a27-a01);
-  a01=(a19*a02);
-  a50=(a12*a11);
-  a01=(a01+a50);
-  a50=(a04*a33);
-  a01=(a01+a50);
-  a50=(a46*a54);
-  a01=(a01+a50);
-  a50=-1.;
-  a44=(a03*a55);
-  a44=(a50+a44);
-  a21=(a17*a45);
-  a44=(a44+a21);
-  a44=(a50-a44);
-  a44=(a44/a06);
-  a21=(a19*a44);
-  a50=(a50/a22);
-  a09=(a03*a44);
-  a09=(a55*a09);
-  a09=(a44-a09);
-  a53=(a17*a44);
-  a53=(a45*a53);
-  a09=(a09-a53);
-  a50=(a50-a09);
-  a09=(a12*a50);
-  a21=(a21+a09);
-  a09=9.9999999999999985e+04;
-  a53=(a44+a50);
-  a09=(a09-a53);
-  a21=(a21/a09);
-  a53=(a21*a27);
-  a01=(a01+a53);
-  a53=(a37+a48);
-  a43=(a13*a48);
-  a43=(a37*a43);
-  a43=(a43-a48);
-  a41=(a26*a48);
-  a41=(a51*a41);
-  a43=(a43-a41);
-  a43=(a53+a43);
-  a43=(a43/a29);
-  a07=(a48/a07);
-  a29=(a37*a43);
-  a13=(a13*a29);
-  a13=(a13-a43);
-  a29=(a51*a43);
-  a26=(a26*a29);
-  a13=(a13-a26);
-  a07=(a07+a13);
-  a13=(a43+a07);
-  a14=(a14*a08);
-  a08=(a03+a14);
-  a26=(a53-a08);
-  a26=(a26+a14);
-  a29=(a55*a26);
-  a29=(a03*a29);
-  a29=(a26-a29);
-  a41=(a45*a26);
-  a41=(a17*a41);
-  a29=(a29-a41);
-  a29=(a53-a29);
-  a29=(a29/a06);
-  a22=(a26/a22);
-  a06=(a03*a29);
-  a55=(a55*a06);
-  a55=(a29-a55);
-  a06=(a17*a29);
-  a45=(a45*a06);
-  a55=(a55-a45);
-  a22=(a22-a55);
-  a55=(a29+a22);
-  a55=(a55+a43);
-  a55=(a55+a07);
-  a13=(a13-a55);
-  a55=(a21*a13);
-  a45=(a19*a29);
-  a06=(a12*a22);
-  a45=(a45+a06);
-  a06=(a04*a43);
-  a45=(a45+a06);
-  a06=(a46*a07);
-  a45=(a45+a06);
-  a55=(a55-a45);
-  a29=(a53*a29);
-  a22=(a26*a22);
-  a29=(a29+a22);
-  a43=(a53*a43);
-  a29=(a29+a43);
-  a07=(a48*a07);
-  a29=(a29+a07);
-  a44=(a53*a44);
-  a50=(a26*a50);
-  a44=(a44+a50);
-  a44=(a44/a09);
-  a50=(a44*a13);
-  a29=(a29-a50);
-  a55=(a55/a29);
-  a02=(a53*a02);
-  a11=(a26*a11);
-  a02=(a02+a11);
-  a33=(a53*a33);
-  a02=(a02+a33);
-  a54=(a48*a54);
-  a02=(a02+a54);
-  a54=(a44*a27);
-  a02=(a02+a54);
-  a54=(a55*a02);
-  a01=(a01+a54);
-  a27=(a27/a01);
-  a12=(a12*a24);
-  a54=(a19*a25);
-  a12=(a12-a54);
-  a04=(a04*a28);
-  a12=(a12+a04);
-  a04=(a46*a47);
-  a12=(a12-a04);
-  a04=(a30*a14);
-  a04=(a30*a04);
-  a16=(a16+a04);
-  a56=(a56+a15);
-  a16=(a16-a56);
-  a03=(a10*a03);
-  a14=(a30*a14);
-  a03=(a03+a14);
-  a37=(a39*a37);
-  a14=(a40*a48);
-  a37=(a37+a14);
-  a03=(a03-a37);
-  a03=(a30*a03);
-  a16=(a16-a03);
-  a12=(a12+a16);
-  a21=(a21*a31);
-  a12=(a12+a21);
-  a25=(a53*a25);
-  a26=(a26*a24);
-  a25=(a25-a26);
-  a28=(a53*a28);
-  a25=(a25-a28);
-  a48=(a48*a47);
-  a25=(a25+a48);
-  a48=(a30*a20);
-  a48=(a30*a48);
-  a18=(a18+a48);
-  a52=(a52+a42);
-  a18=(a18-a52);
-  a39=(a39*a51);
-  a40=(a40*a46);
-  a39=(a39+a40);
-  a10=(a10*a17);
-  a20=(a30*a20);
-  a10=(a10+a20);
-  a39=(a39-a10);
-  a30=(a30*a39);
-  a18=(a18+a30);
-  a25=(a25+a18);
-  a44=(a44*a31);
-  a25=(a25-a44);
-  a55=(a55*a25);
-  a12=(a12-a55);
-  a27=(a27*a12);
-  a31=(a31-a27);
-  a13=(a13/a29);
-  a02=(a02/a01);
-  a02=(a02*a12);
-  a25=(a25+a02);
-  a13=(a13*a25);
-  a31=(a31-a13);
-  a31=(a31/a09);
-  a19=(a19-a34);
-  a12=(a12/a01);
-  a19=(a19*a12);
-  a53=(a53-a08);
-  a25=(a25/a29);
-  a53=(a53*a25);
-  a19=(a19-a53);
-  a19=(a31+a19);
-  a19=(-a19);
-  if (res[0]!=0) res[0][2]=a19;
-  a19=(-a25);
-  if (res[0]!=0) res[0][3]=a19;
-  a19=(-a12);
-  if (res[0]!=0) res[0][4]=a19;
-  if (res[0]!=0) res[0][5]=a00;
-  if (res[0]!=0) res[0][6]=a00;
-  if (res[0]!=0) res[0][7]=a00;
-  if (res[0]!=0) res[0][8]=a31;
-  if (res[0]!=0) res[0][9]=a25;
-  if (res[0]!=0) res[0][10]=a12;
-  if (res[0]!=0) res[0][11]=a00;
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+88, *w1=w+93, *w2=w+98, *w4=w+100;
+  const casadi_real **arg1=arg+4;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 5, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 5, w1);
+  /* #2: @2 = input[2][0] */
+  casadi_copy(arg[2], 2, w2);
+  /* #3: @3 = 0x1 */
+  /* #4: {@4, NULL, NULL} = five_bar_reactions(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=w2;
+  arg1[3]=0;
+  res1[0]=w4;
+  res1[1]=0;
+  res1[2]=0;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 12, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_grasp_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_grasp_wrenches_checkout(void) {
@@ -2564,28 +2381,28 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_grasp_wrenches_sparsity_out(casa
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 112;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 112*sizeof(casadi_real);
   return 0;
 }
 
 /* five_bar_pseudo_torques:(q[5],qd[5],tau[2],p[0])->(T_pseudo[0]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_pseudo_torques_checkout(void) {
@@ -2661,835 +2478,8 @@ CASADI_SYMBOL_EXPORT int five_bar_pseudo_torques_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* five_bar_ode_ind:(x_ind[7],u[2],p[0])->(xdot[7]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54;
-  a00=2.9999999999999999e-01;
-  a01=9.6480899015359334e-01;
-  a02=arg[0]? arg[0][2] : 0;
-  a03=cos(a02);
-  a04=(a01*a03);
-  a05=2.6295173039705111e-01;
-  a02=sin(a02);
-  a06=(a05*a02);
-  a04=(a04+a06);
-  a06=(a00*a04);
-  a07=1.1111142163032059e-01;
-  a08=(a07*a04);
-  a09=9.9380795528275434e-01;
-  a10=(a05*a03);
-  a01=(a01*a02);
-  a10=(a10-a01);
-  a01=(a09*a10);
-  a08=(a08+a01);
-  a01=arg[0]? arg[0][3] : 0;
-  a11=cos(a01);
-  a08=(a08*a11);
-  a12=-9.9380795528275434e-01;
-  a13=(a12*a04);
-  a10=(a07*a10);
-  a13=(a13+a10);
-  a01=sin(a01);
-  a13=(a13*a01);
-  a08=(a08+a13);
-  a13=(a00*a08);
-  a10=(a06+a13);
-  a14=9.6480916201595435e-01;
-  a15=arg[0]? arg[0][0] : 0;
-  a16=cos(a15);
-  a17=(a14*a16);
-  a18=-2.6295109980768649e-01;
-  a15=sin(a15);
-  a19=(a18*a15);
-  a17=(a17+a19);
-  a19=(a00*a17);
-  a20=(a07*a17);
-  a21=(a18*a16);
-  a14=(a14*a15);
-  a21=(a21-a14);
-  a14=(a12*a21);
-  a20=(a20+a14);
-  a14=arg[0]? arg[0][1] : 0;
-  a22=cos(a14);
-  a20=(a20*a22);
-  a23=(a09*a17);
-  a21=(a07*a21);
-  a23=(a23+a21);
-  a14=sin(a14);
-  a23=(a23*a14);
-  a20=(a20+a23);
-  a23=(a00*a20);
-  a21=(a19+a23);
-  a21=(a10-a21);
-  a21=(a21+a23);
-  a24=(a05*a03);
-  a25=-9.6480899015359334e-01;
-  a26=(a25*a02);
-  a24=(a24+a26);
-  a26=(a07*a24);
-  a25=(a25*a03);
-  a05=(a05*a02);
-  a25=(a25-a05);
-  a05=(a09*a25);
-  a26=(a26+a05);
-  a26=(a26*a11);
-  a11=(a12*a24);
-  a25=(a07*a25);
-  a11=(a11+a25);
-  a11=(a11*a01);
-  a26=(a26+a11);
-  a11=(a00*a26);
-  a01=(a21*a11);
-  a25=4.0000000000000002e-01;
-  a05=(a00*a24);
-  a02=(a25+a05);
-  a03=(a02+a11);
-  a27=(a18*a16);
-  a28=-9.6480916201595435e-01;
-  a29=(a28*a15);
-  a27=(a27+a29);
-  a29=(a00*a27);
-  a30=(a07*a27);
-  a28=(a28*a16);
-  a18=(a18*a15);
-  a28=(a28-a18);
-  a12=(a12*a28);
-  a30=(a30+a12);
-  a30=(a30*a22);
-  a09=(a09*a27);
-  a07=(a07*a28);
-  a09=(a09+a07);
-  a09=(a09*a14);
-  a30=(a30+a09);
-  a00=(a00*a30);
-  a09=(a29+a00);
-  a09=(a03-a09);
-  a09=(a09+a00);
-  a14=(a13*a09);
-  a01=(a01-a14);
-  a14=(a10*a11);
-  a07=(a13*a03);
-  a14=(a14-a07);
-  a07=(a21*a11);
-  a28=(a13*a09);
-  a07=(a07-a28);
-  a14=(a14-a07);
-  a07=(a21*a03);
-  a28=(a10*a09);
-  a07=(a07-a28);
-  a14=(a14+a07);
-  a01=(a01/a14);
-  a07=(a09-a11);
-  a07=(a07/a14);
-  a07=(a07*a10);
-  a07=(a01+a07);
-  a28=(a13-a21);
-  a28=(a28/a14);
-  a22=(a03-a25);
-  a28=(a28*a22);
-  a07=(a07+a28);
-  a28=(a21*a11);
-  a12=(a13*a09);
-  a28=(a28-a12);
-  a12=(a10*a11);
-  a18=(a13*a03);
-  a12=(a12-a18);
-  a18=(a21*a11);
-  a15=(a13*a09);
-  a18=(a18-a15);
-  a12=(a12-a18);
-  a18=(a21*a03);
-  a15=(a10*a09);
-  a18=(a18-a15);
-  a12=(a12+a18);
-  a28=(a28/a12);
-  a18=1.;
-  a15=(a21*a03);
-  a16=(a10*a09);
-  a15=(a15-a16);
-  a15=(a15/a14);
-  a16=(a09-a03);
-  a16=(a16/a14);
-  a16=(a16*a10);
-  a16=(a15+a16);
-  a31=(a10-a21);
-  a31=(a31/a14);
-  a31=(a31*a22);
-  a16=(a16+a31);
-  a31=(a06/a14);
-  a31=(a31*a22);
-  a32=(a10*a11);
-  a33=(a13*a03);
-  a32=(a32-a33);
-  a32=(a32/a14);
-  a14=(a02/a14);
-  a14=(a14*a10);
-  a14=(a32+a14);
-  a31=(a31-a14);
-  a14=(a07+a31);
-  a14=(a16-a14);
-  a14=(a18-a14);
-  a33=(a28*a14);
-  a34=(a09-a11);
-  a34=(a34/a12);
-  a35=(a10*a07);
-  a36=(a21*a31);
-  a35=(a35+a36);
-  a36=(a13*a16);
-  a35=(a35-a36);
-  a35=(a10+a35);
-  a36=(a34*a35);
-  a33=(a33+a36);
-  a36=(a13-a21);
-  a36=(a36/a12);
-  a37=(a11*a16);
-  a38=(a03*a07);
-  a39=(a09*a31);
-  a38=(a38+a39);
-  a37=(a37-a38);
-  a37=(a22-a37);
-  a38=(a36*a37);
-  a33=(a33+a38);
-  a07=(a07+a33);
-  a33=arg[0]? arg[0][5] : 0;
-  a07=(a07*a33);
-  a38=(a32-a01);
-  a38=(a38+a15);
-  a18=(a18-a38);
-  a28=(a28*a18);
-  a38=(a10*a01);
-  a39=(a21*a32);
-  a38=(a38-a39);
-  a39=(a13*a15);
-  a38=(a38-a39);
-  a34=(a34*a38);
-  a28=(a28+a34);
-  a34=(a09*a32);
-  a39=(a03*a01);
-  a34=(a34-a39);
-  a39=(a11*a15);
-  a34=(a34+a39);
-  a36=(a36*a34);
-  a28=(a28-a36);
-  a01=(a01+a28);
-  a28=arg[0]? arg[0][6] : 0;
-  a01=(a01*a28);
-  a07=(a07+a01);
-  a01=(-a07);
-  if (res[0]!=0) res[0][0]=a01;
-  a01=(a10*a11);
-  a36=(a13*a03);
-  a01=(a01-a36);
-  a01=(a01/a12);
-  a36=(a01*a18);
-  a02=(a02/a12);
-  a39=(a02*a38);
-  a36=(a36+a39);
-  a39=(a06/a12);
-  a40=(a39*a34);
-  a36=(a36+a40);
-  a32=(a32+a36);
-  a32=(a32*a28);
-  a39=(a39*a37);
-  a01=(a01*a14);
-  a02=(a02*a35);
-  a01=(a01+a02);
-  a39=(a39-a01);
-  a31=(a31+a39);
-  a31=(a31*a33);
-  a32=(a32-a31);
-  if (res[0]!=0) res[0][1]=a32;
-  if (res[0]!=0) res[0][2]=a33;
-  a31=(a21*a03);
-  a39=(a10*a09);
-  a31=(a31-a39);
-  a31=(a31/a12);
-  a14=(a31*a14);
-  a39=(a09-a03);
-  a39=(a39/a12);
-  a35=(a39*a35);
-  a14=(a14+a35);
-  a35=(a10-a21);
-  a35=(a35/a12);
-  a37=(a35*a37);
-  a14=(a14+a37);
-  a16=(a16+a14);
-  a16=(a16*a33);
-  a31=(a31*a18);
-  a39=(a39*a38);
-  a31=(a31+a39);
-  a35=(a35*a34);
-  a31=(a31-a35);
-  a15=(a15+a31);
-  a15=(a15*a28);
-  a16=(a16+a15);
-  a15=(-a16);
-  if (res[0]!=0) res[0][3]=a15;
-  if (res[0]!=0) res[0][4]=a28;
-  a28=arg[1]? arg[1][1] : 0;
-  a15=5.0000000000000003e-02;
-  a16=(a33-a16);
-  a31=(a16*a11);
-  a31=(a16*a31);
-  a35=(a15*a31);
-  a34=1.4999999999999999e-01;
-  a39=(a34*a26);
-  a38=(a16*a39);
-  a38=(a16*a38);
-  a38=(a25*a38);
-  a38=(a35+a38);
-  a18=4.5000000000000001e-01;
-  a14=(a33*a05);
-  a14=(a33*a14);
-  a37=(a18*a14);
-  a38=(a38+a37);
-  a37=-5.9999999999999998e-02;
-  a12=(a37*a08);
-  a01=1.4999999999999999e-02;
-  a02=(a01*a08);
-  a02=(a12-a02);
-  a36=3.0000000000000001e-03;
-  a40=(a34*a08);
-  a41=casadi_sq(a40);
-  a39=casadi_sq(a39);
-  a41=(a41+a39);
-  a41=(a25*a41);
-  a41=(a36+a41);
-  a39=(a01*a08);
-  a42=(a39*a13);
-  a43=(a01*a26);
-  a44=(a43*a11);
-  a42=(a42+a44);
-  a42=(a41+a42);
-  a44=(a02/a42);
-  a35=(a13*a35);
-  a45=(a16*a13);
-  a45=(a16*a45);
-  a15=(a15*a45);
-  a46=(a11*a15);
-  a35=(a35-a46);
-  a46=5.9999999999999998e-02;
-  a47=(a46*a08);
-  a39=(a47+a39);
-  a48=(a39*a14);
-  a49=(a46*a26);
-  a43=(a49+a43);
-  a50=(a33*a06);
-  a50=(a33*a50);
-  a51=(a43*a50);
-  a48=(a48-a51);
-  a35=(a35+a48);
-  a48=(a44*a35);
-  a38=(a38+a48);
-  a38=(a06*a38);
-  a40=(a16*a40);
-  a40=(a16*a40);
-  a40=(a25*a40);
-  a15=(a15+a40);
-  a40=(a18*a50);
-  a15=(a15+a40);
-  a40=(a01*a26);
-  a48=(a37*a26);
-  a40=(a40-a48);
-  a51=(a40/a42);
-  a52=(a51*a35);
-  a15=(a15+a52);
-  a15=(a05*a15);
-  a38=(a38-a15);
-  a28=(a28-a38);
-  a38=4.4999999999999997e-03;
-  a15=5.9999999999999998e-01;
-  a04=(a34*a04);
-  a04=casadi_sq(a04);
-  a52=(a34*a24);
-  a52=casadi_sq(a52);
-  a04=(a04+a52);
-  a04=(a15*a04);
-  a04=(a38+a04);
-  a39=(a39+a02);
-  a52=(a44*a02);
-  a52=(a18-a52);
-  a52=(a06*a52);
-  a39=(a39+a52);
-  a02=(a51*a02);
-  a52=(a05*a02);
-  a39=(a39+a52);
-  a39=(a39*a06);
-  a43=(a43-a40);
-  a52=(a44*a40);
-  a52=(a06*a52);
-  a43=(a43+a52);
-  a40=(a51*a40);
-  a40=(a18-a40);
-  a52=(a05*a40);
-  a43=(a43+a52);
-  a43=(a43*a05);
-  a39=(a39+a43);
-  a39=(a04+a39);
-  a28=(a28/a39);
-  a43=9.8100000000000005e+00;
-  a02=(a02*a06);
-  a40=(a40*a05);
-  a02=(a02+a40);
-  a40=-8.9999999999999997e-02;
-  a24=(a40*a24);
-  a02=(a02-a24);
-  a02=(a02/a39);
-  a02=(a43*a02);
-  a28=(a28-a02);
-  a02=(a01*a08);
-  a12=(a12-a02);
-  a08=(a01*a08);
-  a02=(a08*a13);
-  a39=(a01*a26);
-  a24=(a39*a11);
-  a02=(a02+a24);
-  a41=(a41+a02);
-  a02=(a12/a41);
-  a24=(a02*a11);
-  a24=(a06*a24);
-  a24=(a11-a24);
-  a01=(a01*a26);
-  a01=(a01-a48);
-  a48=(a01/a41);
-  a26=(a48*a11);
-  a26=(a05*a26);
-  a24=(a24+a26);
-  a24=(a22-a24);
-  a47=(a47+a08);
-  a47=(a47+a12);
-  a08=(a02*a12);
-  a08=(a18-a08);
-  a08=(a06*a08);
-  a47=(a47+a08);
-  a12=(a48*a12);
-  a12=(a05*a12);
-  a47=(a47+a12);
-  a47=(a47*a06);
-  a49=(a49+a39);
-  a49=(a49-a01);
-  a39=(a02*a01);
-  a39=(a06*a39);
-  a49=(a49+a39);
-  a01=(a48*a01);
-  a18=(a18-a01);
-  a18=(a05*a18);
-  a49=(a49+a18);
-  a49=(a49*a05);
-  a47=(a47+a49);
-  a04=(a04+a47);
-  a24=(a24/a04);
-  a47=(a46*a20);
-  a49=(a07*a29);
-  a49=(a07*a49);
-  a18=(a47*a49);
-  a46=(a46*a30);
-  a01=(a07*a19);
-  a01=(a07*a01);
-  a39=(a46*a01);
-  a18=(a18-a39);
-  a39=(a34*a20);
-  a12=casadi_sq(a39);
-  a08=(a34*a30);
-  a26=casadi_sq(a08);
-  a12=(a12+a26);
-  a12=(a25*a12);
-  a36=(a36+a12);
-  a12=(a18/a36);
-  a26=arg[1]? arg[1][0] : 0;
-  a30=(a37*a30);
-  a52=(a30/a36);
-  a53=(a52*a18);
-  a32=(a32-a07);
-  a39=(a32*a39);
-  a39=(a32*a39);
-  a39=(a25*a39);
-  a54=(a25*a01);
-  a39=(a39+a54);
-  a53=(a53-a39);
-  a53=(a29*a53);
-  a08=(a32*a08);
-  a08=(a32*a08);
-  a08=(a25*a08);
-  a39=(a25*a49);
-  a08=(a08+a39);
-  a37=(a37*a20);
-  a20=(a37/a36);
-  a18=(a20*a18);
-  a08=(a08+a18);
-  a08=(a19*a08);
-  a53=(a53+a08);
-  a26=(a26-a53);
-  a17=(a34*a17);
-  a17=casadi_sq(a17);
-  a34=(a34*a27);
-  a34=casadi_sq(a34);
-  a17=(a17+a34);
-  a15=(a15*a17);
-  a38=(a38+a15);
-  a15=(a46+a30);
-  a17=(a20*a30);
-  a17=(a19*a17);
-  a15=(a15-a17);
-  a17=(a52*a30);
-  a17=(a25-a17);
-  a34=(a29*a17);
-  a15=(a15+a34);
-  a15=(a15*a29);
-  a34=(a52*a37);
-  a53=(a29*a34);
-  a08=(a47+a37);
-  a18=(a20*a37);
-  a18=(a25-a18);
-  a18=(a19*a18);
-  a08=(a08+a18);
-  a53=(a53-a08);
-  a53=(a53*a19);
-  a15=(a15-a53);
-  a15=(a38+a15);
-  a26=(a26/a15);
-  a17=(a17*a29);
-  a34=(a34*a19);
-  a17=(a17-a34);
-  a40=(a40*a27);
-  a17=(a17-a40);
-  a17=(a17/a15);
-  a17=(a43*a17);
-  a26=(a26-a17);
-  a17=(a26*a19);
-  a20=(a20*a17);
-  a20=(a26-a20);
-  a17=(a26*a29);
-  a17=(a43+a17);
-  a52=(a52*a17);
-  a20=(a20-a52);
-  a12=(a12+a20);
-  a20=(a09*a12);
-  a52=(a03*a26);
-  a20=(a20-a52);
-  a52=(a22*a28);
-  a20=(a20+a52);
-  a35=(a35/a42);
-  a42=(a28*a06);
-  a44=(a44*a42);
-  a44=(a28-a44);
-  a42=(a28*a05);
-  a43=(a43+a42);
-  a51=(a51*a43);
-  a44=(a44+a51);
-  a35=(a35+a44);
-  a44=(a11*a35);
-  a20=(a20-a44);
-  a44=(a32*a23);
-  a44=(a32*a44);
-  a01=(a01+a44);
-  a50=(a50+a45);
-  a01=(a01-a50);
-  a23=(a32*a23);
-  a50=(a07*a19);
-  a23=(a23-a50);
-  a50=(a33*a06);
-  a45=(a16*a13);
-  a50=(a50+a45);
-  a23=(a23-a50);
-  a23=(a32*a23);
-  a01=(a01-a23);
-  a20=(a20+a01);
-  a01=-1.;
-  a23=(a37/a36);
-  a50=(a19*a23);
-  a50=(a01+a50);
-  a45=(a30/a36);
-  a44=(a29*a45);
-  a50=(a50+a44);
-  a50=(a01-a50);
-  a46=(a46+a30);
-  a44=(a23*a30);
-  a44=(a19*a44);
-  a46=(a46-a44);
-  a30=(a45*a30);
-  a30=(a25-a30);
-  a30=(a29*a30);
-  a46=(a46+a30);
-  a46=(a46*a29);
-  a30=(a45*a37);
-  a30=(a29*a30);
-  a47=(a47+a37);
-  a37=(a23*a37);
-  a25=(a25-a37);
-  a25=(a19*a25);
-  a47=(a47+a25);
-  a30=(a30-a47);
-  a30=(a30*a19);
-  a46=(a46-a30);
-  a38=(a38+a46);
-  a50=(a50/a38);
-  a46=(a03*a50);
-  a01=(a01/a36);
-  a30=(a19*a50);
-  a30=(a23*a30);
-  a30=(a50-a30);
-  a47=(a29*a50);
-  a47=(a45*a47);
-  a30=(a30-a47);
-  a01=(a01-a30);
-  a30=(a09*a01);
-  a46=(a46+a30);
-  a30=9.9999999999999985e+04;
-  a47=(a50+a01);
-  a47=(a30-a47);
-  a46=(a46/a47);
-  a25=(a12-a26);
-  a25=(a25+a28);
-  a25=(a25-a35);
-  a37=(a28-a35);
-  a25=(a25-a37);
-  a44=(a46*a25);
-  a20=(a20+a44);
-  a44=(a02*a13);
-  a44=(a06*a44);
-  a44=(a44-a13);
-  a51=(a48*a13);
-  a51=(a05*a51);
-  a44=(a44-a51);
-  a44=(a10+a44);
-  a44=(a44/a04);
-  a04=(a13/a41);
-  a51=(a06*a44);
-  a51=(a02*a51);
-  a51=(a51-a44);
-  a43=(a05*a44);
-  a43=(a48*a43);
-  a51=(a51-a43);
-  a04=(a04+a51);
-  a51=(a44+a04);
-  a43=(a23*a21);
-  a43=(a19*a43);
-  a43=(a21-a43);
-  a42=(a45*a21);
-  a42=(a29*a42);
-  a43=(a43-a42);
-  a43=(a10-a43);
-  a43=(a43/a38);
-  a42=(a21/a36);
-  a52=(a19*a43);
-  a52=(a23*a52);
-  a52=(a43-a52);
-  a17=(a29*a43);
-  a17=(a45*a17);
-  a52=(a52-a17);
-  a42=(a42-a52);
-  a52=(a43+a42);
-  a52=(a52+a44);
-  a52=(a52+a04);
-  a52=(a51-a52);
-  a17=(a46*a52);
-  a15=(a03*a43);
-  a40=(a09*a42);
-  a15=(a15+a40);
-  a40=(a22*a44);
-  a15=(a15+a40);
-  a40=(a11*a04);
-  a15=(a15+a40);
-  a17=(a17-a15);
-  a43=(a10*a43);
-  a42=(a21*a42);
-  a43=(a43+a42);
-  a42=(a10*a44);
-  a43=(a43+a42);
-  a04=(a13*a04);
-  a43=(a43+a04);
-  a50=(a10*a50);
-  a01=(a21*a01);
-  a50=(a50+a01);
-  a50=(a50/a47);
-  a01=(a50*a52);
-  a43=(a43-a01);
-  a17=(a17/a43);
-  a26=(a10*a26);
-  a12=(a21*a12);
-  a26=(a26-a12);
-  a12=(a10*a28);
-  a26=(a26-a12);
-  a35=(a13*a35);
-  a26=(a26+a35);
-  a35=(a32*a00);
-  a35=(a32*a35);
-  a49=(a49+a35);
-  a14=(a14+a31);
-  a49=(a49-a14);
-  a33=(a33*a05);
-  a16=(a16*a11);
-  a33=(a33+a16);
-  a00=(a32*a00);
-  a07=(a07*a29);
-  a00=(a00-a07);
-  a33=(a33-a00);
-  a32=(a32*a33);
-  a49=(a49+a32);
-  a26=(a26+a49);
-  a49=(a50*a25);
-  a26=(a26-a49);
-  a49=(a17*a26);
-  a20=(a20-a49);
-  a49=(a23*a09);
-  a49=(a19*a49);
-  a49=(a49-a09);
-  a32=(a45*a09);
-  a32=(a29*a32);
-  a49=(a49+a32);
-  a49=(a03+a49);
-  a49=(a49/a38);
-  a03=(a03*a49);
-  a36=(a09/a36);
-  a19=(a19*a49);
-  a23=(a23*a19);
-  a23=(a23-a49);
-  a29=(a29*a49);
-  a45=(a45*a29);
-  a23=(a23+a45);
-  a36=(a36+a23);
-  a09=(a09*a36);
-  a03=(a03+a09);
-  a22=(a22*a24);
-  a03=(a03+a22);
-  a41=(a11/a41);
-  a06=(a06*a24);
-  a02=(a02*a06);
-  a02=(a24-a02);
-  a05=(a05*a24);
-  a48=(a48*a05);
-  a02=(a02+a48);
-  a41=(a41-a02);
-  a11=(a11*a41);
-  a03=(a03+a11);
-  a11=(a49+a36);
-  a11=(a11+a24);
-  a11=(a11+a41);
-  a02=(a24+a41);
-  a11=(a11-a02);
-  a46=(a46*a11);
-  a03=(a03+a46);
-  a49=(a10*a49);
-  a21=(a21*a36);
-  a49=(a49+a21);
-  a10=(a10*a24);
-  a49=(a49+a10);
-  a13=(a13*a41);
-  a49=(a49+a13);
-  a50=(a50*a11);
-  a49=(a49+a50);
-  a17=(a17*a49);
-  a03=(a03+a17);
-  a17=(a20/a03);
-  a24=(a24*a17);
-  a49=(a49/a03);
-  a49=(a49*a20);
-  a26=(a26+a49);
-  a49=(a26/a43);
-  a44=(a44*a49);
-  a24=(a24-a44);
-  a28=(a28-a24);
-  if (res[0]!=0) res[0][5]=a28;
-  a11=(a11/a03);
-  a11=(a11*a20);
-  a25=(a25-a11);
-  a52=(a52/a43);
-  a52=(a52*a26);
-  a25=(a25-a52);
-  a25=(a25/a47);
-  a30=(a30*a25);
-  a51=(a51*a49);
-  a30=(a30+a51);
-  a02=(a02*a17);
-  a30=(a30-a02);
-  a37=(a37+a30);
-  a37=(-a37);
-  if (res[0]!=0) res[0][6]=a37;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_ind_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void five_bar_ode_ind_release(int mem) {
-}
-
-CASADI_SYMBOL_EXPORT void five_bar_ode_ind_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void five_bar_ode_ind_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_ind_n_in(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_ind_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real five_bar_ode_ind_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* five_bar_ode_ind_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "x_ind";
-    case 1: return "u";
-    case 2: return "p";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* five_bar_ode_ind_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "xdot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_ind_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_ind_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int five_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* five_bar_velocity_map:(q[5],p[0])->(N[5x2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
@@ -3756,8 +2746,131 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
+/* five_bar_ode_ind:(x_ind[7],u[2],p[0])->(xdot[7]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *rr, *w0=w+57, *w1=w+64, *w2=w+69, *w4=w+74, *w5=w+84, *w6=w+86, w7;
+  const casadi_real **arg1=arg+3, *cs;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 7, w0);
+  /* #1: @1 = @0[:5] */
+  for (rr=w1, cs=w0+0; cs!=w0+5; cs+=1) *rr++ = *cs;
+  /* #2: @2 = zeros(5x1) */
+  casadi_clear(w2, 5);
+  /* #3: @3 = 0x1 */
+  /* #4: @4 = five_bar_velocity_map(@1, @3) */
+  arg1[0]=w1;
+  arg1[1]=0;
+  res1[0]=w4;
+  if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
+  /* #5: @5 = @0[5:7] */
+  for (rr=w5, cs=w0+5; cs!=w0+7; cs+=1) *rr++ = *cs;
+  /* #6: @2 = mac(@4,@5,@2) */
+  casadi_mtimes_dense(w4, 5, 2, w5, 1, w2, 0);
+  /* #7: @6 = five_bar_position_rates(@1, @2, @3) */
+  arg1[0]=w1;
+  arg1[1]=w2;
+  arg1[2]=0;
+  res1[0]=w6;
+  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
+  /* #8: output[0][0] = @6 */
+  casadi_copy(w6, 5, res[0]);
+  /* #9: @5 = input[1][0] */
+  casadi_copy(arg[1], 2, w5);
+  /* #10: @6 = five_bar_fd(@1, @2, @5, @3) */
+  arg1[0]=w1;
+  arg1[1]=w2;
+  arg1[2]=w5;
+  arg1[3]=0;
+  res1[0]=w6;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #11: @7 = @6[2] */
+  for (rr=(&w7), cs=w6+2; cs!=w6+3; cs+=1) *rr++ = *cs;
+  /* #12: output[0][1] = @7 */
+  if (res[0]) res[0][5] = w7;
+  /* #13: @7 = @6[4] */
+  for (rr=(&w7), cs=w6+4; cs!=w6+5; cs+=1) *rr++ = *cs;
+  /* #14: output[0][2] = @7 */
+  if (res[0]) res[0][6] = w7;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_ind_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_ind_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void five_bar_ode_ind_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_ind_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int five_bar_ode_ind_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real five_bar_ode_ind_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_ode_ind_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x_ind";
+    case 1: return "u";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* five_bar_ode_ind_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_ind_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* five_bar_ode_ind_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 91;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int five_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 91*sizeof(casadi_real);
+  return 0;
+}
+
 CASADI_SYMBOL_EXPORT int five_bar_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_velocity_map_checkout(void) {
@@ -3830,7 +2943,7 @@ CASADI_SYMBOL_EXPORT int five_bar_velocity_map_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* five_bar_closure:(q[5],p[0])->(residual[6],G[6x5]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -4035,7 +3148,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_closure(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_closure_checkout(void) {
@@ -4110,749 +3223,32 @@ CASADI_SYMBOL_EXPORT int five_bar_closure_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* five_bar_base_wrenches:(q[5],qd[5],tau[2],p[0])->(F_base[6x2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
-  casadi_real a84, a85, a86, a87;
-  a00=casadi_nan;
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a00;
-  a01=4.4999999999999997e-03;
-  a02=5.9999999999999998e-01;
-  a03=1.4999999999999999e-01;
-  a04=9.6480916201595435e-01;
-  a05=arg[0]? arg[0][0] : 0;
-  a06=cos(a05);
-  a07=(a04*a06);
-  a08=-2.6295109980768649e-01;
-  a05=sin(a05);
-  a09=(a08*a05);
-  a07=(a07+a09);
-  a09=(a03*a07);
-  a10=casadi_sq(a09);
-  a11=(a08*a06);
-  a12=-9.6480916201595435e-01;
-  a13=(a12*a05);
-  a11=(a11+a13);
-  a13=(a03*a11);
-  a14=casadi_sq(a13);
-  a10=(a10+a14);
-  a10=(a02*a10);
-  a10=(a01+a10);
-  a14=arg[2]? arg[2][0] : 0;
-  a15=2.9999999999999999e-01;
-  a16=(a15*a11);
-  a17=-5.9999999999999998e-02;
-  a18=1.1111142163032059e-01;
-  a19=(a18*a11);
-  a20=-9.9380795528275434e-01;
-  a12=(a12*a06);
-  a21=(a08*a05);
-  a12=(a12-a21);
-  a21=(a20*a12);
-  a19=(a19+a21);
-  a21=arg[0]? arg[0][1] : 0;
-  a22=cos(a21);
-  a19=(a19*a22);
-  a23=9.9380795528275434e-01;
-  a24=(a23*a11);
-  a12=(a18*a12);
-  a24=(a24+a12);
-  a21=sin(a21);
-  a24=(a24*a21);
-  a19=(a19+a24);
-  a24=(a17*a19);
-  a12=3.0000000000000001e-03;
-  a25=4.0000000000000002e-01;
-  a26=(a18*a07);
-  a08=(a08*a06);
-  a04=(a04*a05);
-  a08=(a08-a04);
-  a04=(a20*a08);
-  a26=(a26+a04);
-  a26=(a26*a22);
-  a22=(a23*a07);
-  a08=(a18*a08);
-  a22=(a22+a08);
-  a22=(a22*a21);
-  a26=(a26+a22);
-  a22=(a03*a26);
-  a21=casadi_sq(a22);
-  a08=(a03*a19);
-  a04=casadi_sq(a08);
-  a21=(a21+a04);
-  a21=(a25*a21);
-  a21=(a12+a21);
-  a04=(a24/a21);
-  a05=5.9999999999999998e-02;
-  a06=(a05*a26);
-  a27=arg[1]? arg[1][0] : 0;
-  a28=(a27*a16);
-  a28=(a27*a28);
-  a29=(a06*a28);
-  a30=(a05*a19);
-  a31=(a15*a07);
-  a32=(a27*a31);
-  a32=(a27*a32);
-  a33=(a30*a32);
-  a29=(a29-a33);
-  a33=(a04*a29);
-  a34=arg[1]? arg[1][1] : 0;
-  a34=(a27+a34);
-  a22=(a34*a22);
-  a22=(a34*a22);
-  a22=(a25*a22);
-  a35=(a25*a32);
-  a35=(a22+a35);
-  a33=(a33-a35);
-  a33=(a16*a33);
-  a08=(a34*a08);
-  a08=(a34*a08);
-  a08=(a25*a08);
-  a35=(a25*a28);
-  a35=(a08+a35);
-  a36=(a17*a26);
-  a37=(a36/a21);
-  a38=(a37*a29);
-  a35=(a35+a38);
-  a35=(a31*a35);
-  a33=(a33+a35);
-  a14=(a14-a33);
-  a33=(a30+a24);
-  a35=(a37*a24);
-  a35=(a31*a35);
-  a33=(a33-a35);
-  a35=(a04*a24);
-  a35=(a25-a35);
-  a38=(a16*a35);
-  a33=(a33+a38);
-  a33=(a33*a16);
-  a38=(a04*a36);
-  a39=(a16*a38);
-  a40=(a06+a36);
-  a41=(a37*a36);
-  a41=(a25-a41);
-  a41=(a31*a41);
-  a40=(a40+a41);
-  a39=(a39-a40);
-  a39=(a39*a31);
-  a33=(a33-a39);
-  a33=(a10+a33);
-  a14=(a14/a33);
-  a39=9.8100000000000005e+00;
-  a35=(a35*a16);
-  a38=(a38*a31);
-  a35=(a35-a38);
-  a38=-8.9999999999999997e-02;
-  a40=(a38*a11);
-  a35=(a35-a40);
-  a35=(a35/a33);
-  a35=(a39*a35);
-  a14=(a14-a35);
-  a35=-1.;
-  a33=(a36/a21);
-  a41=(a31*a33);
-  a41=(a35+a41);
-  a42=(a24/a21);
-  a43=(a16*a42);
-  a41=(a41+a43);
-  a41=(a35-a41);
-  a43=(a30+a24);
-  a44=(a33*a24);
-  a44=(a31*a44);
-  a43=(a43-a44);
-  a44=(a42*a24);
-  a44=(a25-a44);
-  a44=(a16*a44);
-  a43=(a43+a44);
-  a43=(a43*a16);
-  a44=(a42*a36);
-  a44=(a16*a44);
-  a45=(a06+a36);
-  a46=(a33*a36);
-  a46=(a25-a46);
-  a46=(a31*a46);
-  a45=(a45+a46);
-  a44=(a44-a45);
-  a44=(a44*a31);
-  a43=(a43-a44);
-  a43=(a10+a43);
-  a41=(a41/a43);
-  a29=(a29/a21);
-  a44=(a14*a31);
-  a37=(a37*a44);
-  a37=(a14-a37);
-  a44=(a14*a16);
-  a44=(a39+a44);
-  a04=(a04*a44);
-  a37=(a37-a04);
-  a29=(a29+a37);
-  a37=(a29-a14);
-  a04=arg[2]? arg[2][1] : 0;
-  a44=9.6480899015359334e-01;
-  a45=arg[0]? arg[0][2] : 0;
-  a46=cos(a45);
-  a47=(a44*a46);
-  a48=2.6295173039705111e-01;
-  a45=sin(a45);
-  a49=(a48*a45);
-  a47=(a47+a49);
-  a49=(a15*a47);
-  a50=5.0000000000000003e-02;
-  a51=arg[1]? arg[1][2] : 0;
-  a52=arg[1]? arg[1][3] : 0;
-  a52=(a51+a52);
-  a53=(a48*a46);
-  a54=-9.6480899015359334e-01;
-  a55=(a54*a45);
-  a53=(a53+a55);
-  a55=(a18*a53);
-  a54=(a54*a46);
-  a56=(a48*a45);
-  a54=(a54-a56);
-  a56=(a23*a54);
-  a55=(a55+a56);
-  a56=arg[0]? arg[0][3] : 0;
-  a57=cos(a56);
-  a55=(a55*a57);
-  a58=(a20*a53);
-  a54=(a18*a54);
-  a58=(a58+a54);
-  a56=sin(a56);
-  a58=(a58*a56);
-  a55=(a55+a58);
-  a58=(a15*a55);
-  a54=(a52*a58);
-  a54=(a52*a54);
-  a59=(a50*a54);
-  a60=(a03*a55);
-  a61=(a52*a60);
-  a61=(a52*a61);
-  a61=(a25*a61);
-  a62=(a59+a61);
-  a63=4.5000000000000001e-01;
-  a64=(a15*a53);
-  a65=(a51*a64);
-  a65=(a51*a65);
-  a66=(a63*a65);
-  a62=(a62+a66);
-  a66=(a18*a47);
-  a48=(a48*a46);
-  a44=(a44*a45);
-  a48=(a48-a44);
-  a23=(a23*a48);
-  a66=(a66+a23);
-  a66=(a66*a57);
-  a20=(a20*a47);
-  a18=(a18*a48);
-  a20=(a20+a18);
-  a20=(a20*a56);
-  a66=(a66+a20);
-  a20=(a17*a66);
-  a56=1.4999999999999999e-02;
-  a18=(a56*a66);
-  a18=(a20-a18);
-  a48=(a03*a66);
-  a57=casadi_sq(a48);
-  a60=casadi_sq(a60);
-  a57=(a57+a60);
-  a57=(a25*a57);
-  a12=(a12+a57);
-  a57=(a56*a66);
-  a60=(a15*a66);
-  a23=(a57*a60);
-  a44=(a56*a55);
-  a45=(a44*a58);
-  a23=(a23+a45);
-  a23=(a12+a23);
-  a45=(a18/a23);
-  a59=(a60*a59);
-  a46=(a52*a60);
-  a46=(a52*a46);
-  a67=(a50*a46);
-  a68=(a58*a67);
-  a59=(a59-a68);
-  a68=(a05*a66);
-  a57=(a68+a57);
-  a69=(a57*a65);
-  a05=(a05*a55);
-  a44=(a05+a44);
-  a70=(a51*a49);
-  a70=(a51*a70);
-  a71=(a44*a70);
-  a69=(a69-a71);
-  a59=(a59+a69);
-  a69=(a45*a59);
-  a62=(a62+a69);
-  a62=(a49*a62);
-  a48=(a52*a48);
-  a48=(a52*a48);
-  a48=(a25*a48);
-  a67=(a67+a48);
-  a69=(a63*a70);
-  a67=(a67+a69);
-  a69=(a56*a55);
-  a17=(a17*a55);
-  a69=(a69-a17);
-  a71=(a69/a23);
-  a72=(a71*a59);
-  a67=(a67+a72);
-  a67=(a64*a67);
-  a62=(a62-a67);
-  a04=(a04-a62);
-  a62=(a03*a47);
-  a67=casadi_sq(a62);
-  a03=(a03*a53);
-  a72=casadi_sq(a03);
-  a67=(a67+a72);
-  a67=(a02*a67);
-  a01=(a01+a67);
-  a57=(a57+a18);
-  a67=(a45*a18);
-  a67=(a63-a67);
-  a67=(a49*a67);
-  a57=(a57+a67);
-  a18=(a71*a18);
-  a67=(a64*a18);
-  a57=(a57+a67);
-  a57=(a57*a49);
-  a44=(a44-a69);
-  a67=(a45*a69);
-  a67=(a49*a67);
-  a44=(a44+a67);
-  a69=(a71*a69);
-  a69=(a63-a69);
-  a67=(a64*a69);
-  a44=(a44+a67);
-  a44=(a44*a64);
-  a57=(a57+a44);
-  a57=(a01+a57);
-  a04=(a04/a57);
-  a18=(a18*a49);
-  a69=(a69*a64);
-  a18=(a18+a69);
-  a69=(a38*a53);
-  a18=(a18-a69);
-  a18=(a18/a57);
-  a18=(a39*a18);
-  a04=(a04-a18);
-  a37=(a37+a04);
-  a59=(a59/a23);
-  a23=(a04*a49);
-  a45=(a45*a23);
-  a45=(a04-a45);
-  a23=(a04*a64);
-  a23=(a39+a23);
-  a71=(a71*a23);
-  a45=(a45+a71);
-  a59=(a59+a45);
-  a37=(a37-a59);
-  a45=(a04-a59);
-  a37=(a37-a45);
-  a71=(a25+a64);
-  a71=(a71+a58);
-  a19=(a15*a19);
-  a23=(a16+a19);
-  a18=(a71-a23);
-  a18=(a18+a19);
-  a57=(a33*a18);
-  a57=(a31*a57);
-  a57=(a57-a18);
-  a44=(a42*a18);
-  a44=(a16*a44);
-  a57=(a57+a44);
-  a57=(a71+a57);
-  a57=(a57/a43);
-  a44=(a18/a21);
-  a67=(a31*a57);
-  a67=(a33*a67);
-  a67=(a67-a57);
-  a72=(a16*a57);
-  a72=(a42*a72);
-  a67=(a67+a72);
-  a44=(a44+a67);
-  a67=(a57+a44);
-  a72=(a71-a25);
-  a73=(a56*a66);
-  a73=(a20-a73);
-  a66=(a56*a66);
-  a74=(a66*a60);
-  a75=(a56*a55);
-  a76=(a75*a58);
-  a74=(a74+a76);
-  a74=(a12+a74);
-  a76=(a73/a74);
-  a77=(a76*a58);
-  a77=(a49*a77);
-  a77=(a58-a77);
-  a56=(a56*a55);
-  a56=(a56-a17);
-  a55=(a56/a74);
-  a78=(a55*a58);
-  a78=(a64*a78);
-  a77=(a77+a78);
-  a77=(a72-a77);
-  a66=(a68+a66);
-  a66=(a66+a73);
-  a78=(a76*a73);
-  a78=(a63-a78);
-  a78=(a49*a78);
-  a66=(a66+a78);
-  a73=(a55*a73);
-  a73=(a64*a73);
-  a66=(a66+a73);
-  a66=(a66*a49);
-  a75=(a05+a75);
-  a75=(a75-a56);
-  a73=(a76*a56);
-  a73=(a49*a73);
-  a75=(a75+a73);
-  a56=(a55*a56);
-  a63=(a63-a56);
-  a63=(a64*a63);
-  a75=(a75+a63);
-  a75=(a75*a64);
-  a66=(a66+a75);
-  a66=(a01+a66);
-  a77=(a77/a66);
-  a67=(a67+a77);
-  a75=(a58/a74);
-  a63=(a49*a77);
-  a63=(a76*a63);
-  a63=(a77-a63);
-  a56=(a64*a77);
-  a56=(a55*a56);
-  a63=(a63+a56);
-  a75=(a75-a63);
-  a67=(a67+a75);
-  a63=(a77+a75);
-  a67=(a67-a63);
-  a56=(a71*a57);
-  a73=(a18*a44);
-  a56=(a56+a73);
-  a73=(a72*a77);
-  a56=(a56+a73);
-  a73=(a58*a75);
-  a56=(a56+a73);
-  a73=(a71*a41);
-  a35=(a35/a21);
-  a78=(a31*a41);
-  a78=(a33*a78);
-  a78=(a41-a78);
-  a79=(a16*a41);
-  a79=(a42*a79);
-  a78=(a78-a79);
-  a35=(a35-a78);
-  a78=(a18*a35);
-  a73=(a73+a78);
-  a78=9.9999999999999985e+04;
-  a79=(a41+a35);
-  a79=(a78-a79);
-  a73=(a73/a79);
-  a80=(a73*a67);
-  a56=(a56+a80);
-  a80=(a49+a60);
-  a81=(a76*a60);
-  a81=(a49*a81);
-  a81=(a81-a60);
-  a82=(a55*a60);
-  a82=(a64*a82);
-  a81=(a81-a82);
-  a81=(a80+a81);
-  a81=(a81/a66);
-  a74=(a60/a74);
-  a66=(a49*a81);
-  a76=(a76*a66);
-  a76=(a76-a81);
-  a66=(a64*a81);
-  a55=(a55*a66);
-  a76=(a76-a55);
-  a74=(a74+a76);
-  a76=(a81+a74);
-  a15=(a15*a26);
-  a26=(a31+a15);
-  a55=(a80-a26);
-  a55=(a55+a15);
-  a66=(a33*a55);
-  a66=(a31*a66);
-  a66=(a55-a66);
-  a82=(a42*a55);
-  a82=(a16*a82);
-  a66=(a66-a82);
-  a66=(a80-a66);
-  a66=(a66/a43);
-  a43=(a55/a21);
-  a82=(a31*a66);
-  a33=(a33*a82);
-  a33=(a66-a33);
-  a82=(a16*a66);
-  a42=(a42*a82);
-  a33=(a33-a42);
-  a43=(a43-a33);
-  a33=(a66+a43);
-  a33=(a33+a81);
-  a33=(a33+a74);
-  a33=(a76-a33);
-  a42=(a73*a33);
-  a82=(a71*a66);
-  a83=(a18*a43);
-  a82=(a82+a83);
-  a83=(a72*a81);
-  a82=(a82+a83);
-  a83=(a58*a74);
-  a82=(a82+a83);
-  a42=(a42-a82);
-  a82=(a80*a66);
-  a83=(a55*a43);
-  a82=(a82+a83);
-  a83=(a80*a81);
-  a82=(a82+a83);
-  a83=(a60*a74);
-  a82=(a82+a83);
-  a83=(a80*a41);
-  a84=(a55*a35);
-  a83=(a83+a84);
-  a83=(a83/a79);
-  a84=(a83*a33);
-  a82=(a82-a84);
-  a42=(a42/a82);
-  a84=(a80*a57);
-  a85=(a55*a44);
-  a84=(a84+a85);
-  a85=(a80*a77);
-  a84=(a84+a85);
-  a85=(a60*a75);
-  a84=(a84+a85);
-  a85=(a83*a67);
-  a84=(a84+a85);
-  a85=(a42*a84);
-  a56=(a56+a85);
-  a67=(a67/a56);
-  a18=(a18*a29);
-  a85=(a71*a14);
-  a18=(a18-a85);
-  a72=(a72*a04);
-  a18=(a18+a72);
-  a72=(a58*a59);
-  a18=(a18-a72);
-  a72=(a34*a15);
-  a72=(a34*a72);
-  a72=(a32+a72);
-  a85=(a70+a46);
-  a72=(a72-a85);
-  a85=(a27*a31);
-  a86=(a34*a15);
-  a85=(a85+a86);
-  a86=(a51*a49);
-  a87=(a52*a60);
-  a86=(a86+a87);
-  a85=(a85-a86);
-  a85=(a34*a85);
-  a72=(a72-a85);
-  a18=(a18+a72);
-  a73=(a73*a37);
-  a18=(a18+a73);
-  a73=(a80*a14);
-  a55=(a55*a29);
-  a73=(a73-a55);
-  a55=(a80*a04);
-  a73=(a73-a55);
-  a55=(a60*a59);
-  a73=(a73+a55);
-  a55=(a34*a19);
-  a55=(a34*a55);
-  a55=(a28+a55);
-  a72=(a65+a54);
-  a55=(a55-a72);
-  a72=(a51*a64);
-  a52=(a52*a58);
-  a72=(a72+a52);
-  a52=(a27*a16);
-  a85=(a34*a19);
-  a52=(a52+a85);
-  a72=(a72-a52);
-  a34=(a34*a72);
-  a55=(a55+a34);
-  a73=(a73+a55);
-  a83=(a83*a37);
-  a73=(a73-a83);
-  a42=(a42*a73);
-  a18=(a18-a42);
-  a67=(a67*a18);
-  a37=(a37-a67);
-  a33=(a33/a82);
-  a84=(a84/a56);
-  a84=(a84*a18);
-  a73=(a73+a84);
-  a33=(a33*a73);
-  a37=(a37-a33);
-  a37=(a37/a79);
-  a41=(a41*a37);
-  a73=(a73/a82);
-  a66=(a66*a73);
-  a41=(a41+a66);
-  a18=(a18/a56);
-  a57=(a57*a18);
-  a41=(a41-a57);
-  a14=(a14-a41);
-  a10=(a10*a14);
-  a41=8.8290000000000002e-01;
-  a11=(a41*a11);
-  a10=(a10+a11);
-  a35=(a35*a37);
-  a43=(a43*a73);
-  a35=(a35+a43);
-  a44=(a44*a18);
-  a35=(a35-a44);
-  a29=(a29+a35);
-  a29=(a14-a29);
-  a21=(a21*a29);
-  a35=(a14*a31);
-  a35=(a35+a28);
-  a06=(a06*a35);
-  a21=(a21+a06);
-  a06=(a14*a16);
-  a06=(a39+a06);
-  a06=(a06-a32);
-  a30=(a30*a06);
-  a21=(a21+a30);
-  a15=(a15*a73);
-  a19=(a19*a18);
-  a15=(a15-a19);
-  a71=(a71-a23);
-  a71=(a71*a18);
-  a80=(a80-a26);
-  a80=(a80*a73);
-  a71=(a71-a80);
-  a71=(a37+a71);
-  a15=(a15-a71);
-  a21=(a21+a15);
-  a06=(a25*a06);
-  a24=(a24*a29);
-  a06=(a06-a24);
-  a06=(a06-a22);
-  a06=(a06-a18);
-  a16=(a16*a06);
-  a36=(a36*a29);
-  a35=(a25*a35);
-  a36=(a36-a35);
-  a36=(a36-a08);
-  a36=(a36-a73);
-  a31=(a31*a36);
-  a16=(a16-a31);
-  a21=(a21+a16);
-  a10=(a10+a21);
-  if (res[0]!=0) res[0][2]=a10;
-  a07=(a38*a07);
-  a07=(a07*a14);
-  a13=(a27*a13);
-  a13=(a27*a13);
-  a13=(a02*a13);
-  a07=(a07-a13);
-  a07=(a07+a36);
-  if (res[0]!=0) res[0][3]=a07;
-  a07=5.8860000000000001e+00;
-  a40=(a40*a14);
-  a40=(a07-a40);
-  a09=(a27*a09);
-  a27=(a27*a09);
-  a27=(a02*a27);
-  a40=(a40-a27);
-  a40=(a40+a06);
-  if (res[0]!=0) res[0][4]=a40;
-  if (res[0]!=0) res[0][5]=a00;
-  if (res[0]!=0) res[0][6]=a00;
-  if (res[0]!=0) res[0][7]=a00;
-  a77=(a77*a18);
-  a81=(a81*a73);
-  a77=(a77-a81);
-  a04=(a04-a77);
-  a01=(a01*a04);
-  a41=(a41*a53);
-  a01=(a01+a41);
-  a75=(a75*a18);
-  a74=(a74*a73);
-  a75=(a75-a74);
-  a59=(a59+a75);
-  a59=(a04-a59);
-  a12=(a12*a59);
-  a75=(a04*a49);
-  a75=(a75+a65);
-  a68=(a68*a75);
-  a12=(a12+a68);
-  a68=(a04*a64);
-  a39=(a39+a68);
-  a39=(a39-a70);
-  a05=(a05*a39);
-  a12=(a12+a05);
-  a05=1.0000000000000001e-05;
-  a78=(a78*a37);
-  a76=(a76*a73);
-  a78=(a78+a76);
-  a63=(a63*a18);
-  a78=(a78-a63);
-  a45=(a45+a78);
-  a45=(a59-a45);
-  a05=(a05*a45);
-  a05=(a05+a37);
-  a37=(a59*a58);
-  a37=(a39+a37);
-  a37=(a37-a46);
-  a37=(a50*a37);
-  a37=(a37+a18);
-  a58=(a58*a37);
-  a18=(a59*a60);
-  a18=(a75+a18);
-  a18=(a18+a54);
-  a50=(a50*a18);
-  a73=(a73-a50);
-  a60=(a60*a73);
-  a58=(a58-a60);
-  a05=(a05+a58);
-  a12=(a12+a05);
-  a39=(a25*a39);
-  a17=(a17*a59);
-  a39=(a39-a17);
-  a39=(a39-a48);
-  a39=(a39+a37);
-  a64=(a64*a39);
-  a20=(a20*a59);
-  a25=(a25*a75);
-  a20=(a20-a25);
-  a20=(a20-a61);
-  a20=(a20+a73);
-  a49=(a49*a20);
-  a64=(a64-a49);
-  a12=(a12+a64);
-  a01=(a01+a12);
-  if (res[0]!=0) res[0][8]=a01;
-  a38=(a38*a47);
-  a38=(a38*a04);
-  a03=(a51*a03);
-  a03=(a51*a03);
-  a03=(a02*a03);
-  a38=(a38-a03);
-  a38=(a38+a20);
-  if (res[0]!=0) res[0][9]=a38;
-  a69=(a69*a04);
-  a07=(a07-a69);
-  a62=(a51*a62);
-  a51=(a51*a62);
-  a02=(a02*a51);
-  a07=(a07-a02);
-  a07=(a07+a39);
-  if (res[0]!=0) res[0][10]=a07;
-  if (res[0]!=0) res[0][11]=a00;
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+88, *w1=w+93, *w2=w+98, *w4=w+100;
+  const casadi_real **arg1=arg+4;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 5, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 5, w1);
+  /* #2: @2 = input[2][0] */
+  casadi_copy(arg[2], 2, w2);
+  /* #3: @3 = 0x1 */
+  /* #4: {NULL, NULL, @4} = five_bar_reactions(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=w2;
+  arg1[3]=0;
+  res1[0]=0;
+  res1[1]=0;
+  res1[2]=w4;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 12, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_base_wrenches(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_base_wrenches_checkout(void) {
@@ -4913,23 +3309,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* five_bar_base_wrenches_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 112;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 112*sizeof(casadi_real);
   return 0;
 }
 
 /* five_bar_id:(q[5],qd[5],qdd[5],p[0])->(T[5]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
@@ -5183,7 +3579,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_id_checkout(void) {
@@ -5260,7 +3656,7 @@ CASADI_SYMBOL_EXPORT int five_bar_id_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* five_bar_mass_matrix:(q[5],p[0])->(M[5x5]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
   a00=4.4999999999999997e-03;
@@ -5475,7 +3871,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_mass_matrix_checkout(void) {
@@ -5548,7 +3944,7 @@ CASADI_SYMBOL_EXPORT int five_bar_mass_matrix_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* five_bar_bias:(q[5],qd[5],p[0])->(C[5]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
   a00=8.8290000000000002e-01;
@@ -5731,7 +4127,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_bias_checkout(void) {
@@ -5806,7 +4202,7 @@ CASADI_SYMBOL_EXPORT int five_bar_bias_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* five_bar_joint_forces:(q[5],qd[5],tau[2],p[0])->(T[5]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=arg[2]? arg[2][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -5820,7 +4216,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_joint_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_joint_forces_checkout(void) {
@@ -5897,7 +4293,7 @@ CASADI_SYMBOL_EXPORT int five_bar_joint_forces_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* five_bar_jacobian:(q[5],p[0])->(J[12x5]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=0.;
@@ -6067,7 +4463,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_jacobian_checkout(void) {
@@ -6140,7 +4536,7 @@ CASADI_SYMBOL_EXPORT int five_bar_jacobian_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* five_bar_kinematics:(q[5],qd[5],p[0])->(p_links[3x5],R_links[3x15],p_tips[3x2],R_tips[3x6],V_tip[12],p_loads[3],R_loads[3x3]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
@@ -6403,7 +4799,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_kinematics_checkout(void) {
@@ -6490,7 +4886,7 @@ CASADI_SYMBOL_EXPORT int five_bar_kinematics_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* five_bar_energy:(q[5],qd[5],p[0])->(E_kin,E_pot) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
@@ -6719,7 +5115,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int five_bar_energy_checkout(void) {

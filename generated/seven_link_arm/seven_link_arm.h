@@ -31,10 +31,46 @@ const casadi_int* seven_link_arm_ode_sparsity_in(casadi_int i);
 const casadi_int* seven_link_arm_ode_sparsity_out(casadi_int i);
 int seven_link_arm_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seven_link_arm_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seven_link_arm_ode_SZ_ARG 3
-#define seven_link_arm_ode_SZ_RES 1
+#define seven_link_arm_ode_SZ_ARG 7
+#define seven_link_arm_ode_SZ_RES 2
 #define seven_link_arm_ode_SZ_IW 0
-#define seven_link_arm_ode_SZ_W 0
+#define seven_link_arm_ode_SZ_W 190
+int seven_link_arm_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seven_link_arm_position_rates_checkout(void);
+void seven_link_arm_position_rates_release(int mem);
+void seven_link_arm_position_rates_incref(void);
+void seven_link_arm_position_rates_decref(void);
+casadi_int seven_link_arm_position_rates_n_in(void);
+casadi_int seven_link_arm_position_rates_n_out(void);
+casadi_real seven_link_arm_position_rates_default_in(casadi_int i);
+const char* seven_link_arm_position_rates_name_in(casadi_int i);
+const char* seven_link_arm_position_rates_name_out(casadi_int i);
+const casadi_int* seven_link_arm_position_rates_sparsity_in(casadi_int i);
+const casadi_int* seven_link_arm_position_rates_sparsity_out(casadi_int i);
+int seven_link_arm_position_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seven_link_arm_position_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seven_link_arm_position_rates_SZ_ARG 3
+#define seven_link_arm_position_rates_SZ_RES 1
+#define seven_link_arm_position_rates_SZ_IW 0
+#define seven_link_arm_position_rates_SZ_W 0
+int seven_link_arm_reactions(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int seven_link_arm_reactions_checkout(void);
+void seven_link_arm_reactions_release(int mem);
+void seven_link_arm_reactions_incref(void);
+void seven_link_arm_reactions_decref(void);
+casadi_int seven_link_arm_reactions_n_in(void);
+casadi_int seven_link_arm_reactions_n_out(void);
+casadi_real seven_link_arm_reactions_default_in(casadi_int i);
+const char* seven_link_arm_reactions_name_in(casadi_int i);
+const char* seven_link_arm_reactions_name_out(casadi_int i);
+const casadi_int* seven_link_arm_reactions_sparsity_in(casadi_int i);
+const casadi_int* seven_link_arm_reactions_sparsity_out(casadi_int i);
+int seven_link_arm_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int seven_link_arm_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define seven_link_arm_reactions_SZ_ARG 4
+#define seven_link_arm_reactions_SZ_RES 1
+#define seven_link_arm_reactions_SZ_IW 0
+#define seven_link_arm_reactions_SZ_W 0
 int seven_link_arm_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seven_link_arm_fd_checkout(void);
 void seven_link_arm_fd_release(int mem);
@@ -67,10 +103,10 @@ const casadi_int* seven_link_arm_base_wrenches_sparsity_in(casadi_int i);
 const casadi_int* seven_link_arm_base_wrenches_sparsity_out(casadi_int i);
 int seven_link_arm_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seven_link_arm_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seven_link_arm_base_wrenches_SZ_ARG 4
-#define seven_link_arm_base_wrenches_SZ_RES 1
+#define seven_link_arm_base_wrenches_SZ_ARG 8
+#define seven_link_arm_base_wrenches_SZ_RES 2
 #define seven_link_arm_base_wrenches_SZ_IW 0
-#define seven_link_arm_base_wrenches_SZ_W 0
+#define seven_link_arm_base_wrenches_SZ_W 341
 int seven_link_arm_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seven_link_arm_fd_composite_checkout(void);
 void seven_link_arm_fd_composite_release(int mem);

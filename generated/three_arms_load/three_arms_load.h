@@ -31,10 +31,46 @@ const casadi_int* three_arms_load_ode_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_ode_sparsity_out(casadi_int i);
 int three_arms_load_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_ode_SZ_ARG 3
-#define three_arms_load_ode_SZ_RES 1
+#define three_arms_load_ode_SZ_ARG 7
+#define three_arms_load_ode_SZ_RES 2
 #define three_arms_load_ode_SZ_IW 0
-#define three_arms_load_ode_SZ_W 0
+#define three_arms_load_ode_SZ_W 694
+int three_arms_load_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int three_arms_load_position_rates_checkout(void);
+void three_arms_load_position_rates_release(int mem);
+void three_arms_load_position_rates_incref(void);
+void three_arms_load_position_rates_decref(void);
+casadi_int three_arms_load_position_rates_n_in(void);
+casadi_int three_arms_load_position_rates_n_out(void);
+casadi_real three_arms_load_position_rates_default_in(casadi_int i);
+const char* three_arms_load_position_rates_name_in(casadi_int i);
+const char* three_arms_load_position_rates_name_out(casadi_int i);
+const casadi_int* three_arms_load_position_rates_sparsity_in(casadi_int i);
+const casadi_int* three_arms_load_position_rates_sparsity_out(casadi_int i);
+int three_arms_load_position_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int three_arms_load_position_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define three_arms_load_position_rates_SZ_ARG 3
+#define three_arms_load_position_rates_SZ_RES 1
+#define three_arms_load_position_rates_SZ_IW 0
+#define three_arms_load_position_rates_SZ_W 0
+int three_arms_load_reactions(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int three_arms_load_reactions_checkout(void);
+void three_arms_load_reactions_release(int mem);
+void three_arms_load_reactions_incref(void);
+void three_arms_load_reactions_decref(void);
+casadi_int three_arms_load_reactions_n_in(void);
+casadi_int three_arms_load_reactions_n_out(void);
+casadi_real three_arms_load_reactions_default_in(casadi_int i);
+const char* three_arms_load_reactions_name_in(casadi_int i);
+const char* three_arms_load_reactions_name_out(casadi_int i);
+const casadi_int* three_arms_load_reactions_sparsity_in(casadi_int i);
+const casadi_int* three_arms_load_reactions_sparsity_out(casadi_int i);
+int three_arms_load_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int three_arms_load_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define three_arms_load_reactions_SZ_ARG 4
+#define three_arms_load_reactions_SZ_RES 3
+#define three_arms_load_reactions_SZ_IW 0
+#define three_arms_load_reactions_SZ_W 0
 int three_arms_load_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_fd_checkout(void);
 void three_arms_load_fd_release(int mem);
@@ -85,10 +121,10 @@ const casadi_int* three_arms_load_grasp_wrenches_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_grasp_wrenches_sparsity_out(casadi_int i);
 int three_arms_load_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_grasp_wrenches_SZ_ARG 4
-#define three_arms_load_grasp_wrenches_SZ_RES 1
+#define three_arms_load_grasp_wrenches_SZ_ARG 8
+#define three_arms_load_grasp_wrenches_SZ_RES 4
 #define three_arms_load_grasp_wrenches_SZ_IW 0
-#define three_arms_load_grasp_wrenches_SZ_W 0
+#define three_arms_load_grasp_wrenches_SZ_W 976
 int three_arms_load_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_pseudo_torques_checkout(void);
 void three_arms_load_pseudo_torques_release(int mem);
@@ -121,10 +157,10 @@ const casadi_int* three_arms_load_ode_ind_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_ode_ind_sparsity_out(casadi_int i);
 int three_arms_load_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_ode_ind_SZ_ARG 3
-#define three_arms_load_ode_ind_SZ_RES 1
+#define three_arms_load_ode_ind_SZ_ARG 7
+#define three_arms_load_ode_ind_SZ_RES 2
 #define three_arms_load_ode_ind_SZ_IW 0
-#define three_arms_load_ode_ind_SZ_W 0
+#define three_arms_load_ode_ind_SZ_W 820
 int three_arms_load_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_velocity_map_checkout(void);
 void three_arms_load_velocity_map_release(int mem);
@@ -175,10 +211,10 @@ const casadi_int* three_arms_load_base_wrenches_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_base_wrenches_sparsity_out(casadi_int i);
 int three_arms_load_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_base_wrenches_SZ_ARG 4
-#define three_arms_load_base_wrenches_SZ_RES 1
+#define three_arms_load_base_wrenches_SZ_ARG 8
+#define three_arms_load_base_wrenches_SZ_RES 4
 #define three_arms_load_base_wrenches_SZ_IW 0
-#define three_arms_load_base_wrenches_SZ_W 0
+#define three_arms_load_base_wrenches_SZ_W 976
 int three_arms_load_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_id_checkout(void);
 void three_arms_load_id_release(int mem);

@@ -31,10 +31,46 @@ const casadi_int* two_wheeled_cart_ode_sparsity_in(casadi_int i);
 const casadi_int* two_wheeled_cart_ode_sparsity_out(casadi_int i);
 int two_wheeled_cart_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_wheeled_cart_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_wheeled_cart_ode_SZ_ARG 3
-#define two_wheeled_cart_ode_SZ_RES 1
+#define two_wheeled_cart_ode_SZ_ARG 7
+#define two_wheeled_cart_ode_SZ_RES 2
 #define two_wheeled_cart_ode_SZ_IW 0
-#define two_wheeled_cart_ode_SZ_W 0
+#define two_wheeled_cart_ode_SZ_W 293
+int two_wheeled_cart_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_wheeled_cart_position_rates_checkout(void);
+void two_wheeled_cart_position_rates_release(int mem);
+void two_wheeled_cart_position_rates_incref(void);
+void two_wheeled_cart_position_rates_decref(void);
+casadi_int two_wheeled_cart_position_rates_n_in(void);
+casadi_int two_wheeled_cart_position_rates_n_out(void);
+casadi_real two_wheeled_cart_position_rates_default_in(casadi_int i);
+const char* two_wheeled_cart_position_rates_name_in(casadi_int i);
+const char* two_wheeled_cart_position_rates_name_out(casadi_int i);
+const casadi_int* two_wheeled_cart_position_rates_sparsity_in(casadi_int i);
+const casadi_int* two_wheeled_cart_position_rates_sparsity_out(casadi_int i);
+int two_wheeled_cart_position_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_wheeled_cart_position_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_wheeled_cart_position_rates_SZ_ARG 3
+#define two_wheeled_cart_position_rates_SZ_RES 1
+#define two_wheeled_cart_position_rates_SZ_IW 0
+#define two_wheeled_cart_position_rates_SZ_W 0
+int two_wheeled_cart_reactions(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_wheeled_cart_reactions_checkout(void);
+void two_wheeled_cart_reactions_release(int mem);
+void two_wheeled_cart_reactions_incref(void);
+void two_wheeled_cart_reactions_decref(void);
+casadi_int two_wheeled_cart_reactions_n_in(void);
+casadi_int two_wheeled_cart_reactions_n_out(void);
+casadi_real two_wheeled_cart_reactions_default_in(casadi_int i);
+const char* two_wheeled_cart_reactions_name_in(casadi_int i);
+const char* two_wheeled_cart_reactions_name_out(casadi_int i);
+const casadi_int* two_wheeled_cart_reactions_sparsity_in(casadi_int i);
+const casadi_int* two_wheeled_cart_reactions_sparsity_out(casadi_int i);
+int two_wheeled_cart_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_wheeled_cart_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_wheeled_cart_reactions_SZ_ARG 4
+#define two_wheeled_cart_reactions_SZ_RES 5
+#define two_wheeled_cart_reactions_SZ_IW 0
+#define two_wheeled_cart_reactions_SZ_W 0
 int two_wheeled_cart_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_fd_checkout(void);
 void two_wheeled_cart_fd_release(int mem);
@@ -85,10 +121,10 @@ const casadi_int* two_wheeled_cart_grasp_wrenches_sparsity_in(casadi_int i);
 const casadi_int* two_wheeled_cart_grasp_wrenches_sparsity_out(casadi_int i);
 int two_wheeled_cart_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_wheeled_cart_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_wheeled_cart_grasp_wrenches_SZ_ARG 4
-#define two_wheeled_cart_grasp_wrenches_SZ_RES 1
+#define two_wheeled_cart_grasp_wrenches_SZ_ARG 8
+#define two_wheeled_cart_grasp_wrenches_SZ_RES 6
 #define two_wheeled_cart_grasp_wrenches_SZ_IW 0
-#define two_wheeled_cart_grasp_wrenches_SZ_W 0
+#define two_wheeled_cart_grasp_wrenches_SZ_W 408
 int two_wheeled_cart_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_pseudo_torques_checkout(void);
 void two_wheeled_cart_pseudo_torques_release(int mem);
@@ -103,10 +139,10 @@ const casadi_int* two_wheeled_cart_pseudo_torques_sparsity_in(casadi_int i);
 const casadi_int* two_wheeled_cart_pseudo_torques_sparsity_out(casadi_int i);
 int two_wheeled_cart_pseudo_torques_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_wheeled_cart_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_wheeled_cart_pseudo_torques_SZ_ARG 4
-#define two_wheeled_cart_pseudo_torques_SZ_RES 1
+#define two_wheeled_cart_pseudo_torques_SZ_ARG 8
+#define two_wheeled_cart_pseudo_torques_SZ_RES 6
 #define two_wheeled_cart_pseudo_torques_SZ_IW 0
-#define two_wheeled_cart_pseudo_torques_SZ_W 0
+#define two_wheeled_cart_pseudo_torques_SZ_W 400
 int two_wheeled_cart_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_ode_ind_checkout(void);
 void two_wheeled_cart_ode_ind_release(int mem);
@@ -121,10 +157,10 @@ const casadi_int* two_wheeled_cart_ode_ind_sparsity_in(casadi_int i);
 const casadi_int* two_wheeled_cart_ode_ind_sparsity_out(casadi_int i);
 int two_wheeled_cart_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_wheeled_cart_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_wheeled_cart_ode_ind_SZ_ARG 3
-#define two_wheeled_cart_ode_ind_SZ_RES 1
+#define two_wheeled_cart_ode_ind_SZ_ARG 7
+#define two_wheeled_cart_ode_ind_SZ_RES 2
 #define two_wheeled_cart_ode_ind_SZ_IW 0
-#define two_wheeled_cart_ode_ind_SZ_W 0
+#define two_wheeled_cart_ode_ind_SZ_W 325
 int two_wheeled_cart_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_velocity_map_checkout(void);
 void two_wheeled_cart_velocity_map_release(int mem);
@@ -175,10 +211,10 @@ const casadi_int* two_wheeled_cart_base_wrenches_sparsity_in(casadi_int i);
 const casadi_int* two_wheeled_cart_base_wrenches_sparsity_out(casadi_int i);
 int two_wheeled_cart_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_wheeled_cart_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_wheeled_cart_base_wrenches_SZ_ARG 4
-#define two_wheeled_cart_base_wrenches_SZ_RES 1
+#define two_wheeled_cart_base_wrenches_SZ_ARG 8
+#define two_wheeled_cart_base_wrenches_SZ_RES 6
 #define two_wheeled_cart_base_wrenches_SZ_IW 0
-#define two_wheeled_cart_base_wrenches_SZ_W 0
+#define two_wheeled_cart_base_wrenches_SZ_W 408
 int two_wheeled_cart_contact_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_contact_forces_checkout(void);
 void two_wheeled_cart_contact_forces_release(int mem);
@@ -193,10 +229,10 @@ const casadi_int* two_wheeled_cart_contact_forces_sparsity_in(casadi_int i);
 const casadi_int* two_wheeled_cart_contact_forces_sparsity_out(casadi_int i);
 int two_wheeled_cart_contact_forces_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_wheeled_cart_contact_forces_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_wheeled_cart_contact_forces_SZ_ARG 4
-#define two_wheeled_cart_contact_forces_SZ_RES 2
+#define two_wheeled_cart_contact_forces_SZ_ARG 8
+#define two_wheeled_cart_contact_forces_SZ_RES 7
 #define two_wheeled_cart_contact_forces_SZ_IW 0
-#define two_wheeled_cart_contact_forces_SZ_W 0
+#define two_wheeled_cart_contact_forces_SZ_W 405
 int two_wheeled_cart_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_id_checkout(void);
 void two_wheeled_cart_id_release(int mem);

@@ -154,6 +154,9 @@ class FunctionSpec:
     models: str = "all"
     """Which models have it: ``all``, ``tree`` (no loops), ``closed`` (loops or pseudo
     joints) or ``rolling`` (with rolling bases)."""
+    via: str = ""
+    """A function this one calls instead of holding its own copy of the dynamics (so the
+    generated C holds each expression graph once); "" for a function of its own."""
 
     def applies(self, topology: Topology) -> bool:
         """Whether a model of ``topology`` has this function."""
@@ -180,7 +183,21 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         ("x", "u", "p"),
         (("xdot", "xdot"),),
         "state derivative [q_dot; qdd] of x = [q; qd] under inputs u = tau (q_dot = qd, then "
-        "the rolling contact points' ground velocities)",
+        "the rolling contact points' ground velocities); calls position_rates and fd",
+        via="fd",
+    ),
+    FunctionSpec(
+        "position_rates",
+        ("q", "qd", "p"),
+        (("q_dot", "q_dot"),),
+        "q_dot = [qd; ground velocity (x, y) of each rolling contact point]",
+    ),
+    FunctionSpec(
+        "reactions",
+        ("q", "qd", "tau", "p"),
+        (),
+        "every constraint and support force at once (the outputs of grasp_wrenches, "
+        "pseudo_torques, base_wrenches, contact_forces that the model has); those call it",
     ),
     FunctionSpec(
         "fd",
@@ -203,6 +220,7 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "wrench [torque; force] each grasping tip applies to its load, world axes, at the "
         "tip point; one column per grasp in topology order; redundant rows carry none",
         models="closed",
+        via="reactions",
     ),
     FunctionSpec(
         "pseudo_torques",
@@ -211,14 +229,17 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "torque (force) each pseudo joint must carry to stay at zero: the internal torque "
         "at that place (paper 000 eqs. 15-17)",
         models="closed",
+        via="reactions",
     ),
     FunctionSpec(
         "ode_ind",
         ("x_ind", "u", "p"),
-        (("xdot", "xdot_ind"),),
+        (("xdot", "xdot"),),
         "state-space model in the independent velocities: x_ind = [q; qd_ind] (paper 001 "
-        "eqs. 16-21, 42-43); valid while E_dep is regular (model.json: partition)",
+        "eqs. 16-21, 42-43); valid while E_dep is regular (model.json: partition); calls "
+        "velocity_map, position_rates and fd",
         models="closed",
+        via="fd",
     ),
     FunctionSpec(
         "velocity_map",
@@ -242,6 +263,7 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "wrench [torque; force] each arm's base passes to its first link (at that link's "
         "origin, world axes), one column per arm; NaN where a self-stress leaves it "
         "indeterminate (model.json: indeterminate)",
+        via="reactions",
     ),
     FunctionSpec(
         "contact_forces",
@@ -251,6 +273,7 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "frame (N), one column per wheel, NaN where indeterminate; and their sum in world "
         "axes",
         models="rolling",
+        via="reactions",
     ),
     FunctionSpec(
         "fd_composite",
@@ -342,27 +365,69 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     report, partition = (None, None)
     if closed:
         report, assemble = _closed_chain_expressions(model, exprs, progress)
-        partition = _independent_coordinates(model, exprs, report, inputs, assemble)
+        partition = _independent_coordinates(model, exprs, report, assemble)
     else:
         exprs["qdd_composite"] = td.forward_dynamics_composite(
             model.alg, model.tree, exprs["T_tree"], exprs["M_tree"], exprs["C_tree"]
         )
         _reaction_forces(model, exprs, exprs["qdd_tree"])
-    exprs["xdot"] = ca.vertcat(exprs["q_dot"], exprs["qdd"])
-    out: dict[str, ca.Function] = {}
-    for spec in FUNCTION_SPECS:
-        if not spec.applies(topology):
-            continue
+    specs = [spec for spec in FUNCTION_SPECS if spec.applies(topology)]
+    built: dict[str, ca.Function] = {}
+    for spec in sorted(specs, key=lambda sp: bool(sp.via)):  # callees before callers
         if progress:
             progress(f"function {spec.name}")
-        out[spec.name] = ca.Function(
+        if spec.via:
+            built[spec.name] = _calling_function(topology, spec, built, partition)
+            continue
+        outputs = spec.outputs
+        if spec.name == "reactions":
+            outputs = tuple((k, k) for k in REACTION_OUTPUTS if k in exprs)
+        built[spec.name] = ca.Function(
             f"{topology.name}_{spec.name}",
             [inputs[i] for i in spec.inputs],
-            [exprs[key] for _, key in spec.outputs],
+            [exprs[key] for _, key in outputs],
             list(spec.inputs),
-            list(spec.output_names),
+            [name for name, _ in outputs],
         )
+    out = {spec.name: built[spec.name] for spec in specs}
     return BuiltModel(out, report, partition, tuple(exprs["indeterminate"]))
+
+
+REACTION_OUTPUTS = ("F_grasp", "T_pseudo", "F_base", "F_contact", "F_contact_total")
+"""The outputs of ``reactions``, where the model has them."""
+
+
+def _calling_function(
+    topology: Topology,
+    spec: FunctionSpec,
+    built: dict[str, ca.Function],
+    partition: Partition | None,
+) -> ca.Function:
+    """A function that calls ``spec.via`` (and small helpers) instead of copying it.
+
+    ode: x = [q; qd] -> [position_rates(q, qd); fd(q, qd, u)]; ode_ind: qd = N qd_ind
+    with N = velocity_map(q) (paper 001 (17)), then the same with qdd[ind] (42)-(43);
+    reaction functions: the named outputs of ``reactions``.
+    """
+    callee, n_q = built[spec.via], len(topology.position_names)
+    name = f"{topology.name}_{spec.name}"
+    p = ca.MX.sym("p", len(topology.parameters))
+    u = ca.MX.sym("u", len(topology.input_names))
+    if spec.name in ("ode", "ode_ind"):
+        n = n_q + (len(topology.state_dofs) if spec.name == "ode" else len(partition.independent))
+        x = ca.MX.sym(spec.inputs[0], n)
+        q, rates = x[:n_q], x[n_q:]
+        qd = rates if spec.name == "ode" else built["velocity_map"](q, p) @ rates
+        qdd = callee(q, qd, u, p)
+        if spec.name == "ode_ind":
+            qdd = ca.vertcat(*(qdd[k] for k in partition.independent))
+        xdot = ca.vertcat(built["position_rates"](q, qd, p), qdd)
+        return ca.Function(name, [x, u, p], [xdot], list(spec.inputs), list(spec.output_names))
+    q = ca.MX.sym("q", n_q)
+    qd = ca.MX.sym("qd", len(topology.state_dofs))
+    values = callee.call({"q": q, "qd": qd, "tau": u, "p": p})
+    return ca.Function(name, [q, qd, u, p], [values[key] for _, key in spec.outputs],
+                       list(spec.inputs), list(spec.output_names))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -469,14 +534,14 @@ def _independent_coordinates(
     model: SymbolicModel,
     exprs: dict[str, Mat],
     report: RankReport,
-    inputs: dict[str, Mat],
     assemble: Callable[[np.ndarray], np.ndarray],
 ) -> Partition:
     """Partition q at the assembled rest pose; the state-space model in q_ind (001 (17)).
 
-    qd = N qd_ind with N[ind] = I and N[dep] = -E_dep^-1 E_ind; x_ind = [q; qd_ind],
-    x_ind' = [N qd_ind; qdd_ind(q, N qd_ind)]. Positions of all joints are kept in the
-    state; the runtime holds the dependent ones on the closure by Newton projection.
+    qd = N qd_ind with N[ind] = I and N[dep] = -E_dep^-1 E_ind (``velocity_map``);
+    ``ode_ind`` (x_ind = [q; qd_ind], x_ind' = [q_dot(N qd_ind); qdd_ind(q, N qd_ind)])
+    calls it and ``fd``. Positions of all joints are kept in the state; the runtime holds
+    the dependent ones on the closure by Newton projection.
     """
     alg, topology = model.alg, model.topology
     n_locks = len(topology.pseudo_dofs)
@@ -487,17 +552,13 @@ def _independent_coordinates(
     G_nominal = ca.Function("G", [model.q, model.p], [G])(q_nominal, defaults).full()
     part = choose_partition(G_nominal, topology.state_names, topology.independent)
     ind, dep = list(part.independent), list(part.dependent)
-    qd_ind = ca.SX.sym("qd_ind", len(ind))
     N_dep = -alg.solve_regular(pick(alg, G, cols=dep), pick(alg, G, cols=ind)) if dep else None
     N = ca.SX.zeros(len(topology.state_dofs), len(ind))
     for i, k in enumerate(ind):
         N[k, i] = 1
     for i, k in enumerate(dep):
         N[k, :] = N_dep[i, :]  # (17) qd_dep = -E_dep^-1 E_ind qd_ind
-    qdd, q_dot = ca.substitute([exprs["qdd"], exprs["q_dot"]], [model.qd], [N @ qd_ind])
     exprs["N"] = N
-    exprs["xdot_ind"] = ca.vertcat(q_dot, pick(alg, qdd, rows=ind))
-    inputs["x_ind"] = ca.vertcat(model.q, qd_ind)
     return part
 
 

@@ -121,7 +121,11 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
                 "file": f"{topology.name}_{spec.name}.casadi",
                 "doc": spec.doc,
                 "inputs": {n: list(functions[spec.name].size_in(n)) for n in spec.inputs},
-                "outputs": {n: list(functions[spec.name].size_out(n)) for n in spec.output_names},
+                "outputs": {
+                    n: list(functions[spec.name].size_out(n))
+                    for n in functions[spec.name].name_out()
+                },
+                "calls": spec.via or None,
                 "instructions": functions[spec.name].n_instructions(),
             }
             for spec in specs
