@@ -106,7 +106,7 @@ int double_pendulum_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define double_pendulum_base_wrenches_SZ_ARG 8
 #define double_pendulum_base_wrenches_SZ_RES 2
 #define double_pendulum_base_wrenches_SZ_IW 0
-#define double_pendulum_base_wrenches_SZ_W 42
+#define double_pendulum_base_wrenches_SZ_W 40
 int double_pendulum_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int double_pendulum_fd_composite_checkout(void);
 void double_pendulum_fd_composite_release(int mem);

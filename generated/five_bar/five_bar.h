@@ -34,7 +34,7 @@ int five_bar_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define five_bar_ode_SZ_ARG 7
 #define five_bar_ode_SZ_RES 2
 #define five_bar_ode_SZ_IW 0
-#define five_bar_ode_SZ_W 64
+#define five_bar_ode_SZ_W 65
 int five_bar_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_position_rates_checkout(void);
 void five_bar_position_rates_release(int mem);
@@ -160,7 +160,7 @@ int five_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define five_bar_ode_ind_SZ_ARG 7
 #define five_bar_ode_ind_SZ_RES 2
 #define five_bar_ode_ind_SZ_IW 0
-#define five_bar_ode_ind_SZ_W 91
+#define five_bar_ode_ind_SZ_W 92
 int five_bar_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_velocity_map_checkout(void);
 void five_bar_velocity_map_release(int mem);

@@ -34,7 +34,7 @@ int seven_link_arm_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define seven_link_arm_ode_SZ_ARG 7
 #define seven_link_arm_ode_SZ_RES 2
 #define seven_link_arm_ode_SZ_IW 0
-#define seven_link_arm_ode_SZ_W 190
+#define seven_link_arm_ode_SZ_W 178
 int seven_link_arm_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seven_link_arm_position_rates_checkout(void);
 void seven_link_arm_position_rates_release(int mem);
@@ -106,7 +106,7 @@ int seven_link_arm_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define seven_link_arm_base_wrenches_SZ_ARG 8
 #define seven_link_arm_base_wrenches_SZ_RES 2
 #define seven_link_arm_base_wrenches_SZ_IW 0
-#define seven_link_arm_base_wrenches_SZ_W 341
+#define seven_link_arm_base_wrenches_SZ_W 319
 int seven_link_arm_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seven_link_arm_fd_composite_checkout(void);
 void seven_link_arm_fd_composite_release(int mem);

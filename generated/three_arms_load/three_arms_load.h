@@ -34,7 +34,7 @@ int three_arms_load_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define three_arms_load_ode_SZ_ARG 7
 #define three_arms_load_ode_SZ_RES 2
 #define three_arms_load_ode_SZ_IW 0
-#define three_arms_load_ode_SZ_W 694
+#define three_arms_load_ode_SZ_W 672
 int three_arms_load_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_position_rates_checkout(void);
 void three_arms_load_position_rates_release(int mem);
@@ -124,7 +124,7 @@ int three_arms_load_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define three_arms_load_grasp_wrenches_SZ_ARG 8
 #define three_arms_load_grasp_wrenches_SZ_RES 4
 #define three_arms_load_grasp_wrenches_SZ_IW 0
-#define three_arms_load_grasp_wrenches_SZ_W 976
+#define three_arms_load_grasp_wrenches_SZ_W 918
 int three_arms_load_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_pseudo_torques_checkout(void);
 void three_arms_load_pseudo_torques_release(int mem);
@@ -160,7 +160,7 @@ int three_arms_load_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define three_arms_load_ode_ind_SZ_ARG 7
 #define three_arms_load_ode_ind_SZ_RES 2
 #define three_arms_load_ode_ind_SZ_IW 0
-#define three_arms_load_ode_ind_SZ_W 820
+#define three_arms_load_ode_ind_SZ_W 798
 int three_arms_load_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_velocity_map_checkout(void);
 void three_arms_load_velocity_map_release(int mem);
@@ -214,7 +214,7 @@ int three_arms_load_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define three_arms_load_base_wrenches_SZ_ARG 8
 #define three_arms_load_base_wrenches_SZ_RES 4
 #define three_arms_load_base_wrenches_SZ_IW 0
-#define three_arms_load_base_wrenches_SZ_W 976
+#define three_arms_load_base_wrenches_SZ_W 918
 int three_arms_load_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_id_checkout(void);
 void three_arms_load_id_release(int mem);

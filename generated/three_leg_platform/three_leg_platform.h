@@ -34,7 +34,7 @@ int three_leg_platform_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define three_leg_platform_ode_SZ_ARG 7
 #define three_leg_platform_ode_SZ_RES 2
 #define three_leg_platform_ode_SZ_IW 0
-#define three_leg_platform_ode_SZ_W 491
+#define three_leg_platform_ode_SZ_W 484
 int three_leg_platform_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_leg_platform_position_rates_checkout(void);
 void three_leg_platform_position_rates_release(int mem);
@@ -124,7 +124,7 @@ int three_leg_platform_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int*
 #define three_leg_platform_grasp_wrenches_SZ_ARG 8
 #define three_leg_platform_grasp_wrenches_SZ_RES 4
 #define three_leg_platform_grasp_wrenches_SZ_IW 0
-#define three_leg_platform_grasp_wrenches_SZ_W 614
+#define three_leg_platform_grasp_wrenches_SZ_W 591
 int three_leg_platform_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_leg_platform_pseudo_torques_checkout(void);
 void three_leg_platform_pseudo_torques_release(int mem);
@@ -160,7 +160,7 @@ int three_leg_platform_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define three_leg_platform_ode_ind_SZ_ARG 7
 #define three_leg_platform_ode_ind_SZ_RES 2
 #define three_leg_platform_ode_ind_SZ_IW 0
-#define three_leg_platform_ode_ind_SZ_W 551
+#define three_leg_platform_ode_ind_SZ_W 544
 int three_leg_platform_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_leg_platform_velocity_map_checkout(void);
 void three_leg_platform_velocity_map_release(int mem);
@@ -214,7 +214,7 @@ int three_leg_platform_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* 
 #define three_leg_platform_base_wrenches_SZ_ARG 8
 #define three_leg_platform_base_wrenches_SZ_RES 4
 #define three_leg_platform_base_wrenches_SZ_IW 0
-#define three_leg_platform_base_wrenches_SZ_W 614
+#define three_leg_platform_base_wrenches_SZ_W 591
 int three_leg_platform_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_leg_platform_id_checkout(void);
 void three_leg_platform_id_release(int mem);

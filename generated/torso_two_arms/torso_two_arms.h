@@ -34,7 +34,7 @@ int torso_two_arms_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define torso_two_arms_ode_SZ_ARG 7
 #define torso_two_arms_ode_SZ_RES 2
 #define torso_two_arms_ode_SZ_IW 0
-#define torso_two_arms_ode_SZ_W 249
+#define torso_two_arms_ode_SZ_W 235
 int torso_two_arms_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int torso_two_arms_position_rates_checkout(void);
 void torso_two_arms_position_rates_release(int mem);
@@ -106,7 +106,7 @@ int torso_two_arms_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define torso_two_arms_base_wrenches_SZ_ARG 8
 #define torso_two_arms_base_wrenches_SZ_RES 2
 #define torso_two_arms_base_wrenches_SZ_IW 0
-#define torso_two_arms_base_wrenches_SZ_W 348
+#define torso_two_arms_base_wrenches_SZ_W 329
 int torso_two_arms_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int torso_two_arms_fd_composite_checkout(void);
 void torso_two_arms_fd_composite_release(int mem);

@@ -124,7 +124,7 @@ int two_arms_bar_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define two_arms_bar_grasp_wrenches_SZ_ARG 8
 #define two_arms_bar_grasp_wrenches_SZ_RES 4
 #define two_arms_bar_grasp_wrenches_SZ_IW 0
-#define two_arms_bar_grasp_wrenches_SZ_W 488
+#define two_arms_bar_grasp_wrenches_SZ_W 469
 int two_arms_bar_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_pseudo_torques_checkout(void);
 void two_arms_bar_pseudo_torques_release(int mem);
@@ -142,7 +142,7 @@ int two_arms_bar_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define two_arms_bar_pseudo_torques_SZ_ARG 8
 #define two_arms_bar_pseudo_torques_SZ_RES 4
 #define two_arms_bar_pseudo_torques_SZ_IW 0
-#define two_arms_bar_pseudo_torques_SZ_W 480
+#define two_arms_bar_pseudo_torques_SZ_W 461
 int two_arms_bar_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_ode_ind_checkout(void);
 void two_arms_bar_ode_ind_release(int mem);
@@ -214,7 +214,7 @@ int two_arms_bar_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define two_arms_bar_base_wrenches_SZ_ARG 8
 #define two_arms_bar_base_wrenches_SZ_RES 4
 #define two_arms_bar_base_wrenches_SZ_IW 0
-#define two_arms_bar_base_wrenches_SZ_W 488
+#define two_arms_bar_base_wrenches_SZ_W 469
 int two_arms_bar_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_id_checkout(void);
 void two_arms_bar_id_release(int mem);

@@ -34,7 +34,7 @@ int two_arms_box_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define two_arms_box_ode_SZ_ARG 7
 #define two_arms_box_ode_SZ_RES 2
 #define two_arms_box_ode_SZ_IW 0
-#define two_arms_box_ode_SZ_W 350
+#define two_arms_box_ode_SZ_W 347
 int two_arms_box_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_box_position_rates_checkout(void);
 void two_arms_box_position_rates_release(int mem);
@@ -124,7 +124,7 @@ int two_arms_box_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define two_arms_box_grasp_wrenches_SZ_ARG 8
 #define two_arms_box_grasp_wrenches_SZ_RES 4
 #define two_arms_box_grasp_wrenches_SZ_IW 0
-#define two_arms_box_grasp_wrenches_SZ_W 563
+#define two_arms_box_grasp_wrenches_SZ_W 533
 int two_arms_box_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_box_pseudo_torques_checkout(void);
 void two_arms_box_pseudo_torques_release(int mem);
@@ -160,7 +160,7 @@ int two_arms_box_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define two_arms_box_ode_ind_SZ_ARG 7
 #define two_arms_box_ode_ind_SZ_RES 2
 #define two_arms_box_ode_ind_SZ_IW 0
-#define two_arms_box_ode_ind_SZ_W 434
+#define two_arms_box_ode_ind_SZ_W 431
 int two_arms_box_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_box_velocity_map_checkout(void);
 void two_arms_box_velocity_map_release(int mem);
@@ -214,7 +214,7 @@ int two_arms_box_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define two_arms_box_base_wrenches_SZ_ARG 8
 #define two_arms_box_base_wrenches_SZ_RES 4
 #define two_arms_box_base_wrenches_SZ_IW 0
-#define two_arms_box_base_wrenches_SZ_W 563
+#define two_arms_box_base_wrenches_SZ_W 533
 int two_arms_box_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_box_id_checkout(void);
 void two_arms_box_id_release(int mem);

@@ -34,7 +34,7 @@ int two_wheeled_cart_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define two_wheeled_cart_ode_SZ_ARG 7
 #define two_wheeled_cart_ode_SZ_RES 2
 #define two_wheeled_cart_ode_SZ_IW 0
-#define two_wheeled_cart_ode_SZ_W 293
+#define two_wheeled_cart_ode_SZ_W 289
 int two_wheeled_cart_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_position_rates_checkout(void);
 void two_wheeled_cart_position_rates_release(int mem);
@@ -124,7 +124,7 @@ int two_wheeled_cart_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define two_wheeled_cart_grasp_wrenches_SZ_ARG 8
 #define two_wheeled_cart_grasp_wrenches_SZ_RES 6
 #define two_wheeled_cart_grasp_wrenches_SZ_IW 0
-#define two_wheeled_cart_grasp_wrenches_SZ_W 408
+#define two_wheeled_cart_grasp_wrenches_SZ_W 387
 int two_wheeled_cart_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_pseudo_torques_checkout(void);
 void two_wheeled_cart_pseudo_torques_release(int mem);
@@ -142,7 +142,7 @@ int two_wheeled_cart_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define two_wheeled_cart_pseudo_torques_SZ_ARG 8
 #define two_wheeled_cart_pseudo_torques_SZ_RES 6
 #define two_wheeled_cart_pseudo_torques_SZ_IW 0
-#define two_wheeled_cart_pseudo_torques_SZ_W 400
+#define two_wheeled_cart_pseudo_torques_SZ_W 379
 int two_wheeled_cart_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_ode_ind_checkout(void);
 void two_wheeled_cart_ode_ind_release(int mem);
@@ -160,7 +160,7 @@ int two_wheeled_cart_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define two_wheeled_cart_ode_ind_SZ_ARG 7
 #define two_wheeled_cart_ode_ind_SZ_RES 2
 #define two_wheeled_cart_ode_ind_SZ_IW 0
-#define two_wheeled_cart_ode_ind_SZ_W 325
+#define two_wheeled_cart_ode_ind_SZ_W 321
 int two_wheeled_cart_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_velocity_map_checkout(void);
 void two_wheeled_cart_velocity_map_release(int mem);
@@ -214,7 +214,7 @@ int two_wheeled_cart_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define two_wheeled_cart_base_wrenches_SZ_ARG 8
 #define two_wheeled_cart_base_wrenches_SZ_RES 6
 #define two_wheeled_cart_base_wrenches_SZ_IW 0
-#define two_wheeled_cart_base_wrenches_SZ_W 408
+#define two_wheeled_cart_base_wrenches_SZ_W 387
 int two_wheeled_cart_contact_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_contact_forces_checkout(void);
 void two_wheeled_cart_contact_forces_release(int mem);
@@ -232,7 +232,7 @@ int two_wheeled_cart_contact_forces_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define two_wheeled_cart_contact_forces_SZ_ARG 8
 #define two_wheeled_cart_contact_forces_SZ_RES 7
 #define two_wheeled_cart_contact_forces_SZ_IW 0
-#define two_wheeled_cart_contact_forces_SZ_W 405
+#define two_wheeled_cart_contact_forces_SZ_W 384
 int two_wheeled_cart_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_wheeled_cart_id_checkout(void);
 void two_wheeled_cart_id_release(int mem);

@@ -94,15 +94,52 @@ def phi_T_times(alg: Algebra, l: Mat, F: Mat) -> Mat:
     return alg.vertcat([tau + cross(alg, l, f), f])
 
 
+def phi_T_P_phi(alg: Algebra, l: Mat, P: Mat) -> Mat:
+    """phi(l)^T P phi(l) for a symmetric 6x6 P = [[A, B], [B^T, C]], in closed form.
+
+    With S = l^: [[A + S B^T - B S - S C S, B + S C], [(B + S C)^T, C]]; the upper-left
+    block is symmetric, so only its upper triangle is formed (the articulated- and
+    composite-body inertia recursions move P inward this way at every link).
+    """
+    A, B, C = P[0:3, 0:3], P[0:3, 3:6], P[3:6, 3:6]
+    SBt = alg.horzcat([cross(alg, l, B[j, :].T) for j in range(3)])  # S B^T, column j
+    SC = alg.horzcat([cross(alg, l, C[:, j]) for j in range(3)])
+    SCS = alg.horzcat([cross(alg, l, -SC[j, :].T) for j in range(3)])  # S (C S), C S = -(S C)^T
+    B2 = B + SC
+    rows = [[None] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(i, 3):
+            rows[i][j] = A[i, j] + SBt[i, j] + SBt[j, i] - SCS[i, j]
+            rows[j][i] = rows[i][j]
+    A2 = alg.matrix(rows)
+    return alg.vertcat([alg.horzcat([A2, B2]), alg.horzcat([B2.T, C])])
+
+
+def symmetric_difference(alg: Algebra, P: Mat, Q: Mat) -> Mat:
+    """P - Q for matrices known to be symmetric: the upper triangle, mirrored."""
+    n = P.shape[0]
+    rows = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            rows[i][j] = rows[j][i] = P[i, j] - Q[i, j]
+    return alg.matrix(rows)
+
+
 def spatial_inertia(alg: Algebra, m: Sym, c: Mat, I_c: Mat) -> Mat:
     """M_k about O_k in world axes: [[I_c - m c^ c^, m c^], [-m c^, m I]].
 
     ``c`` is l_{k,c} from O_k to the centre of mass, ``I_c`` the inertia about the
-    centre of mass, both in world axes (kg, m, kg m^2).
+    centre of mass, both in world axes (kg, m, kg m^2). -c^ c^ = |c|^2 I - c c^T is
+    formed entry by entry (symmetric).
     """
     C = skew(alg, c)
+    rows = [[None] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(i, 3):
+            parallel_axis = -c[i] * c[j] + (dot(c, c) if i == j else 0)  # (-c^ c^)_ij
+            rows[i][j] = rows[j][i] = I_c[i, j] + m * parallel_axis
     return alg.vertcat(
-        [alg.horzcat([I_c - m * (C @ C), m * C]), alg.horzcat([-m * C, m * alg.eye(3)])]
+        [alg.horzcat([alg.matrix(rows), m * C]), alg.horzcat([-m * C, m * alg.eye(3)])]
     )
 
 

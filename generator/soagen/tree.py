@@ -29,7 +29,18 @@ from dataclasses import dataclass
 
 from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
 from soagen.joints import RollingContact, joint_kind
-from soagen.spatial import bias_force, cross, dot, phi, phi_T_times, phi_times, rpy, spatial_inertia
+from soagen.spatial import (
+    bias_force,
+    cross,
+    dot,
+    phi,
+    phi_T_P_phi,
+    phi_T_times,
+    phi_times,
+    rpy,
+    spatial_inertia,
+    symmetric_difference,
+)
 from soagen.topology import Arm, Grasp, Inertia, Link, Load, Placement, Topology
 
 
@@ -371,8 +382,7 @@ def mass_matrix(alg: Algebra, tree: TreeOperators) -> Mat:
     for i in reversed(range(len(tree.links))):
         op = tree.links[i]
         if op.parent >= 0:
-            P = phi(alg, op.l)
-            R[op.parent] = R[op.parent] + P.T @ R[i] @ P
+            R[op.parent] = R[op.parent] + phi_T_P_phi(alg, op.l, R[i])
     for j, op_j in enumerate(tree.links):
         if not op_j.H.shape[1]:
             continue
@@ -435,12 +445,11 @@ def articulated_inertias(alg: Algebra, tree: TreeOperators) -> list[ArticulatedL
             D = op.H.T @ PH
             G = alg.solve(D, PH.T).T  # P H D^-1 (D symmetric)
             out[i] = ArticulatedLink(P[i], PH, D, G)
-            Pp = P[i] - G @ PH.T
+            Pp = symmetric_difference(alg, P[i], G @ PH.T)  # P - P H D^-1 H^T P
         else:
             out[i] = ArticulatedLink(P[i], None, None, None)
         if op.parent >= 0:
-            X = phi(alg, op.l)
-            P[op.parent] = P[op.parent] + X.T @ Pp @ X
+            P[op.parent] = P[op.parent] + phi_T_P_phi(alg, op.l, Pp)
     return [a for a in out if a is not None]
 
 
