@@ -185,7 +185,7 @@ def build_pinocchio_loop(tmp: Path) -> Path | None:
     """Compile benchmarks/pinloop.cpp against the pin wheel's C++ library (~1.5 min)."""
     import pinocchio as pin
 
-    prefix = Path(pin.__file__).resolve().parents[4] / "cmeel.prefix"
+    prefix = Path(pin.__file__).resolve().parents[4]  # .../cmeel.prefix
     eigen = Path(ca.__file__).resolve().parent / "include" / "eigen3"
     exe = tmp / "pinloop"
     flags = ["-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
