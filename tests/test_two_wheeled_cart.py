@@ -203,7 +203,8 @@ def test_csv_has_every_named_output(tmp_path: Path) -> None:
     csv_path, png = write_outputs(result, tmp_path)
     with open(csv_path, newline="") as fh:
         header = next(csv.reader(fh))
-    for column in ("load0_x", "load0_y", "load0_yaw", "wheel_left_spin_d", "left_normal",
+    for column in ("load0_x", "load0_y", "load0_yaw", "wheel_left_z", "wheel_right_pitch",
+                   "wheel_left_spin_d", "left_normal",
                    "right_normal", "left_longitudinal", "left_lateral", "contact_total_y",
                    "T_pz_left", "T_py_left", "E_total", "wheel_left_heading_dd"):  # fmt: skip
         assert column in header

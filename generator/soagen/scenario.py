@@ -184,6 +184,13 @@ def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
     return float(np.arctan2(R[1, 0], R[0, 0])), pitch, float(np.arctan2(R[2, 1], R[2, 2]))
 
 
+def bodies(model: GeneratedModel) -> list[str]:
+    """Every link (arm by arm, base to tip), then load0, load1, ...: the posed bodies."""
+    links = [link for arm in model.info["arms"] for link in arm["links"]]
+    n_loads = model.functions["kinematics"].size2_out("p_loads")
+    return [*links, *(f"load{k}" for k in range(n_loads))]
+
+
 def output_columns(model: GeneratedModel) -> list[str]:
     """Names of the CSV columns after t, in the order :func:`output_row` fills them."""
     F, names = model.functions, model.info["names"]
@@ -193,8 +200,8 @@ def output_columns(model: GeneratedModel) -> list[str]:
         *(f"{n.removesuffix('_d')}_dd" for n in names["qd"]),
         *names["tau"],
     ]
-    for load in range(F["kinematics"].size2_out("p_loads")):
-        cols += [f"load{load}_{c}" for c in ("x", "y", "z", "yaw", "pitch", "roll")]
+    for body in bodies(model):
+        cols += [f"{body}_{c}" for c in ("x", "y", "z", "yaw", "pitch", "roll")]
     cols += ["E_kin", "E_pot", "E_total"]
     if "grasp_wrenches" in F:
         cols += [f"grasp{g}_{c}" for g in range(F["grasp_wrenches"].size2_out(0))
@@ -215,9 +222,10 @@ def output_row(model: GeneratedModel, x: np.ndarray, u: list[float], p: list[flo
     q, qd = x[:n], x[n:]
     row = [*x, *F["fd"](q, qd, u, p).full().ravel(), *u]
     kin = F["kinematics"](q=q, qd=qd, p=p)
-    p_loads, R_loads = kin["p_loads"].full(), kin["R_loads"].full()
-    for k in range(p_loads.shape[1]):
-        row += [*p_loads[:, k], *euler_zyx(R_loads[:, 3 * k : 3 * k + 3])]
+    for frames in ("links", "loads"):  # world pose of every body: origin, ZYX angles
+        positions, rotations = kin[f"p_{frames}"].full(), kin[f"R_{frames}"].full()
+        for k in range(positions.shape[1]):
+            row += [*positions[:, k], *euler_zyx(rotations[:, 3 * k : 3 * k + 3])]
     e_kin, e_pot = (float(v) for v in F["energy"](q, qd, p))
     row += [e_kin, e_pot, e_kin + e_pot]
     if "grasp_wrenches" in F:
@@ -233,8 +241,9 @@ def output_row(model: GeneratedModel, x: np.ndarray, u: list[float], p: list[flo
 def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there).
 
-    Columns: t, q, qd, qdd, inputs, load poses (position, ZYX angles), energies, grasp
-    wrenches, pseudo-joint torques, contact forces; NaN marks an indeterminate force.
+    Columns: t, q, qd, qdd, inputs, the world pose of every link and load (origin, ZYX
+    angles), energies, grasp wrenches, pseudo-joint torques, contact forces; NaN marks an
+    indeterminate force.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     names = run_.model.info["names"]
@@ -245,8 +254,9 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
         u = [run_.scenario.inputs[k](t) if k in run_.scenario.inputs else 0.0 for k in names["tau"]]
         rows.append([t, *output_row(run_.model, x, u, run_.p)])
     table = np.array(rows)
-    for k, name in enumerate(header):  # continuous angles
-        if name.startswith("load") and name.endswith(("_yaw", "_roll")):
+    angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}
+    for k, name in enumerate(header):  # continuous Euler angles
+        if name in angles:
             table[:, k] = np.unwrap(table[:, k])
     csv_path = out_dir / "trajectory.csv"
     with open(csv_path, "w", newline="", encoding="utf-8") as fh:
