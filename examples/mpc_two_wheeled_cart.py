@@ -65,7 +65,7 @@ def rk4(f: ca.Function, x: object, u: object, p: object, h: float) -> object:
     return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def controller(cart: Cart, compiled: bool = False) -> tuple[ca.Opti, ca.MX, ca.MX, ca.MX]:
+def controller(cart: Cart) -> tuple[ca.Opti, ca.MX, ca.MX, ca.MX]:
     """The MPC problem: decision variables X (x_ind per node), U (tau), parameter X0."""
     n = cart.ode_ind.size1_in(0)
     x, u = ca.MX.sym("x", n), ca.MX.sym("u", 2)
@@ -85,20 +85,15 @@ def controller(cart: Cart, compiled: bool = False) -> tuple[ca.Opti, ca.MX, ca.M
                           + 5 * pitch**2 + 0.05 * ca.sumsqr(X[cart.nq :, k]))  # fmt: skip
     cost += 1e-3 * ca.sumsqr(U)
     opti.minimize(cost)
-    options: dict[str, object] = {"print_time": False}
-    if compiled:  # the NLP's functions (with derivatives) to C, gcc -O1, once at start-up
-        options.update(jit=True, compiler="shell", jit_options={"flags": ["-O1"]})
-    opti.solver("ipopt", options,
+    opti.solver("ipopt", {"print_time": False},
                 {"print_level": 0, "max_iter": 100, "tol": 1e-6, "sb": "yes"})  # fmt: skip
     return opti, X, U, X0
 
 
-def run(
-    folder: Path, duration: float, progress: bool = False, compiled: bool = False
-) -> dict[str, np.ndarray]:
+def run(folder: Path, duration: float, progress: bool = False) -> dict[str, np.ndarray]:
     """Closed loop for ``duration`` s; returns the logged times, outputs and inputs."""
     cart = Cart(folder)
-    opti, X, U, X0 = controller(cart, compiled)
+    opti, X, U, X0 = controller(cart)
     x_sym, u_sym = ca.MX.sym("x", cart.ode.size1_in(0)), ca.MX.sym("u", 2)
     xk = x_sym
     for _ in range(PLANT_SUBSTEPS):
@@ -163,10 +158,8 @@ def main() -> None:
     parser.add_argument("folder", nargs="?", default="generated/two_wheeled_cart")
     parser.add_argument("--duration", type=float, default=5.0, help="closed-loop time (s)")
     parser.add_argument("--plot", default="mpc_two_wheeled_cart.png")
-    parser.add_argument("--compiled", action="store_true",
-                        help="compile the NLP to C first (gcc, about a minute)")  # fmt: skip
     args = parser.parse_args()
-    log = run(Path(args.folder), args.duration, progress=True, compiled=args.compiled)
+    log = run(Path(args.folder), args.duration, progress=True)
     print(f"after {log['t'][-1]:.2f} s: x error {abs(log['x'][-1] - TARGET_X) * 100:.3f} cm, "
           f"heading error {abs(log['heading'][-1] - TARGET_HEADING):.4f} rad, "
           f"pitch {log['pitch'][-1]:.4f} rad")  # fmt: skip
