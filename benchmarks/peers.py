@@ -233,6 +233,10 @@ def pinocchio_cpp_ns(topology: Topology, s: State, exe: Path, tmp: Path) -> floa
     return float(out.stdout.split()[0])
 
 
+WELD_SOFTNESS = 'solref="0.002 1" solimp="0.9999 0.9999 0.001"'
+"""The stiffest weld MuJoCo takes at a 1 ms step (its constraints stay regularised)."""
+
+
 def mjcf(topology: Topology) -> str:
     """An MJCF model of a tree or rigid-grasp closed chain (weld equalities), at defaults."""
     from soagen.expressions import evaluate_float
@@ -243,8 +247,13 @@ def mjcf(topology: Topology) -> str:
     def vec(v: object) -> str:
         return " ".join(f"{evaluate_float(x, env):.9g}" for x in v)  # type: ignore[union-attr]
 
+    def rotation(rpy: object) -> np.ndarray:
+        return rpy_matrix(*(evaluate_float(x, env) for x in rpy))  # type: ignore[union-attr]
+
     def quat(rpy: object) -> str:
-        R = rpy_matrix(*(evaluate_float(x, env) for x in rpy))  # type: ignore[union-attr]
+        return matrix_quat(rotation(rpy))
+
+    def matrix_quat(R: np.ndarray) -> str:
         w = np.sqrt(max(1e-16, 1 + np.trace(R))) / 2
         x, y, z = (
             (R[2, 1] - R[1, 2]) / (4 * w),
@@ -274,9 +283,11 @@ def mjcf(topology: Topology) -> str:
             )
             xml.append(inertial(link.mass, link.com, link.inertia))
             if link.joint.kind == "revolute":
-                xml.append(
-                    f'<joint name="{link.joint.name}" type="hinge" axis="{vec(link.joint.axis)}"/>'
-                )
+                j = link.joint
+                spring = (f'stiffness="{evaluate_float(j.stiffness[0], env):.9g}" '
+                          f'springref="{evaluate_float(j.rest[0], env):.9g}" '
+                          f'damping="{evaluate_float(j.damping[0], env):.9g}"')  # fmt: skip
+                xml.append(f'<joint name="{j.name}" type="hinge" axis="{vec(j.axis)}" {spring}/>')
                 if link.joint.actuated:
                     actuators.append(f'<motor joint="{link.joint.name}"/>')
             open_tags += 1
@@ -292,11 +303,22 @@ def mjcf(topology: Topology) -> str:
         body_xml.append(f"<!-- load {load.name} welded to {last} -->")
         for grasp in load.grasps[1:]:
             holder = next(a for a in topology.arms if a.name == grasp.arm).links[-1].name
-            equalities.append(f'<weld body1="{holder}" body2="{load.name}"/>')
+            equalities.append(f'<weld body1="{holder}" body2="{load.name}" {WELD_SOFTNESS}/>')
         # the load's inertia rides on the first grasp's last link (as in soagen's tree)
         body_xml[-1] = ""
         idx = next(i for i, a in enumerate(topology.arms) if a.name == first)
-        extra = f'<body name="{load.name}">{inertial(load.mass, load.com, load.inertia)}</body>'
+        # the load frame in the last link's frame: tip placement after the inverse grasp
+        arm = next(a for a in topology.arms if a.name == first)
+        R_tip, p_tip = (
+            rotation(arm.tip.rpy),
+            np.array([evaluate_float(v, env) for v in arm.tip.position]),
+        )
+        R_lt = rotation(load.grasps[0].rpy)
+        p_lt = np.array([evaluate_float(v, env) for v in load.grasps[0].position])
+        R_load = R_tip @ R_lt.T
+        pos = " ".join(f"{v:.9g}" for v in p_tip - R_load @ p_lt)
+        extra = (f'<body name="{load.name}" pos="{pos}" quat="{matrix_quat(R_load)}">'
+                 f"{inertial(load.mass, load.com, load.inertia)}</body>")  # fmt: skip
         body_xml[idx] = body_xml[idx].replace(
             f'<site name="{first}_tip"', extra + f'<site name="{first}_tip"', 1
         )
@@ -320,6 +342,14 @@ def mujoco_call(topology: Topology, s: State) -> Callable[[], object] | None:
     model = mujoco.MjModel.from_xml_string(mjcf(topology))
     data = mujoco.MjData(model)
     data.qpos[:] = s.q
+    mujoco.mj_kinematics(model, data)
+    for i in range(model.neq):  # weld the pose the consistent state has, not qpos0's
+        b1, b2 = model.eq_obj1id[i], model.eq_obj2id[i]
+        R1 = data.xmat[b1].reshape(3, 3)
+        model.eq_data[i, 3:6] = R1.T @ (data.xpos[b2] - data.xpos[b1])
+        q1_inv = np.zeros(4)
+        mujoco.mju_negQuat(q1_inv, data.xquat[b1])
+        mujoco.mju_mulQuat(model.eq_data[i, 6:10], q1_inv, data.xquat[b2])
     data.qvel[:] = s.qd
     data.ctrl[:] = s.tau[: model.nu]
     return lambda: mujoco.mj_forward(model, data)
