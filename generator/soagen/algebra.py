@@ -55,6 +55,10 @@ class Algebra(Protocol):
         """X with A x = b for a small square A (a joint's D_k: 1x1 or 3x3)."""
         ...
 
+    def if_positive(self, x: Sym, a: Sym, b: Sym) -> Sym:
+        """``a`` where x > 0, else ``b`` (a contact that acts only while pressed)."""
+        ...
+
     def simplify(self, x: Mat) -> Mat:
         """Algebraic simplification where the back end offers it; identity for SX."""
         ...
@@ -117,6 +121,9 @@ class CasadiSX:
             return b / A[0, 0]
         return _gaussian_elimination(self, A, b)
 
+    def if_positive(self, x: Sym, a: Sym, b: Sym) -> Sym:
+        return ca.if_else(x > 0, a, b)
+
     def solve_regular(self, A: Mat, b: Mat) -> Mat:
         """A^-1 b by symbolic QR (valid wherever A is regular), refined once.
 
@@ -172,6 +179,9 @@ class SymPy:
         if A.shape == (1, 1):
             return b / A[0, 0]
         return A.LUsolve(b)
+
+    def if_positive(self, x: Sym, a: Sym, b: Sym) -> Sym:
+        return sp.Piecewise((a, x > 0), (b, True))
 
     def solve_regular(self, A: Mat, b: Mat) -> Mat:
         return A.LUsolve(b)

@@ -354,6 +354,9 @@ class NumericModel:
         self.constant_torque = np.array(
             [evaluate_float(v, env) for j in topology.joints for v in j.torque], dtype=float
         )
+        self.unilateral = np.array(
+            [j.unilateral for j in topology.joints for _ in range(j.nv)], dtype=bool
+        )  # contact springs: push only, only while q < rest
         self._link_index = {
             link.name: i
             for i, link in enumerate(link for arm in topology.arms for link in arm.links)
@@ -805,6 +808,8 @@ class NumericModel:
         q_, qd_ = self._positions(q), self._vector(qd, "qd")
         tau_ = self._inputs(tau)
         out = -self.stiffness * (q_[: self.nv] - self.rest) - self.damping * qd_
+        pressed = q_[: self.nv] < self.rest
+        out = np.where(self.unilateral, np.where(pressed, np.maximum(out, 0.0), 0.0), out)
         out = out + self.constant_torque
         out[list(self.actuated)] += tau_[: len(self.actuated)]
         for _, forces, jacs in self._element_loads(q_, qd_, tau_):
@@ -912,7 +917,9 @@ class NumericModel:
         q_, qd_ = self._positions(q), self._vector(qd, "qd")
         kin = self._kinematics(q_, qd_)
         kinetic = sum(0.5 * v @ b.inertia @ v for v, b in zip(kin.v, self.bodies, strict=True))
-        potential = 0.5 * float(np.sum(self.stiffness * (q_[: self.nv] - self.rest) ** 2))
+        stretch = q_[: self.nv] - self.rest
+        stretch = np.where(self.unilateral, np.minimum(stretch, 0.0), stretch)
+        potential = 0.5 * float(np.sum(self.stiffness * stretch**2))
         for body, (r, p) in zip(self.bodies, self.body_poses(q_), strict=True):
             potential -= body.mass * float(self.gravity @ (p + r @ body.com))
         potential += self.element_potential(q_)

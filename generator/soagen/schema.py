@@ -79,6 +79,10 @@ _JOINT = {
         "rest": {**_PER_DOF, "description": "spring free position, rad or m, per DOF"},
         "damping": {**_PER_DOF, "description": "damper rate, N m s/rad or N s/m, per DOF"},
         "torque": {**_PER_DOF, "description": "constant applied torque or force, per DOF"},
+        "unilateral": {
+            "type": "boolean",
+            "description": "spring and damper push only, only while q < rest (a contact)",
+        },
     },
 }
 _LINK = {

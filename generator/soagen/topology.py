@@ -138,6 +138,9 @@ class Joint:
     """Constant applied torque (N m) or force (N) per DOF (the parser gives one per DOF)."""
     radius: Scalar = 0.0
     """Rolling contacts only: the wheel radius (m), contact point to wheel centre."""
+    unilateral: bool = False
+    """The spring and damper push only, and only while q < rest (a contact: a tire's
+    normal compliance that lets the wheel lift off)."""
 
     @property
     def nv(self) -> int:
@@ -839,6 +842,12 @@ class _Builder:
             raise self.doc.error(
                 (*path, "motion"), f"a {kind} joint takes no motion", "remove the motion key"
             )
+        if spec.get("unilateral") and kind not in ("revolute", "prismatic"):
+            raise self.doc.error(
+                (*path, "unilateral"),
+                f"a {kind} joint cannot be unilateral",
+                "use unilateral on a revolute or prismatic joint with a stiffness",
+            )
         name_path = (*path, "name") if "name" in spec else (*path[:-1], "name")
         return Joint(
             name=spec.get("name", link_name),
@@ -852,6 +861,7 @@ class _Builder:
             torque=self.per_dof(spec.get("torque"), nv, (*path, "torque")),
             line=self.doc.line(name_path),
             motion=spec.get("motion", "revolute"),
+            unilateral=bool(spec.get("unilateral", False)),
         )
 
     def unit_axis(self, value: list[float], path: tuple[Any, ...]) -> tuple[float, float, float]:

@@ -298,7 +298,11 @@ def load_pose(
 def joint_forces(
     alg: Algebra, topology: Topology, q: Mat, qd: Mat, tau: Mat, env: Mapping[str, Sym]
 ) -> Mat:
-    """T: inputs tau, constant joint torques, minus joint springs and dampers (N m, N)."""
+    """T: inputs tau, constant joint torques, minus joint springs and dampers (N m, N).
+
+    A unilateral joint's spring and damper act only while q < rest and only push:
+    T = max(0, -k (q - rest) - c qd) there, 0 elsewhere.
+    """
     T = [alg.constant(0.0) for _ in range(topology.nv)]
     for i, dof in enumerate(topology.actuated_dofs):
         T[dof] = T[dof] + tau[i]
@@ -307,7 +311,11 @@ def joint_forces(
         for i in range(joint.nv):
             kk, q0 = scalar(alg, joint.stiffness[i], env), scalar(alg, joint.rest[i], env)
             d = scalar(alg, joint.damping[i], env)
-            T[k] = T[k] + scalar(alg, joint.torque[i], env) - kk * (q[k] - q0) - d * qd[k]
+            spring = -kk * (q[k] - q0) - d * qd[k]
+            if joint.unilateral:  # pushes only, only while compressed (q < rest)
+                push = alg.if_positive(spring, spring, alg.constant(0.0))
+                spring = alg.if_positive(q0 - q[k], push, alg.constant(0.0))
+            T[k] = T[k] + scalar(alg, joint.torque[i], env) + spring
             k += 1
     return alg.matrix([[t] for t in T])
 
@@ -550,6 +558,8 @@ def potential_energy(
     for joint in topology.joints:
         for i in range(joint.nv):
             dq = q[k] - scalar(alg, joint.rest[i], env)
+            if joint.unilateral:  # stores energy only while compressed
+                dq = alg.if_positive(-dq, dq, alg.constant(0.0))
             total = total + scalar(alg, joint.stiffness[i], env) * dq * dq / 2
             k += 1
     return total
