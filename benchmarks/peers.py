@@ -31,9 +31,6 @@ independent multiply-adds, not vectorised), beside the measured C time.
 from __future__ import annotations
 
 import argparse
-import ctypes
-import json
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -48,7 +45,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from soagen.emit import render_template  # noqa: E402
+from timing import c_loop_ns, python_ns  # noqa: E402
+
 from soagen.numeric import NumericModel  # noqa: E402
 from soagen.numeric_closure import ClosedChainNumeric  # noqa: E402
 from soagen.pipeline import generate  # noqa: E402
@@ -88,38 +86,6 @@ def scalar_throughput(tmp: Path) -> float:
     runs = [float(subprocess.run([str(exe)], capture_output=True, text=True, check=True)
                   .stdout.split()[0]) for _ in range(3)]  # fmt: skip
     return max(runs)
-
-
-def c_loop_ns(folder: Path, function: ca.Function, flags: list[str]) -> float:
-    """Median ns per call of ``function`` (generated C in the model folder) in a C loop."""
-    name = json.loads((folder / "model.json").read_text())["name"]
-    inputs = [function.nnz_in(i) for i in range(function.n_in())]
-    src = folder / "bench.c"
-    loop = render_template(
-        "bench_loop.c.j2",
-        header=f"{name}.h",
-        function=function.name(),
-        inputs=inputs,
-        repeats=5000,
-    )
-    src.write_text(loop)
-    exe = folder / "bench"
-    subprocess.run(["gcc", "-std=c99", *flags, str(src), str(folder / f"{name}.c"), "-o",
-                    str(exe), "-lm"], check=True)  # fmt: skip
-    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-    return statistics.median(float(v) for v in out.split())
-
-
-def python_ns(call: Callable[[], object], repeats: int) -> float:
-    """Median ns per call over 15 batches of ``repeats`` calls."""
-    call()
-    batches = []
-    for _ in range(15):
-        t0 = time.perf_counter_ns()
-        for _ in range(repeats):
-            call()
-        batches.append((time.perf_counter_ns() - t0) / repeats)
-    return statistics.median(batches)
 
 
 def compile_seconds(folder: Path, name: str, flag: str) -> float:
@@ -366,12 +332,12 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
     s = benchmark_state(topology, closed)
     reps = 200 if quick else 2000
     rows: list[tuple[str, float | None]] = []
-    c_o2 = c_loop_ns(folder, fd, ["-O2"])
+    c_o2 = c_loop_ns(folder, model.info["name"], fd, ["-O2"])
     rows.append(("generated C, C loop, gcc -O2", c_o2))
     rows.append(
         (
             "generated C, C loop, gcc -O3 -march=native",
-            c_loop_ns(folder, fd, ["-O3", "-march=native"]),
+            c_loop_ns(folder, model.info["name"], fd, ["-O3", "-march=native"]),
         )
     )
     lib = compile_fast_library(folder, folder / "libfast.so")
@@ -389,7 +355,6 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
             (time.perf_counter_ns() - t0) / n_batch,
         )
     )
-    ctypes.CDLL(str(lib))  # loadable
     external = ca.external(fd.name(), str(lib))
     rows.append(
         (
@@ -445,7 +410,7 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
     if name == "two_wheeled_cart":
         from tests.reference import kane_cart
 
-        kane_cart._derive.cache_clear() if hasattr(kane_cart, "_derive") else None
+        kane_cart._derive.cache_clear()  # time the derivation itself
         t0 = time.perf_counter()
         kane_cart.forward(0.2, dict.fromkeys(kane_cart.STATE_NAMES, 0.1), (0.1, 0.2))
         derive_s = time.perf_counter() - t0

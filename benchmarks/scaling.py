@@ -16,7 +16,6 @@ affine. The target is linear growth (exponent 1).
 from __future__ import annotations
 
 import argparse
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -28,8 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from timing import c_loop_ns, python_ns  # noqa: E402
+
 from soagen.build import build_model  # noqa: E402
-from soagen.emit import render_template  # noqa: E402
 from soagen.topology import parse_topology  # noqa: E402
 
 AXES = ([0, 0, 1], [0, 1, 0], [1, 0, 0])
@@ -84,27 +84,12 @@ def c_timing(fd, tmp: Path) -> tuple[float, float]:  # type: ignore[no-untyped-d
     subprocess.run(["gcc", "-O1", "-c", str(tmp / f"{name}.c"), "-o", str(tmp / "fd.o")],
                    check=True)  # fmt: skip
     compile_s = time.perf_counter() - t0
-    inputs = [fd.nnz_in(i) for i in range(fd.n_in())]
-    loop = render_template(
-        "bench_loop.c.j2", header=f"{name}.h", function=name, inputs=inputs, repeats=2000
-    )
-    (tmp / "bench.c").write_text(loop)
-    exe = tmp / "bench"
-    subprocess.run(["gcc", "-std=c99", "-O2", str(tmp / "bench.c"), str(tmp / f"{name}.c"),
-                    "-o", str(exe), "-lm"], check=True)  # fmt: skip
-    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-    return compile_s, statistics.median(float(v) for v in out.split())
+    return compile_s, c_loop_ns(tmp, name, fd, ["-O2"], repeats=2000)
 
 
 def vm_ns(fd, repeats: int = 200) -> float:  # type: ignore[no-untyped-def]
     args = [np.full(fd.nnz_in(i), 0.1) for i in range(fd.n_in())]
-    batches = []
-    for _ in range(7):
-        t0 = time.perf_counter_ns()
-        for _ in range(repeats):
-            fd(*args)
-        batches.append((time.perf_counter_ns() - t0) / repeats)
-    return statistics.median(batches)
+    return python_ns(lambda: fd(*args), repeats, batches=7)
 
 
 def exponent(sizes: list[int], values: list[float]) -> float:

@@ -11,7 +11,7 @@ Nothing here uses the symbolic path (soagen.build / tree / generated). The refer
   point accelerating at ``r s^2`` towards the centre);
 * the two-wheeled cart (examples/two_wheeled_cart.yaml) through ClosedChainNumeric against
   the independent Kane model tests/reference/kane_cart.py, with the state mapping of
-  :func:`_cart_state`;
+  :func:`kane_cart.model_coordinates`;
 * kinematic identities: the configuration Jacobian against finite differences of the
   poses, the velocity Jacobian against it times the rate map, the bias accelerations
   against time differences along the exact (integrated) motion, energy conservation.
@@ -388,22 +388,6 @@ def _cart() -> ClosedChainNumeric:
     return ClosedChainNumeric(load_topology(CART))
 
 
-def _cart_state(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """kane_cart's 9-state ``(x, y, psi, theta, phi1, phi2, theta_d, phi1_d, phi2_d)``.
-
-    To q = (heading, camber, spin, hub) per wheel, then the contacts; qd likewise. The
-    hub joint turns about -y, so the body pitch is spin - hub.
-    """
-    x, y, psi, theta, phi1, phi2, theta_d, phi1_d, phi2_d = s
-    d, r = kc.D, kc.R
-    psi_d = r * (phi2_d - phi1_d) / (2 * d)
-    q = [psi, 0.0, phi1, phi1 - theta, psi, 0.0, phi2, phi2 - theta]
-    q += [x - d * math.sin(psi), y + d * math.cos(psi), x + d * math.sin(psi)]
-    q += [y - d * math.cos(psi)]
-    qd = [psi_d, 0.0, phi1_d, phi1_d - theta_d, psi_d, 0.0, phi2_d, phi2_d - theta_d]
-    return np.array(q), np.array(qd)
-
-
 def _random_cart_states(n: int, seed: int) -> list[tuple[np.ndarray, tuple[float, float]]]:
     rng = np.random.default_rng(seed)
     scale = np.array([2, 2, 3, 3, 3, 3, 2, 4, 4])
@@ -424,7 +408,7 @@ def test_cart_matches_kane(state: np.ndarray, tau: tuple[float, float]) -> None:
     """Accelerations, normal and longitudinal forces, the lateral sum and energy (1e-9)."""
     chain = _cart()
     ref = kc.forward(CART_H, state, tau)
-    q, qd = _cart_state(state)
+    q, qd = kc.model_coordinates(state)
     assert np.abs(chain.closure_residual(q)).max() < 1e-14
     assert np.abs(chain.velocity_constraint(q) @ qd).max() < 1e-14
     qdd, _, _ = chain.forward_dynamics(q, qd, tau)
@@ -461,7 +445,7 @@ def test_cart_self_stress_is_the_lateral_difference() -> None:
     """One self-stress: equal and opposite lateral forces; nothing else indeterminate."""
     chain = _cart()
     for state, tau in _random_cart_states(3, 1):
-        q, qd = _cart_state(state)
+        q, qd = kc.model_coordinates(state)
         stresses = chain.contact_force_self_stresses(q)
         assert stresses.shape == (1, 3, 2)
         mode = stresses[0]
@@ -476,7 +460,7 @@ def test_cart_self_stress_is_the_lateral_difference() -> None:
 def test_cart_at_rest_upright() -> None:
     """Each normal force is (8 + 2 x 2) 9.81 / 2 = 58.86 N; no friction, no motion."""
     chain = _cart()
-    q, qd = _cart_state(np.array([0.4, -0.3, 0.7, 0.0, 0.2, -1.0, 0.0, 0.0, 0.0]))
+    q, qd = kc.model_coordinates(np.array([0.4, -0.3, 0.7, 0.0, 0.2, -1.0, 0.0, 0.0, 0.0]))
     forces = chain.contact_forces(q, qd, (0.0, 0.0))
     assert_close(forces[2], [58.86, 58.86], 1e-12, "normal")
     assert_close(forces[:2], np.zeros((2, 2)), 1e-12, "tangential")
@@ -487,7 +471,7 @@ def test_cart_closure_jacobian_and_projection() -> None:
     """The closure Jacobian over all 12 entries; Newton moves the contacts onto the closure."""
     chain = _cart()
     rng = np.random.default_rng(17)
-    q0, qd0 = _cart_state(_random_cart_states(1, 2)[0][0])
+    q0, qd0 = kc.model_coordinates(_random_cart_states(1, 2)[0][0])
     q = q0 + rng.normal(scale=0.05, size=chain.nq)
     h = 1e-6
     numeric = np.column_stack(
@@ -531,7 +515,7 @@ def test_cart_energy_conserved() -> None:
     """
     chain = _cart()
     nq = chain.nq
-    q0, qd0 = _cart_state(np.array([0, 0, 0, 0.3, 0, 0, 0.5, 1.0, 3.0]))
+    q0, qd0 = kc.model_coordinates(np.array([0, 0, 0, 0.3, 0, 0, 0.5, 1.0, 3.0]))
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         q, qd = y[:nq], y[nq:]

@@ -1,10 +1,9 @@
 """The two-wheeled cart (docs/two_wheeled_cart.md) against an independent Kane model.
 
 tests/reference/kane_cart.py derives the same cart with sympy.physics.mechanics (Kane's
-method, nonholonomic rolling constraints) from the specification alone. Mapping to the
-generated model's coordinates: each wheel's rolling contact has heading psi, camber 0,
-spin phi_i; the hub joint turns the body about -y, so body pitch theta = spin - hub, i.e.
-hub_i = phi_i - theta; wheel 1 (left) touches the ground at (x - d sin psi, y + d cos psi).
+method, nonholonomic rolling constraints) from the specification alone; its
+model_coordinates maps a physical state to the generated model's coordinates (heading
+psi, camber 0, spin phi_i, hub_i = phi_i - theta per wheel, then the contact points).
 Measured (this machine): accelerations, contact forces and contact-point rates agree to
 2.3e-14 relative at 20 random states per h; scenario A and C trajectories (runtime rtol
 1e-10) to 2.6e-9 and 6.2e-10; scenario B's energy drift is 2.9e-12 relative over 1 s;
@@ -31,25 +30,12 @@ from soagen.topology import load_topology
 from tests.conftest import EXAMPLES, GENERATED
 from tests.reference import kane_cart
 
-R, D = 0.25, 0.3
 SCENARIOS = EXAMPLES / "scenarios"
 
 
 @cache
 def cart() -> BuiltModel:
     return build_model(load_topology(EXAMPLES / "two_wheeled_cart.yaml"))
-
-
-def joint_state(s: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """(q, qd) of the generated model from the Kane model's physical state."""
-    psi, th, p1, p2 = s["psi"], s["theta"], s["phi1"], s["phi2"]
-    psi_d = R * (s["phi2_d"] - s["phi1_d"]) / (2 * D)
-    c, sn = np.cos(psi), np.sin(psi)
-    q = [psi, 0, p1, p1 - th, psi, 0, p2, p2 - th,
-         s["x"] - D * sn, s["y"] + D * c, s["x"] + D * sn, s["y"] - D * c]  # fmt: skip
-    qd = [psi_d, 0, s["phi1_d"], s["phi1_d"] - s["theta_d"],
-          psi_d, 0, s["phi2_d"], s["phi2_d"] - s["theta_d"]]  # fmt: skip
-    return np.array(q, float), np.array(qd, float)
 
 
 def random_physical_state(rng: np.random.Generator) -> dict[str, float]:
@@ -82,7 +68,7 @@ def test_matches_kane_at_random_states(h: float) -> None:
         s = random_physical_state(rng)
         tau = rng.uniform(-2, 2, 2)
         ref = kane_cart.forward(h, s, tuple(tau))
-        q, qd = joint_state(s)
+        q, qd = kane_cart.model_coordinates(s)
         qdd = F["fd"](q, qd, tau, [h]).full().ravel()
         per_wheel, total = (v.full() for v in F["contact_forces"](q, qd, tau, [h]))
         xdot = F["ode"](np.r_[q, qd], tau, [h]).full().ravel()
@@ -109,7 +95,7 @@ def test_matches_kane_at_random_states(h: float) -> None:
 
 
 def test_normal_forces_at_rest_upright() -> None:
-    q, qd = joint_state(dict.fromkeys(kane_cart.STATE_NAMES, 0.0))
+    q, qd = kane_cart.model_coordinates(dict.fromkeys(kane_cart.STATE_NAMES, 0.0))
     per_wheel, total = (v.full() for v in cart().functions["contact_forces"](q, qd, [0, 0], [0.2]))
     np.testing.assert_allclose(per_wheel[2], [58.86, 58.86], rtol=1e-13)
     np.testing.assert_allclose(per_wheel[0], [0, 0], atol=1e-12)
@@ -126,7 +112,7 @@ def test_contact_acceleration_is_not_zero() -> None:
     """
     s = dict.fromkeys(kane_cart.STATE_NAMES, 0.0)
     s.update(phi1_d=4.0, phi2_d=4.0, theta_d=4.0)  # rolling straight, body spinning along
-    q, qd = joint_state(s)
+    q, qd = kane_cart.model_coordinates(s)
     ref = kane_cart.forward(0.0, s, (0.0, 0.0))
     per_wheel, _ = (v.full() for v in cart().functions["contact_forces"](q, qd, [0, 0], [0.0]))
     assert ref["N1"] == pytest.approx(58.86, rel=1e-12)
@@ -244,4 +230,4 @@ def test_an_inconsistent_start_is_moved_onto_the_constraints(tmp_path: Path) -> 
     q0 = result.trajectory.x[0, :12]
     np.testing.assert_allclose(np.abs(model.functions["closure"](q0, [0.2])[0].full()), 0,
                                atol=1e-12)  # fmt: skip
-    assert abs(q0[9] - q0[11]) == pytest.approx(2 * D, abs=1e-12)
+    assert abs(q0[9] - q0[11]) == pytest.approx(2 * kane_cart.D, abs=1e-12)

@@ -9,7 +9,7 @@ loops modelled in 3-D, coaxial joints) are reported with the self-stress they ca
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -44,6 +44,8 @@ class RankReport:
     redundant: tuple[str, ...]
     self_stress: tuple[tuple[float, ...], ...]
     singular_values: tuple[float, ...]
+    poses: tuple[np.ndarray, ...] = field(default=(), compare=False, repr=False)
+    """The consistent configurations q the rank was found at (for later checks there)."""
 
 
 def assembler(residual: ca.Function, p: list[float]) -> Callable[[np.ndarray], np.ndarray]:
@@ -193,6 +195,7 @@ def closure_rank(
         tuple(labels[i] for i in range(len(labels)) if i not in rows),
         stress,
         tuple(_reported(v, float(s[0])) for v in s),
+        tuple(poses),
     )
 
 

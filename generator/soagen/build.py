@@ -20,7 +20,6 @@ from soagen import tree as td
 from soagen.algebra import Algebra, CasadiSX, Mat, pick
 from soagen.analysis import (
     RANK_TOL,
-    SAMPLES,
     Partition,
     RankReport,
     assembler,
@@ -160,11 +159,10 @@ class FunctionSpec:
 
     def applies(self, topology: Topology) -> bool:
         """Whether a model of ``topology`` has this function."""
-        closed = bool(topology.loads or topology.pseudo_dofs)
         return {
             "all": True,
-            "tree": not closed,
-            "closed": closed,
+            "tree": not topology.closed,
+            "closed": topology.closed,
             "rolling": bool(topology.contact_names),
         }[self.models]
 
@@ -361,9 +359,8 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     lines = tuple(j.line for j in topology.joints for _ in range(j.nv))
     n_q = len(topology.position_names)
     check_mass_matrix(M_tree, n_q, topology.dof_names, defaults, lines)
-    closed = bool(topology.loads or topology.pseudo_dofs)
     report, partition = (None, None)
-    if closed:
+    if topology.closed:
         report, assemble = _closed_chain_expressions(model, exprs, progress)
         partition = _independent_coordinates(model, exprs, report, assemble)
     else:
@@ -441,25 +438,29 @@ class LoopData:
     report: RankReport
     G: ca.Function
     """G(q, p) over all rows (locks and closure)."""
-    assemble: Callable[[np.ndarray], np.ndarray]
 
 
 def _reaction_forces(
     model: SymbolicModel, exprs: dict[str, Mat], qdd: Mat, loops: LoopData | None = None
 ) -> None:
-    """F_base (every arm), F_contact, F_contact_total (rolling wheels), T_pseudo at qdd.
+    """The constraint and support forces at the tree accelerations qdd.
 
-    T_pseudo = -lambda_lock, the torque holding each pseudo joint (paper 000 (15)-(17)).
-    In a closed chain they depend on the multipliers lambda; a self-stress s (G^T s = 0)
-    moves lambda without moving qdd, so an entry whose dependence on lambda has a
-    component along s is indeterminate: it is NaN in the generated function and named
-    in ``exprs["indeterminate"]`` (checked at the analysis' consistent configurations).
+    F_grasp and T_pseudo (closed chains), F_base (every arm), F_contact and F_contact_total
+    (rolling wheels). T_pseudo = -lambda_lock, the torque holding each pseudo joint (paper
+    000 (15)-(17)). In a closed chain they depend on the multipliers lambda; a self-stress s
+    (G^T s = 0) moves lambda without moving qdd, so an entry whose dependence on lambda has
+    a component along s is indeterminate: it is NaN in the generated function and named in
+    ``exprs["indeterminate"]`` (checked at the analysis' consistent configurations).
     """
     alg, topology, tree = model.alg, model.topology, model.tree
     external = element_point_forces(alg, topology, tree, model.tau, model.env)
     lam = ca.SX.sym("lam", loops.lam.shape[0]) if loops else None
     F_t = None
-    if loops:
+    if loops:  # the grasp wrenches: the particular solution, redundant rows carry none
+        lam_closure = loops.lam[loops.n_locks :, :]
+        exprs["F_grasp"] = grasp_wrenches(
+            alg, tree, model.env, loops.arm_index, qdd, lam_closure, external
+        )
         F_t = tip_constraint_wrenches(
             alg, tree, model.env, loops.arm_index, lam[loops.n_locks :, :]
         )
@@ -517,10 +518,8 @@ def _indeterminate_entries(B: ca.Function, loops: LoopData, topology: Topology) 
     if report.rank == report.n_rows:
         return []
     defaults = [par.default for par in topology.parameters]
-    rng = np.random.default_rng(0)
     flags: set[int] = set()
-    for _ in range(SAMPLES):
-        q = loops.assemble(rng.uniform(-0.3, 0.3, len(topology.position_names)))
+    for q in report.poses:
         u, _, _ = np.linalg.svd(loops.G(q, defaults).full())
         S = u[:, report.rank :]
         Bq = B(q, defaults).full()
@@ -594,10 +593,7 @@ def _closed_chain_expressions(
         alg, model.tree, exprs["T_tree"], exprs["qdd_tree"], rows, report.rows
     )
     exprs["qdd"] = pick(alg, qdd, rows=topology.state_dofs)
-    lam_closure = lam[n_locks:, :]
-    external = element_point_forces(alg, topology, model.tree, model.tau, model.env)
-    exprs["F_grasp"] = grasp_wrenches(alg, model.tree, model.env, index, qdd, lam_closure, external)
-    _reaction_forces(model, exprs, qdd, LoopData(lam, n_locks, index, report, G, assemble))
+    _reaction_forces(model, exprs, qdd, LoopData(lam, n_locks, index, report, G))
     exprs["closure_residual"] = closure.residual
     exprs["closure_G"] = pick(alg, closure.G, cols=topology.state_dofs)
     return report, assemble

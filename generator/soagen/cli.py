@@ -69,7 +69,7 @@ def info_table(topology: Topology) -> str:
             if topology.contact_names
             else ""
         )
-        + ("" if topology.loads or topology.pseudo_dofs else " (all independent: a tree)")
+        + ("" if topology.closed else " (all independent: a tree)")
         + f", {len(topology.input_names)} input(s), "
         f"{len(topology.parameters)} parameter(s)"
     )
@@ -148,7 +148,7 @@ def deficient_arms(topology: Topology, functions) -> list[str]:  # type: ignore[
 def cmd_info(args: argparse.Namespace) -> int:
     topology = load_topology(args.topology)
     print(info_table(topology))
-    if topology.loads or topology.pseudo_dofs:
+    if topology.closed:
         print()
         print(closure_summary(topology))
     return 0

@@ -239,12 +239,26 @@ def constrained_forward_dynamics(
     return qdd, alg.matrix([[v] for v in lam_all])
 
 
-def constraint_wrench(
-    alg: Algebra, load: LoadOperators, grasp: Grasp, lam_i: Mat, env: Mapping[str, Sym]
-) -> Mat:
-    """S_i^T lambda_i: grasp i's rows' multipliers as a world wrench at its tip (26)."""
-    R_LT, _ = grasp_frame(alg, grasp, env)
-    return grasp_selection(alg, grasp.kind, load.R @ R_LT).T @ lam_i
+def further_grasp_wrenches(
+    alg: Algebra,
+    tree: TreeOperators,
+    env: Mapping[str, Sym],
+    arm_index: Mapping[str, int],
+    lam: Mat,
+) -> list[tuple[LoadOperators, Grasp, int, Mat]]:
+    """(load, grasp, arm index, S_i^T lambda_i) of every grasp after its load's first.
+
+    The grasp's rows' multipliers as a world wrench at its tip (26), in row order.
+    """
+    out, r = [], 0
+    for load in tree.loads:
+        for grasp in load.load.grasps[1:]:
+            rows = len(GRASP_ROWS[grasp.kind])
+            R_LT, _ = grasp_frame(alg, grasp, env)
+            S = grasp_selection(alg, grasp.kind, load.R @ R_LT)
+            out.append((load, grasp, arm_index[grasp.arm], S.T @ lam[r : r + rows, :]))
+            r += rows
+    return out
 
 
 def grasp_wrenches(
@@ -263,7 +277,8 @@ def grasp_wrenches(
     tree. The carrier's: from the load's Newton-Euler equation about t_1 (26)-(27):
     F_t1 = M_L alpha_t1 + b_L - sum_i phi(l_1i)^T F_ti - (force elements on the load).
     """
-    out, r = [], 0
+    further = further_grasp_wrenches(alg, tree, env, arm_index, lam)
+    out = []
     for load in tree.loads:
         arm_1 = tree.arms[load.carrier]
         c = load.c - arm_1.p_tip
@@ -274,10 +289,10 @@ def grasp_wrenches(
             if end.body == load.load.name:
                 F_1 = F_1 - alg.vertcat([cross(alg, at.p - arm_1.p_tip, f), f])
         others = []
-        for grasp in load.load.grasps[1:]:
-            rows = len(GRASP_ROWS[grasp.kind])
-            arm_i = tree.arms[arm_index[grasp.arm]]
-            F_i = constraint_wrench(alg, load, grasp, lam[r : r + rows, :], env)
+        for held, grasp, i, F_i in further:
+            if held is not load:
+                continue
+            arm_i = tree.arms[i]
             if grasp.share:  # its tip also accelerates its share of the load
                 c_i = load.c - arm_i.p_tip
                 M_i = spatial_inertia(alg, grasp.share * load.m, c_i, grasp.share * load.I_c)
@@ -286,7 +301,6 @@ def grasp_wrenches(
             l = arm_i.p_tip - arm_1.p_tip
             F_1 = F_1 - phi_T_times(alg, l, F_i)
             others.append(F_i)
-            r += rows
         out += [F_1, *others]
     return alg.horzcat(out)
 
@@ -305,17 +319,10 @@ def tip_constraint_wrenches(
     Arms that hold nothing apply none.
     """
     F_t = [alg.zeros(6, 1) for _ in tree.arms]
-    r = 0
-    for load in tree.loads:
-        arm_1 = tree.arms[load.carrier]
-        for grasp in load.load.grasps[1:]:
-            rows = len(GRASP_ROWS[grasp.kind])
-            i = arm_index[grasp.arm]
-            F_i = constraint_wrench(alg, load, grasp, lam[r : r + rows, :], env)
-            F_t[i] = F_t[i] + F_i
-            l = tree.arms[i].p_tip - arm_1.p_tip
-            F_t[load.carrier] = F_t[load.carrier] - phi_T_times(alg, l, F_i)
-            r += rows
+    for load, _, i, F_i in further_grasp_wrenches(alg, tree, env, arm_index, lam):
+        F_t[i] = F_t[i] + F_i
+        l = tree.arms[i].p_tip - tree.arms[load.carrier].p_tip
+        F_t[load.carrier] = F_t[load.carrier] - phi_T_times(alg, l, F_i)
     return F_t
 
 

@@ -42,6 +42,10 @@ class JointKind:
     def axes(self, alg: Algebra, q: Mat) -> tuple[Mat, Mat]:
         return alg.zeros(3, 0), alg.zeros(3, 0)
 
+    def contact_rate(self, alg: Algebra, q: Mat, qd: Mat) -> Mat | None:
+        """Velocity of a ground contact point this joint rolls on (joint frame); None here."""
+        return None
+
     def bias(self, alg: Algebra, q: Mat, qd: Mat) -> Mat:
         """H_dot qd in the joint frame: the link's acceleration at qdd = 0, parent at rest.
 

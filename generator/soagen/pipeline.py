@@ -29,7 +29,7 @@ def generate(
 ) -> Topology:
     """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically)."""
     topology = load_topology(topology_file)
-    if backend == "sympy" and (topology.loads or topology.pseudo_dofs):
+    if backend == "sympy" and topology.closed:
         raise TopologyError(
             str(topology_file),
             None,

@@ -83,6 +83,11 @@ def _input_function(name: str, spec: Any, file: str) -> Callable[[float], float]
     )
 
 
+def joint_names(model: GeneratedModel) -> list[str]:
+    """The joints' coordinate names (those of qd): q without the rolling contacts."""
+    return [n.removesuffix("_d") for n in model.info["names"]["qd"]]
+
+
 def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
     """Read and check a scenario file against the model's names."""
     file = str(path)
@@ -107,8 +112,7 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         )
     names = model.info["names"]
     initial = data.get("initial") or {}
-    rates = [n.removesuffix("_d") for n in names["qd"]]
-    for key, known in (("q", names["q"]), ("qd", rates)):
+    for key, known in (("q", names["q"]), ("qd", joint_names(model))):
         for name in initial.get(key) or {}:
             if name not in known:
                 raise ScenarioError(
@@ -159,7 +163,7 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
     p = [scenario.parameters.get(n, d) for n, d in zip(names["p"], model.parameter_defaults,
                                                        strict=True)]  # fmt: skip
     x0 = np.array([scenario.q0.get(n, 0.0) for n in names["q"]]
-                  + [scenario.qd0.get(n.removesuffix("_d"), 0.0) for n in names["qd"]])  # fmt: skip
+                  + [scenario.qd0.get(n, 0.0) for n in joint_names(model)])  # fmt: skip
 
     def u(t: float) -> np.ndarray:
         return np.array([scenario.inputs[n](t) if n in scenario.inputs else 0.0
@@ -197,7 +201,7 @@ def output_columns(model: GeneratedModel) -> list[str]:
     cols = [
         *names["q"],
         *names["qd"],
-        *(f"{n.removesuffix('_d')}_dd" for n in names["qd"]),
+        *(f"{n}_dd" for n in joint_names(model)),
         *names["tau"],
     ]
     for body in bodies(model):

@@ -9,6 +9,8 @@ the point O_k).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from soagen.algebra import Algebra, Mat, Sym
 
 
@@ -106,23 +108,22 @@ def phi_T_P_phi(alg: Algebra, l: Mat, P: Mat) -> Mat:
     SC = alg.horzcat([cross(alg, l, C[:, j]) for j in range(3)])
     SCS = alg.horzcat([cross(alg, l, -SC[j, :].T) for j in range(3)])  # S (C S), C S = -(S C)^T
     B2 = B + SC
-    rows = [[None] * 3 for _ in range(3)]
-    for i in range(3):
-        for j in range(i, 3):
-            rows[i][j] = A[i, j] + SBt[i, j] + SBt[j, i] - SCS[i, j]
-            rows[j][i] = rows[i][j]
-    A2 = alg.matrix(rows)
+    A2 = symmetric(alg, 3, lambda i, j: A[i, j] + SBt[i, j] + SBt[j, i] - SCS[i, j])
     return alg.vertcat([alg.horzcat([A2, B2]), alg.horzcat([B2.T, C])])
+
+
+def symmetric(alg: Algebra, n: int, entry: Callable[[int, int], Sym]) -> Mat:
+    """The symmetric n x n matrix whose upper triangle is entry(i, j), i <= j, mirrored."""
+    rows: list[list[Sym]] = [[alg.constant(0.0)] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            rows[i][j] = rows[j][i] = entry(i, j)
+    return alg.matrix(rows)
 
 
 def symmetric_difference(alg: Algebra, P: Mat, Q: Mat) -> Mat:
     """P - Q for matrices known to be symmetric: the upper triangle, mirrored."""
-    n = P.shape[0]
-    rows = [[None] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(i, n):
-            rows[i][j] = rows[j][i] = P[i, j] - Q[i, j]
-    return alg.matrix(rows)
+    return symmetric(alg, P.shape[0], lambda i, j: P[i, j] - Q[i, j])
 
 
 def spatial_inertia(alg: Algebra, m: Sym, c: Mat, I_c: Mat) -> Mat:
@@ -133,13 +134,12 @@ def spatial_inertia(alg: Algebra, m: Sym, c: Mat, I_c: Mat) -> Mat:
     formed entry by entry (symmetric).
     """
     C = skew(alg, c)
-    rows = [[None] * 3 for _ in range(3)]
-    for i in range(3):
-        for j in range(i, 3):
-            parallel_axis = -c[i] * c[j] + (dot(c, c) if i == j else 0)  # (-c^ c^)_ij
-            rows[i][j] = rows[j][i] = I_c[i, j] + m * parallel_axis
+
+    def rotational(i: int, j: int) -> Sym:  # I_c - m c^ c^, with -c^ c^ = |c|^2 I - c c^T
+        return I_c[i, j] + m * (-c[i] * c[j] + (dot(c, c) if i == j else 0))
+
     return alg.vertcat(
-        [alg.horzcat([alg.matrix(rows), m * C]), alg.horzcat([-m * C, m * alg.eye(3)])]
+        [alg.horzcat([symmetric(alg, 3, rotational), m * C]), alg.horzcat([-m * C, m * alg.eye(3)])]
     )
 
 

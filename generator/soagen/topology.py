@@ -362,6 +362,11 @@ class Topology:
         return tuple(self.dof_names[k] for k in self.state_dofs)
 
     @property
+    def closed(self) -> bool:
+        """Whether the model has constraint rows: loads (loops) or pseudo joints (locks)."""
+        return bool(self.loads or self.pseudo_dofs)
+
+    @property
     def contact_names(self) -> tuple[str, ...]:
         """Names of the rolling contacts' ground coordinates, arm by arm (x, y each)."""
         return tuple(n for arm in self.arms for n in arm.contact_names)

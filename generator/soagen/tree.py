@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
-from soagen.joints import RollingContact, joint_kind
+from soagen.joints import joint_kind
 from soagen.spatial import (
     bias_force,
     cross,
@@ -202,10 +202,9 @@ def arm_operators(
         own = alg.vertcat([R_J @ own[0:3, :], R_J @ own[3:6, :]])
         a = bias_acceleration(alg, V_P[0:3, :], l, H, qd_k, own)
         b = bias_force(alg, M, m, c, V[0:3, :])
-        op = LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b, parent)
-        if isinstance(kind, RollingContact):
-            op.P_dot = R_J @ kind.contact_rate(alg, q_k, qd_k)
-        links.append(op)
+        rate = kind.contact_rate(alg, q_k, qd_k)
+        P_dot = None if rate is None else R_J @ rate
+        links.append(LinkOperators(link, dofs, R, p, l, H, m, c, M, V, a, b, parent, P_dot))
         R_P, p_P, V_P, origin = R, p, V, p
         parent = first_index + len(links) - 1
         k += kind.nv

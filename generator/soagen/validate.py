@@ -22,6 +22,7 @@ from soagen.runtime import rk4_step
 from soagen.topology import (
     Attachment,
     ForceElement,
+    Grasp,
     Inertia,
     Joint,
     Link,
@@ -71,6 +72,12 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
     env = topology.parameter_defaults
     arms = list(topology.arms)
     forces = list(topology.forces)
+
+    def grasp_placement(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
+        """(R_LT, p_LT): the grasp frame in the load frame."""
+        R_LT = rpy_matrix(*(evaluate_float(v, env) for v in grasp.rpy))
+        return R_LT, np.array([evaluate_float(v, env) for v in grasp.position])
+
     for load in topology.loads:
         com_L = np.array([evaluate_float(v, env) for v in load.com])
         I_L = np.array([[evaluate_float(v, env) for v in row] for row in load.inertia.rows()])
@@ -78,8 +85,7 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
             if grasp.share == 0 and j > 0:  # the carrier's link also takes the load's forces
                 continue
             a = next(i for i, arm in enumerate(arms) if arm.name == grasp.arm)
-            R_LT = rpy_matrix(*(evaluate_float(v, env) for v in grasp.rpy))
-            p_LT = np.array([evaluate_float(v, env) for v in grasp.position])
+            R_LT, p_LT = grasp_placement(grasp)
             com_T = R_LT.T @ (com_L - p_LT)
             I_T = grasp.share * (R_LT.T @ I_L @ R_LT)
             arm = arms[a]
@@ -104,8 +110,7 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
                 line=None,
             )
             arms[a] = replace(arm, links=(*arm.links, link), tip=Placement())
-        R_LT = rpy_matrix(*(evaluate_float(v, env) for v in load.grasps[0].rpy))
-        p_LT = np.array([evaluate_float(v, env) for v in load.grasps[0].position])
+        R_LT, p_LT = grasp_placement(load.grasps[0])
         carried = f"{load.name}_carried"
         forces = [_moved_to_link(f, load.name, carried, R_LT, p_LT, env) for f in forces]
     return replace(topology, arms=tuple(arms), loads=(), forces=tuple(forces))
@@ -181,9 +186,8 @@ def compare_state(
         out.add(prefix + "J (tips)", F["jacobian"](q, p).full(), tree.tip_jacobian(q))
     qdd = F["fd"](q, qd, tau, p).full().ravel()
     if topology.contact_names:
-        n_q = len(q)
-        q_dot = F["ode"](np.concatenate([q, qd]), tau, p).full().ravel()[len(qd) : n_q]
-        out.add(prefix + "contact-point rates", q_dot, tree.contact_rates(q, qd))
+        contact_rates = F["position_rates"](q, qd, p).full().ravel()[len(qd) :]
+        out.add(prefix + "contact-point rates", contact_rates, tree.contact_rates(q, qd))
         forces = F["contact_forces"](q, qd, tau, p)[0].full()
         reference = (closed or tree).contact_forces(q, qd, tau)
         determinate = ~np.isnan(forces)  # NaN: a self-stress leaves it indeterminate

@@ -38,6 +38,7 @@ check of the Kane accelerations against Newton-Euler. ``L1 - L2`` does not enter
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -270,6 +271,25 @@ def _split(state: Mapping[str, float] | Sequence[float]) -> tuple[list[float], l
         if len(values) != len(STATE_NAMES):
             raise ValueError(f"state needs {len(STATE_NAMES)} entries, got {len(values)}")
     return values[:6], values[6:]
+
+
+def model_coordinates(
+    state: Mapping[str, float] | Sequence[float],
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qd) of examples/two_wheeled_cart.yaml at this physical state (a test helper).
+
+    Per wheel i the rolling contact's (heading, camber, spin) = (psi, 0, phi_i) and the hub
+    joint, which turns the body about -y: hub_i = phi_i - theta; then the contact points,
+    wheel 1 (left) at (x - D sin psi, y + D cos psi), wheel 2 at (x + D sin psi,
+    y - D cos psi). qd likewise, with psi_d = R (phi2_d - phi1_d) / (2 D).
+    """
+    (x, y, psi, theta, phi1, phi2), (theta_d, phi1_d, phi2_d) = _split(state)
+    psi_d = R * (phi2_d - phi1_d) / (2 * D)
+    c, s = math.cos(psi), math.sin(psi)
+    q = [psi, 0.0, phi1, phi1 - theta, psi, 0.0, phi2, phi2 - theta,
+         x - D * s, y + D * c, x + D * s, y - D * c]  # fmt: skip
+    qd = [psi_d, 0.0, phi1_d, phi1_d - theta_d, psi_d, 0.0, phi2_d, phi2_d - theta_d]
+    return np.array(q), np.array(qd)
 
 
 def _accelerations(

@@ -1,0 +1,50 @@
+"""Timing helpers of the benchmark scripts: medians in ns per call.
+
+A generated function in a C loop, and a Python callable.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import casadi as ca
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from soagen.emit import render_template  # noqa: E402
+
+
+def c_loop_ns(
+    folder: Path, stem: str, function: ca.Function, flags: list[str], repeats: int = 5000
+) -> float:
+    """Median ns per call of ``function`` in a C timing loop (templates/bench_loop.c.j2).
+
+    Compiled with ``flags`` from ``folder/stem.c`` and its header.
+    """
+    inputs = [function.nnz_in(i) for i in range(function.n_in())]
+    loop = render_template("bench_loop.c.j2", header=f"{stem}.h", function=function.name(),
+                           inputs=inputs, repeats=repeats)  # fmt: skip
+    src, exe = folder / "bench.c", folder / "bench"
+    src.write_text(loop)
+    subprocess.run(["gcc", "-std=c99", *flags, str(src), str(folder / f"{stem}.c"), "-o",
+                    str(exe), "-lm"], check=True)  # fmt: skip
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+    return statistics.median(float(v) for v in out.split())
+
+
+def python_ns(call: Callable[[], object], repeats: int, batches: int = 15) -> float:
+    """Median ns per call over ``batches`` batches of ``repeats`` calls (after one warm-up)."""
+    call()
+    times = []
+    for _ in range(batches):
+        t0 = time.perf_counter_ns()
+        for _ in range(repeats):
+            call()
+        times.append((time.perf_counter_ns() - t0) / repeats)
+    return statistics.median(times)
