@@ -43,7 +43,7 @@ def test_c_runtime_matches_python(tmp_path: Path) -> None:
         k4 = ode(x + h * k3, u, p).full().ravel()
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(data[-1, 1:], x, rtol=1e-12, atol=1e-12)
-    adaptive = simulate(load_model(folder), x0, 0.5, lambda _t: u, p, rtol=1e-11, atol=1e-11)
+    adaptive = simulate(load_model(folder), x0, 0.5, lambda _t, _x: u, p, rtol=1e-11, atol=1e-11)
     np.testing.assert_allclose(data[-1, 1:], adaptive.x[-1], rtol=1e-6, atol=1e-6)
 
 

@@ -49,7 +49,7 @@ def test_bad_scenarios_are_one_line_errors(tmp_path: Path, capsys) -> None:  # t
     for text, message in [
         ("inputs: {tau_nope: 1}", "unknown input 'tau_nope'"),
         ("initial: {q: {elbow: 1}}", "unknown coordinate 'elbow'"),
-        ("inputs: {tau_link1: 'x*2'}", "only t is known"),
+        ("inputs: {tau_link1: 'x*2'}", "uses unknown names"),
         ("speed: 3", "unknown scenario keys ['speed']"),
     ]:
         bad.write_text(text)

@@ -99,7 +99,8 @@ def position_rates(model: SymbolicModel) -> Mat:
 def applied_forces(model: SymbolicModel) -> Mat:
     """T (tree coordinates): joint inputs, springs and dampers, and force elements."""
     alg, t = model.alg, model.topology
-    T = td.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env)
+    lifts = td.terrain_lifts(alg, model.tree, model.env)
+    T = td.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, lifts)
     return T + element_joint_forces(alg, t, model.tree, model.tau, model.env)
 
 

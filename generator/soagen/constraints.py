@@ -365,7 +365,7 @@ def contact_forces(alg: Algebra, tree: TreeOperators, F_base: Sequence[Mat]) -> 
     for arm, F in zip(tree.arms, F_base, strict=True):
         if arm.arm.rolling is None:
             continue
-        c, s_ = heading(arm.links[0])
+        c, s_ = heading(arm.links[arm.arm.rolling.wheel])
         f = F[3:6, :]
         cols.append(alg.matrix([[c * f[0] + s_ * f[1]], [-s_ * f[0] + c * f[1]], [f[2]]]))
     return alg.horzcat(cols)

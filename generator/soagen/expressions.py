@@ -223,3 +223,95 @@ def evaluate_float(value: Scalar, env: Mapping[str, float]) -> float:
     if isinstance(result, complex):
         raise ValueError("the result is not a real number (negative number to a fractional power)")
     return float(result)
+
+
+@dataclass(frozen=True)
+class _Dual:
+    """A value and its gradient with respect to a few coordinates (forward mode)."""
+
+    v: Any
+    g: tuple[Any, ...]
+
+    def _lift(self, other: Any) -> _Dual:
+        return other if isinstance(other, _Dual) else _Dual(other, (0,) * len(self.g))
+
+    def __add__(self, other: Any) -> _Dual:
+        o = self._lift(other)
+        return _Dual(self.v + o.v, tuple(a + b for a, b in zip(self.g, o.g, strict=True)))
+
+    def __sub__(self, other: Any) -> _Dual:
+        return self + (-self._lift(other))
+
+    def __neg__(self) -> _Dual:
+        return _Dual(-self.v, tuple(-a for a in self.g))
+
+    def __mul__(self, other: Any) -> _Dual:
+        o = self._lift(other)
+        return _Dual(
+            self.v * o.v, tuple(a * o.v + self.v * b for a, b in zip(self.g, o.g, strict=True))
+        )
+
+    def __truediv__(self, other: Any) -> _Dual:
+        o = self._lift(other)
+        return _Dual(
+            self.v / o.v,
+            tuple((a * o.v - self.v * b) / (o.v * o.v) for a, b in zip(self.g, o.g, strict=True)),
+        )
+
+    def __pow__(self, other: Any) -> _Dual:
+        o = self._lift(other)
+        if any(not _is_zero(b) for b in o.g):
+            raise ExpressionError("an exponent may not depend on the coordinates x, y")
+        return _Dual(self.v**o.v, tuple(o.v * self.v ** (o.v - 1) * a for a in self.g))
+
+
+def _is_zero(x: Any) -> bool:
+    try:
+        return bool(x == 0)
+    except (TypeError, ValueError):  # a symbolic value that is not a plain zero
+        return False
+
+
+def _dual_functions(f: Mapping[str, Callable[..., Any]]) -> dict[str, Callable[..., _Dual]]:
+    """The functions of :data:`FUNCTIONS` on duals, with their derivatives."""
+
+    def chain(value: Any, slope: Any, x: _Dual) -> _Dual:
+        return _Dual(value, tuple(slope * a for a in x.g))
+
+    def atan2(y: _Dual, x: _Dual) -> _Dual:
+        r2 = x.v * x.v + y.v * y.v
+        grad = tuple((x.v * b - y.v * a) / r2 for a, b in zip(x.g, y.g, strict=True))
+        return _Dual(f["atan2"](y.v, x.v), grad)
+
+    return {
+        "sin": lambda x: chain(f["sin"](x.v), f["cos"](x.v), x),
+        "cos": lambda x: chain(f["cos"](x.v), -f["sin"](x.v), x),
+        "tan": lambda x: chain(f["tan"](x.v), 1 + f["tan"](x.v) ** 2, x),
+        "sqrt": lambda x: chain(f["sqrt"](x.v), 1 / (2 * f["sqrt"](x.v)), x),
+        "atan2": atan2,
+    }
+
+
+def value_and_gradient(
+    expr: Scalar,
+    env: Mapping[str, Any],
+    coordinates: Mapping[str, Any],
+    functions: Mapping[str, Callable[..., Any]],
+    constant: Callable[[float], Any] = float,
+) -> tuple[Any, tuple[Any, ...]]:
+    """``expr`` and its partial derivatives by ``coordinates`` (in their order), exactly.
+
+    Forward-mode differentiation of the expression tree in any back end: parameters in
+    ``env`` are constants, ``coordinates`` (e.g. a terrain's x, y) the variables.
+    """
+    n = len(coordinates)
+    if not isinstance(expr, Expr):
+        return constant(float(expr)), tuple(constant(0.0) for _ in range(n))
+    zero = (0,) * n
+    duals: dict[str, Any] = {k: _Dual(v, zero) for k, v in env.items()}
+    for i, (name, value) in enumerate(coordinates.items()):
+        duals[name] = _Dual(value, tuple(1 if j == i else 0 for j in range(n)))
+    lifted = _dual_functions(functions)
+    lifted["pi"] = lambda: _Dual(functions.get("pi", lambda: constant(math.pi))(), zero)
+    out = expr.evaluate(duals, lifted, lambda c: _Dual(constant(c), zero))
+    return out.v, tuple(constant(0.0) + a for a in out.g)

@@ -30,47 +30,77 @@ Conventions
 
 Rolling bases
 -------------
-An arm with ``arm.rolling`` has a wheel as its first link, joined to the world by a
-*rolling contact* (joint kind ``rolling``; ``sequence`` "zxy", radius ``r``) with the
-three angles heading ``q1`` (about world z), camber ``q2`` and spin ``q3`` (about the 2nd
-and 3rd axes ``b`` = x, ``c`` = y of the sequence). The contact point ``P = (x, y, Z)``
-on the ground z = Z is part of the configuration: ``q`` is the joint coordinates
-(``nv`` of them) followed by ``(x, y)`` of every rolling contact in arm order
+An arm with ``arm.rolling`` has a wheel, link ``arm.rolling.wheel`` of the arm, joined to
+its parent by a *rolling contact* (joint kind ``rolling``; ``sequence`` "zxy", radius
+``r``) with the three angles heading ``q1`` (about world z), camber ``q2`` and spin ``q3``
+(about the 2nd and 3rd axes ``b`` = x, ``c`` = y of the sequence). The arm's base is the
+ground contact ``G = (x, y, Z)`` on the plane z = Z, whose material point has zero
+velocity; ``(x, y)`` are part of the configuration: ``q`` is the joint coordinates (``nv``
+of them) followed by ``(x, y)`` of every rolling contact in arm order
 (``nq = nv + 2 n_wheels``, the topology's ``position_names``); ``qd`` and ``qdd`` are joint
-rates only. Derived here (not taken from elsewhere):
+rates only. The links before the wheel (none, or a few) are *tire links*: prismatic
+joints with frames at the contact, parallel to the world (no offset, no rpy); the first
+sits at ``G`` (its tree placement is ``(1, G)``), and they translate the wheel's contact
+point to ``P' = G + sum_i a_i q_i``. Without tire links ``P' = G`` and the wheel's parent
+is the world. Derived here (not taken from elsewhere):
 
-* the link frame is the wheel centre ``C = P + rho``, ``rho = R_z(q1) R_b(q2) [0, 0, r]``,
-  its axes ``R = R_z(q1) R_b(q2) R_c(q3)``; in link axes ``rho_L = R^T rho = R_c(q3)^T
-  [0, 0, r]`` depends on the spin only;
-* no slip: the wheel's material point at ``P`` (``-rho_L`` from the link origin) has zero
-  velocity, so the link twist in link coordinates is ``[w; w x rho_L]``, ``w = A(q) qd``
-  (``A``: the spherical joint's angular subspace), i.e. ``S = [A; -skew(rho_L) A]``;
-* the link frame is body fixed and the parent is the (inertial) world, so the spatial
-  acceleration in link coordinates is exactly ``S qdd + dS/dt qd``: ``c_J = [Adot qd;
-  Adot qd x rho_L + w x rho_L_dot]`` with ``rho_L_dot = -(e_c x rho_L) q3d``. Its classical
+* the link frame is the wheel centre ``C = P' + rho``, ``rho = R_z(q1) R_b(q2) [0, 0, r]``,
+  its axes ``R = R_z(q1) R_b(q2) R_c(q3)`` (the parent has world axes); in link axes
+  ``rho_L = R^T rho = R_c(q3)^T [0, 0, r]`` depends on the spin only;
+* no slip relative to the parent: the wheel's material point at ``P'`` (``-rho_L`` from
+  the link origin) moves with the parent (at rest for the world, the tire links'
+  velocity ``sum a_i qd_i`` otherwise), so the joint's relative twist in link coordinates
+  is ``[w; w x rho_L]``, ``w = A(q) qd`` (``A``: the spherical joint's angular subspace),
+  i.e. ``S = [A; -skew(rho_L) A]``, and the joint transform is ``X_up = plucker(R^T, rho)``
+  (``plucker(R^T, G + rho)`` from the world);
+* the link frame is body fixed, so its spatial acceleration in link coordinates is
+  ``X_up a_parent + S qdd + c_J + v x (S qd)`` (Featherstone's recursion) with
+  ``c_J = dS/dt qd = [Adot qd; Adot qd x rho_L + w x rho_L_dot]``,
+  ``rho_L_dot = -(e_c x rho_L) q3d``: for the world as parent (``v = S qd``) this is
+  ``d/dt (S qd)``; for a translating tire parent ``[0; u]`` (parent axes) the derivative
+  of ``v = [0; R^T u] + S qd`` adds exactly ``[0; R^T u_dot] - [0; w x R^T u] =
+  X_up a_parent + v x (S qd)``. (A tire link's frame slides with ``G``, but a translating
+  body's spatial velocity and acceleration are the same at every point.) Its classical
   form gives the material contact point the acceleration ``-w x ((e_c q3d) x rho_L)``
-  (``r s^2`` towards the centre when rolling straight at spin rate ``s``), not zero;
-* the contact point moves on the ground with ``P_dot = v_C - rho_dot = R (e_c x rho_L) q3d``
-  (:meth:`NumericModel.contact_rates`); ``q_dot = N(q) qd``
+  relative to the parent (``r s^2`` towards the centre when rolling straight at spin rate
+  ``s``), not zero;
+* the contact point moves on the ground with ``G_dot = R (e_c x rho_L) q3d = (h x rho)
+  q3d`` (``h = R e_c`` the axle; :meth:`NumericModel.contact_rates`); ``q_dot = N(q) qd``
   (:meth:`NumericModel.position_rate_map`);
 * a pose change at fixed contact: ``dC/dq_i = (A_i x rho_L)`` (link axes) for heading and
-  camber, 0 for the spin, and ``dC/d(x, y) = e_x, e_y``: the configuration Jacobian
+  camber, 0 for the spin, a tire coordinate translates by its axis, and ``dG/d(x, y) =
+  e_x, e_y`` translates the whole arm: the configuration Jacobian
   :meth:`NumericModel.tip_pose_jacobian` (``tip_jacobian = tip_pose_jacobian N``).
 
-The ground's contact force on a wheel (:meth:`NumericModel.contact_forces`) is the force
-part of the spatial force the RNEA transmits across the rolling joint (world to wheel),
-``R f[3:]``, in the heading frame: rows ``[R_z(q1) x; R_z(q1) y; world z]`` components.
+Tire, terrain and rolling resistance. ``arm.rolling.tire`` names a tire joint (axis
+``[0, 0, 1]``; coordinate ``z``, stiffness ``k``, rest ``z0``, damping ``c``); the terrain
+``h(x, y)`` (an expression over the parameters and the contact's ``x, y``) lifts the
+ground end of its spring and damper: ``T_tire = -k (z - z0 - h) - c (zd - h_dot)``,
+``h_dot = h_x x_dot + h_y y_dot`` with ``(x_dot, y_dot) = G_dot`` (a unilateral tire:
+``max(0, T_tire)`` while ``z - h < z0``, else 0; potential ``k (z - z0 - h)^2 / 2``,
+unilateral: only while ``z - h < z0``). The gradient is exact: SymPy differentiates the
+terrain once per model (:func:`_terrain_function`). Without damping the terrain does the
+power ``dE/dt = T_tire h_dot`` on the system. The rolling resistance adds
+``-f_r N r s / sqrt(s^2 + s_0^2)`` to the spin's generalized force (``s = q3d``,
+``N = T_tire``), a torque between the wheel and its parent (:meth:`NumericModel.tire_forces`
+gives ``T_tire``, ``h``, ``h_dot``).
+
+The ground's contact force on a wheel arm (:meth:`NumericModel.contact_forces`) is the
+force part of the spatial force the RNEA transmits from the world to the arm's first link
+(the first tire link at ``G``, or the wheel), ``R_first f[3:]``, in the wheel's heading
+frame: rows ``[R_z(q1) x; R_z(q1) y; world z]`` components, ``q1`` the wheel's heading.
+With massless tire links it is the tire joints' spring-damper forces.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from soagen.expressions import evaluate_float
+from soagen.expressions import Expr, Scalar, evaluate_float
 from soagen.topology import Attachment, ForceElement, Link, Placement, Topology
 
 __all__ = ["NumericModel", "plucker", "rot_axis", "rpy_matrix"]
@@ -154,8 +184,9 @@ class _Body:
     rest: np.ndarray
     damping: np.ndarray
     radius: float = 0.0  # rolling contacts: wheel radius (m)
-    ground: float = 0.0  # rolling contacts: height of the ground plane (m, world z)
-    contact: slice = field(default_factory=lambda: slice(0, 0))  # rolling: (x, y) in q
+    ground: float = 0.0  # rolling arms: height of the ground plane (m, world z)
+    contact: slice = field(default_factory=lambda: slice(0, 0))  # rolling arms: (x, y) in q
+    at_contact: bool = False  # a rolling arm's first link: its joint sits at the contact G
 
 
 @dataclass(frozen=True)
@@ -191,6 +222,56 @@ class _Element:
     world_frame: bool
     magnitude: float  # N (constant force)
     input_index: int  # entry of tau for an input force, -1 otherwise
+
+
+Terrain = Callable[[float, float], tuple[float, float, float]]
+"""A terrain ``(x, y) -> (h, dh/dx, dh/dy)`` (m, 1, 1) at fixed parameter values."""
+
+
+@dataclass(frozen=True)
+class _RollingArm:
+    """One rolling arm's contact data, all scalars evaluated to floats."""
+
+    wheel: int  # body index of the wheel (its rolling joint)
+    first: int  # body index of the arm's first link: its joint sits at the contact G
+    tire: int  # dof index of the vertical tire joint, -1 for none
+    spin: int  # dof index of the wheel's spin
+    terrain: Terrain | None  # h(x, y) under the contact, None for flat
+    resistance: float  # f_r
+    resistance_speed: float  # s_0 (rad/s)
+
+
+def _terrain_function(terrain: Scalar | None, env: Mapping[str, float]) -> Terrain | None:
+    """``(x, y) -> (h, dh/dx, dh/dy)`` of a terrain expression at the parameters ``env``.
+
+    The gradient is exact (SymPy differentiates the expression once; the three results are
+    compiled with ``lambdify`` to plain ``math`` calls), not a finite difference.
+    """
+    if terrain is None:
+        return None
+    if not isinstance(terrain, Expr):
+        height = float(terrain)
+        return lambda x, y: (height, 0.0, 0.0)
+    import sympy as sp  # only models with a terrain pay for the import
+
+    x, y = sp.symbols("x y", real=True)
+    functions = {
+        "sin": sp.sin,
+        "cos": sp.cos,
+        "tan": sp.tan,
+        "sqrt": sp.sqrt,
+        "atan2": sp.atan2,
+        "pi": lambda: sp.pi,
+    }
+    values = {k: v for k, v in env.items() if k not in ("x", "y")}
+    h = sp.sympify(terrain.evaluate({**values, "x": x, "y": y}, functions))
+    compiled = sp.lambdify((x, y), [h, sp.diff(h, x), sp.diff(h, y)], modules="math")
+
+    def evaluate(px: float, py: float) -> tuple[float, float, float]:
+        h0, hx, hy = compiled(float(px), float(py))
+        return float(h0), float(hx), float(hy)
+
+    return evaluate
 
 
 @dataclass
@@ -270,27 +351,31 @@ def _joint_pose(body: _Body, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.eye(3), np.zeros(3)
 
 
+def _contact_point(body: _Body, q: np.ndarray) -> np.ndarray:
+    """The ground contact ``G = (x, y, ground)`` (m, world) of a rolling arm's body."""
+    return np.array([q[body.contact][0], q[body.contact][1], body.ground])
+
+
 def _rolling_motion(
     body: _Body, q: np.ndarray, qd: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """A rolling contact: ``(R, C, S, c_J, rho_L)`` (see the module doc, "Rolling bases").
+    """A rolling contact: ``(R, rho, S, c_J, rho_L)`` (see the module doc, "Rolling bases").
 
-    ``q`` is the full configuration (the contact point is ``q[body.contact]``), ``qd`` the
-    joint rates. ``R``, ``C``: world rotation and centre of the wheel (m); ``S`` (6 x 3)
-    and ``c_J`` in link coordinates; ``rho_L`` the centre relative to the contact point in
-    link axes (m).
+    ``q`` is the full configuration, ``qd`` the joint rates. ``R``: world rotation of the
+    wheel (its parent, the world or a tire link, has world axes); ``rho``: the centre
+    relative to the contact point ``P'`` (the parent's origin, or ``G``), world axes (m);
+    ``S`` (6 x 3) and ``c_J`` in link coordinates (the joint's motion relative to the
+    parent); ``rho_L`` the same as ``rho`` in link axes (m).
     """
     angles, rates = q[body.dofs], qd[body.dofs]
     rot, s_ang, sdot_qd = _spherical_motion(body.sequence, angles, rates)
     e_c = _UNIT[body.sequence[2]]
     rho_l = rot_axis(e_c, angles[2]).T @ np.array([0.0, 0.0, body.radius])
-    contact = np.array([q[body.contact][0], q[body.contact][1], body.ground])
-    centre = contact + rot @ rho_l
     s = np.vstack([s_ang, np.cross(s_ang.T, rho_l).T])  # v = w x rho_L
     omega = s_ang @ rates
     rho_dot = -np.cross(e_c, rho_l) * rates[2]
     c_j = np.concatenate([sdot_qd, np.cross(sdot_qd, rho_l) + np.cross(omega, rho_dot)])
-    return rot, centre, s, c_j, rho_l
+    return rot, rot @ rho_l, s, c_j, rho_l
 
 
 # --------------------------------------------------------------------------- the model
@@ -325,15 +410,17 @@ class NumericModel:
         self.tips: list[_Tip] = []
         self.nv: int = 0
         body_of: dict[str, int] = {}
+        first_body: dict[int, int] = {}  # arm -> its first body
         for a, arm in enumerate(topology.arms):
             base_r, base_p = _placement(arm.base, env)
+            first_body[a] = len(self.bodies)
             for k, link in enumerate(arm.links):
                 if k == 0:  # the base sits in the world or on a link of an earlier arm
                     parent = body_of[arm.base_body] if arm.base_body else -1
                 else:
                     parent = len(self.bodies) - 1
                 body_of[link.name] = len(self.bodies)
-                self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env, k == 0))
+                self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env, k))
             tip_r, tip_p = _placement(arm.tip, env)
             self.tips.append(_Tip(len(self.bodies) - 1, tip_r, tip_p))
         self.wheels: tuple[int, ...] = tuple(
@@ -342,9 +429,39 @@ class NumericModel:
         """Body indices of the rolling contacts (wheels), arm order."""
         self.n_wheels: int = len(self.wheels)
         self.nq: int = self.nv + 2 * self.n_wheels
+        self.rolling: list[_RollingArm] = []
+        """Per wheel (arm order): its arm's first body, tire joint, terrain, resistance."""
         for k, i in enumerate(self.wheels):  # contacts follow the joints in q
-            self.bodies[i] = replace(
-                self.bodies[i], contact=slice(self.nv + 2 * k, self.nv + 2 * k + 2)
+            contact = slice(self.nv + 2 * k, self.nv + 2 * k + 2)
+            a = self.bodies[i].arm
+            spec = topology.arms[a].rolling
+            assert spec is not None
+            first = first_body[a]
+            for j in {i, first}:
+                self.bodies[j] = replace(self.bodies[j], contact=contact)
+            tire = -1
+            if spec.tire:
+                t = body_of[spec.tire]
+                if not (self.bodies[t].arm == a and first <= t < i):
+                    raise ValueError(f"tire joint {spec.tire!r} is not a tire link of arm {a}")
+                if self.bodies[t].kind != "prismatic" or not np.array_equal(
+                    self.bodies[t].axis, [0.0, 0.0, 1.0]
+                ):
+                    raise ValueError(f"tire joint {spec.tire!r}: prismatic along [0, 0, 1]")
+                tire = self.bodies[t].dofs.start
+            resistance = evaluate_float(spec.resistance, env)
+            if resistance and tire < 0:
+                raise ValueError(f"arm {a}: rolling resistance needs a tire joint")
+            self.rolling.append(
+                _RollingArm(
+                    wheel=i,
+                    first=first,
+                    tire=tire,
+                    spin=self.bodies[i].dofs.start + 2,
+                    terrain=_terrain_function(spec.terrain, env),
+                    resistance=resistance,
+                    resistance_speed=evaluate_float(spec.resistance_speed, env),
+                )
             )
         self.actuated: tuple[int, ...] = topology.actuated_dofs
         self.input_names: tuple[str, ...] = topology.input_names
@@ -377,23 +494,32 @@ class NumericModel:
         base_r: np.ndarray,
         base_p: np.ndarray,
         env: Mapping[str, float],
-        first: bool,
+        index: int,
     ) -> _Body:
+        """Body of ``link``, the ``index``-th link of arm ``arm``."""
         joint = link.joint
         r_tree = rpy_matrix(*_floats(link.rpy, env))
         p_tree = _floats(link.offset, env)
-        if first:  # fold in the base placement (in the world or in the supporting link)
+        rolling = self.topology.arms[arm].rolling
+        if index == 0 and rolling is None:  # fold in the base placement (world or a link)
             r_tree, p_tree = base_r @ r_tree, base_p + base_r @ p_tree
         radius = ground = 0.0
+        wheel = -1 if rolling is None else rolling.wheel
+        if joint.kind == "rolling" and index != wheel:
+            raise ValueError(f"rolling contact {joint.name!r} is not a rolling arm's wheel")
+        if index < wheel and (
+            joint.kind != "prismatic" or np.any(r_tree != np.eye(3)) or np.any(p_tree != 0.0)
+        ):
+            raise ValueError(
+                f"tire link {link.name!r}: a prismatic joint at the contact, no offset or rpy"
+            )
+        if rolling is not None:
+            ground = evaluate_float(rolling.ground, env)
         if joint.kind == "rolling":  # placed by the contact point: no tree transform
-            arm_ = self.topology.arms[arm]
-            if not first or arm_.rolling is None:
-                raise ValueError(f"rolling contact {joint.name!r} is not an arm's base joint")
             if joint.sequence != "zxy":
                 raise ValueError(f"rolling contact {joint.name!r}: sequence zxy")
             r_tree, p_tree = np.eye(3), np.zeros(3)
             radius = evaluate_float(joint.radius, env)
-            ground = evaluate_float(arm_.rolling.ground, env)
         mass = evaluate_float(link.mass, env)
         com = _floats(link.com, env)
         inertia_com = np.array([_floats(row, env) for row in link.inertia.rows()])
@@ -417,6 +543,7 @@ class NumericModel:
             damping=_floats(joint.damping, env),
             radius=radius,
             ground=ground,
+            at_contact=rolling is not None and index == 0,
         )
 
     def _make_anchor(self, end: Attachment, env: Mapping[str, float]) -> _Anchor:
@@ -477,11 +604,14 @@ class NumericModel:
         kin = _Kinematics([], [], [], [], [])
         for body in self.bodies:
             if body.kind == "rolling":
-                rot, centre, s, c_j, rho = _rolling_motion(body, q, qd_)
-                x_up = plucker(rot.T, centre)  # world -> wheel centre frame
+                rot, rho_w, s, c_j, rho = _rolling_motion(body, q, qd_)
+                if body.at_contact:  # parent: the world; else a tire link at P' (world axes)
+                    rho_w = rho_w + _contact_point(body, q)
+                x_up = plucker(rot.T, rho_w)  # parent -> wheel centre frame
             else:
                 x_j, s, c_j = _joint_motion(body, q[body.dofs], qd_[body.dofs])
-                x_up, rho = x_j @ body.x_tree, np.zeros(3)
+                x_tree = plucker(np.eye(3), _contact_point(body, q)) if body.at_contact else None
+                x_up, rho = x_j @ (body.x_tree if x_tree is None else x_tree), np.zeros(3)
             v_parent = np.zeros(6) if body.parent < 0 else kin.v[body.parent]
             kin.x_up.append(x_up)
             kin.s.append(s)
@@ -498,11 +628,13 @@ class NumericModel:
         q_ = self._positions(q)
         poses: list[tuple[np.ndarray, np.ndarray]] = []
         for body in self.bodies:
-            if body.kind == "rolling":
-                rot, centre, *_ = _rolling_motion(body, q_, np.zeros(self.nv))
-                poses.append((rot, centre))
-                continue
             r_p, p_p = (np.eye(3), np.zeros(3)) if body.parent < 0 else poses[body.parent]
+            if body.at_contact:  # a rolling arm's first joint sits at G (its parent: world)
+                p_p = _contact_point(body, q_)
+            if body.kind == "rolling":  # the parent (world or tire link) has world axes
+                rot, rho, *_ = _rolling_motion(body, q_, np.zeros(self.nv))
+                poses.append((rot, p_p + rho))
+                continue
             r_j, p_j = r_p @ body.r_tree, p_p + r_p @ body.p_tree
             r_rel, p_rel = _joint_pose(body, q_[body.dofs])
             poses.append((r_j @ r_rel, p_j + r_j @ p_rel))
@@ -576,6 +708,7 @@ class NumericModel:
                 if body.kind == "rolling":
                     s = s.copy()
                     s[3:, 2] = 0.0  # the spin does not move the centre (fixed contact)
+                if body.at_contact:  # (x, y) of G translate the whole arm
                     shift = np.vstack([np.zeros((3, 2)), poses[i][0].T[:, :2]])  # e_x, e_y
                     jac[rows, body.contact] = x @ shift
                 jac[rows, body.dofs] = x @ s
@@ -597,6 +730,64 @@ class NumericModel:
             rot, _, _, _, rho_l = _rolling_motion(body, q_, np.zeros(self.nv))
             p_dot = rot @ np.cross(_UNIT[body.sequence[2]], rho_l)  # per unit spin rate
             out[body.contact, body.dofs.start + 2] = p_dot[:2]
+        return out
+
+    def tire_forces(self, q: object, qd: object) -> np.ndarray:
+        """Per wheel ``(n_wheels, 3)``: ``[T_tire, h, h_dot]`` (N, m, m/s), arm order.
+
+        ``T_tire = -k (z - z0 - h) - c (zd - h_dot)`` is the tire joint's spring-damper
+        force with the terrain ``h(x, y)`` under the contact lifting its ground end
+        (``h_dot = grad h . G_dot``); a unilateral tire gives ``max(0, T)`` while
+        ``z - h < z0``, else 0. All zero for an arm without a tire joint.
+        """
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
+        shift, shift_rate = self._terrain_shift(q_, qd_)
+        spring = self._spring_forces(q_, qd_, shift, shift_rate)
+        out = np.zeros((self.n_wheels, 3))
+        for k, arm in enumerate(self.rolling):
+            if arm.tire >= 0:
+                out[k] = spring[arm.tire], shift[arm.tire], shift_rate[arm.tire]
+        return out
+
+    def _terrain_shift(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(h, h_dot)`` per joint DOF (nv each): the terrain under each tire joint, else 0."""
+        shift, rate = np.zeros(self.nv), np.zeros(self.nv)
+        if not any(arm.terrain is not None for arm in self.rolling):
+            return shift, rate
+        g_dot = self.contact_rates(q, qd)
+        for k, arm in enumerate(self.rolling):
+            if arm.terrain is None or arm.tire < 0:
+                continue
+            x, y = q[self.bodies[arm.wheel].contact]
+            h, h_x, h_y = arm.terrain(x, y)
+            shift[arm.tire] = h
+            rate[arm.tire] = h_x * g_dot[2 * k] + h_y * g_dot[2 * k + 1]
+        return shift, rate
+
+    def _spring_forces(
+        self, q: np.ndarray, qd: np.ndarray, shift: np.ndarray, shift_rate: np.ndarray
+    ) -> np.ndarray:
+        """Joint springs and dampers (nv), their ground ends moved by ``shift`` (terrain)."""
+        out = -self.stiffness * (q[: self.nv] - shift - self.rest) - self.damping * (
+            qd - shift_rate
+        )
+        pressed = q[: self.nv] - shift < self.rest
+        return np.where(self.unilateral, np.where(pressed, np.maximum(out, 0.0), 0.0), out)
+
+    def _resistance_forces(self, qd: np.ndarray, spring: np.ndarray) -> np.ndarray:
+        """Rolling resistance (nv): ``-f_r N r s / sqrt(s^2 + s_0^2)`` on every wheel's spin.
+
+        ``N`` is the tire joint's spring-damper force ``spring[tire]`` (terrain and the
+        unilateral law included), ``s`` the spin rate.
+        """
+        out = np.zeros(self.nv)
+        for arm in self.rolling:
+            if arm.resistance == 0.0 or arm.tire < 0:
+                continue
+            s = qd[arm.spin]
+            r = self.bodies[arm.wheel].radius
+            smooth = s / math.sqrt(s * s + arm.resistance_speed**2)
+            out[arm.spin] -= arm.resistance * spring[arm.tire] * r * smooth
         return out
 
     def contact_rates(self, q: object, qd: object) -> np.ndarray:
@@ -803,14 +994,15 @@ class NumericModel:
     def joint_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
         """``T`` (nv): inputs ``tau``, joint springs and dampers, and the force elements.
 
+        With rolling arms: a tire joint's spring and damper ride on the terrain and the
+        wheels' rolling resistance acts on their spins (module doc, "Rolling bases").
+
         ``tau`` holds ``topology.input_names``: the actuated DOF, then the input forces.
         """
         q_, qd_ = self._positions(q), self._vector(qd, "qd")
         tau_ = self._inputs(tau)
-        out = -self.stiffness * (q_[: self.nv] - self.rest) - self.damping * qd_
-        pressed = q_[: self.nv] < self.rest
-        out = np.where(self.unilateral, np.where(pressed, np.maximum(out, 0.0), 0.0), out)
-        out = out + self.constant_torque
+        spring = self._spring_forces(q_, qd_, *self._terrain_shift(q_, qd_))
+        out = spring + self._resistance_forces(qd_, spring) + self.constant_torque
         out[list(self.actuated)] += tau_[: len(self.actuated)]
         for _, forces, jacs in self._element_loads(q_, qd_, tau_):
             for f, jac in zip(forces, jacs, strict=True):
@@ -867,11 +1059,15 @@ class NumericModel:
         return f_ext
 
     def _contact_rows(self, q: np.ndarray, forces: list[np.ndarray]) -> np.ndarray:
-        """``(3, n_wheels)``: the force parts of the base joints' wrenches, heading frame."""
+        """``(3, n_wheels)``: the force parts of the base joints' wrenches, heading frame.
+
+        The base joint is the rolling arm's first (at the contact ``G``), the heading the
+        wheel's.
+        """
         poses = self.body_poses(q)
         out = np.zeros((3, self.n_wheels))
-        for k, i in enumerate(self.wheels):
-            world = poses[i][0] @ forces[i][3:]
+        for k, (i, arm) in enumerate(zip(self.wheels, self.rolling, strict=True)):
+            world = poses[arm.first][0] @ forces[arm.first][3:]  # ground -> first link at G
             heading = q[self.bodies[i].dofs][0]
             c, s = math.cos(heading), math.sin(heading)
             out[:, k] = [c * world[0] + s * world[1], -s * world[0] + c * world[1], world[2]]
@@ -904,20 +1100,26 @@ class NumericModel:
         """Ground force on every wheel ``(3, n_wheels)`` (N) of the tree, arm order.
 
         Rows: the components along ``R_z(heading) x`` (longitudinal), ``R_z(heading) y``
-        (lateral) and world z (normal) of the force the ground applies to the wheel at its
-        contact point, for the motion :meth:`forward_dynamics` gives (``R_z(heading) x`` is
-        the rolling direction). Loads are not bodies of this tree (see the module doc); a rolling
-        resistance (``damping`` on the contact) is a couple and not part of the force.
+        (lateral) and world z (normal) of the force the ground applies to the arm's first
+        link at the contact ``G`` (the wheel, or the first tire link; ``heading`` is the
+        wheel's), for the motion :meth:`forward_dynamics` gives (``R_z(heading) x`` is the
+        rolling direction). Loads are not bodies of this tree (see the module doc); a
+        rolling resistance (``damping`` on the contact, or ``rolling.resistance``) is a
+        couple and not part of the force.
         """
         qdd = self.forward_dynamics(q, qd, tau)
         return self.contact_forces_for_motion(q, qd, qdd, tau)
 
     def energy(self, q: object, qd: object) -> tuple[float, float]:
-        """``(kinetic, potential)`` in J; potential: gravity, joint and element springs."""
+        """``(kinetic, potential)`` in J; potential: gravity, joint and element springs.
+
+        A tire spring's ground end sits on the terrain: ``k (z - z0 - h(x, y))^2 / 2``.
+        """
         q_, qd_ = self._positions(q), self._vector(qd, "qd")
         kin = self._kinematics(q_, qd_)
         kinetic = sum(0.5 * v @ b.inertia @ v for v, b in zip(kin.v, self.bodies, strict=True))
-        stretch = q_[: self.nv] - self.rest
+        shift, _ = self._terrain_shift(q_, np.zeros(self.nv))
+        stretch = q_[: self.nv] - shift - self.rest
         stretch = np.where(self.unilateral, np.minimum(stretch, 0.0), stretch)
         potential = 0.5 * float(np.sum(self.stiffness * stretch**2))
         for body, (r, p) in zip(self.bodies, self.body_poses(q_), strict=True):

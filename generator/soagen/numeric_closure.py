@@ -91,6 +91,12 @@ is its derivative over all ``nq`` entries (the tree's configuration Jacobian), s
 (:meth:`NumericModel.position_rate_map`). :meth:`ClosedChainNumeric.project_consistent`
 moves the contacts too (minimum-norm Newton steps over all of q).
 
+Tire links (prismatic links between the contact and the wheel, with a terrain under the
+tire spring and a rolling resistance on the spin; :mod:`soagen.numeric`) are joints of the
+arms like any other: their coordinates are in q and qd, their forces in the tree's
+``joint_forces``, and the contacts' (x, y) columns of the closure Jacobian come from the
+first tire link. Nothing here changes for them.
+
 Contact forces (:meth:`ClosedChainNumeric.contact_forces`): the KKT solution's joint
 accelerations and minimum-norm grasp wrenches, then each wheel arm's Newton-Euler
 (inverse dynamics of its subtree with its tip wrench) gives the ground's force on the
@@ -99,7 +105,10 @@ two-wheeled cart: equal and opposite lateral forces along the line through both 
 points, reacted by the axle) makes those components indeterminate; they take the value of
 the minimum-norm ``lambda`` (the minimum is over the grasp wrenches, not over the contact
 forces themselves). :meth:`ClosedChainNumeric.contact_force_self_stresses` gives how each
-self-stress changes the contact forces, so which combinations are determinate.
+self-stress changes the contact forces, so which combinations are determinate. With
+massless tire links between the ground and the wheels the contact forces are the tire
+joints' spring-damper forces, which no self-stress changes: all are determinate (for
+the two-wheeled cart on x, y, z tire links ``G`` has full rank, no self-stress at all).
 """
 
 from __future__ import annotations

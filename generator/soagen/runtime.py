@@ -201,19 +201,20 @@ def simulate(
 ) -> Trajectory:
     """Integrate the model's ``ode`` from x0 = [q; qd] to t_end (s), adaptive DOPRI5(4).
 
-    ``u(t)`` gives the inputs tau (default zero). Closed chains are projected back onto the
-    closure after every accepted step (:class:`ClosureProjection`).
+    ``u(t, x)`` gives the inputs tau at time t and state x (default zero): open-loop
+    histories or state feedback. Closed chains are projected back onto the closure after
+    every accepted step (:class:`ClosureProjection`).
     """
     p = model.parameter_defaults if p is None else p
     n_u = model.info["sizes"]["tau"]
-    u = u or (lambda _t: np.zeros(n_u))
+    u = u or (lambda _t, _x: np.zeros(n_u))
     ode = model.functions["ode"]
     project = (
         ClosureProjection(model.functions["closure"], p) if "closure" in model.functions else None
     )
 
     def f(t: float, x: np.ndarray) -> np.ndarray:
-        return ode(x, u(t), p).full().ravel()
+        return ode(x, u(t, x), p).full().ravel()
 
     t, x, h = 0.0, np.asarray(x0, float), min(h_max, 1e-3)
     if project is not None:  # start on the constraint manifold; traj.x[0] is that state

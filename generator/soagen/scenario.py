@@ -14,6 +14,10 @@ A scenario file (YAML)::
       tau_link1: 0.5                       # a constant
       tau_link2: "1.0*sin(2*t)"            # an expression of t
       tau_link3: {table: [[0, 0], [1, 2]]} # piecewise linear in t, held after the end
+      tau_link4: "-5*(link4 - 0.2) - 0.5*link4_d"   # state feedback (names.q, names.qd)
+
+An input expression may use t and the state: the coordinates by their names in
+``model.json`` (names.q) and the joint rates as ``<joint>_d`` (names.qd).
 
 Closed chains start from the nearest consistent state (Gauss-Newton on the closure, qd
 projected onto G qd = 0); the report says how far the state had to move.
@@ -49,14 +53,18 @@ class Scenario:
     parameters: dict[str, float]
     q0: dict[str, float]
     qd0: dict[str, float]
-    inputs: dict[str, Callable[[float], float]]
+    inputs: dict[str, Callable[[float, Mapping[str, float]], float]]
 
 
-def _input_function(name: str, spec: Any, file: str) -> Callable[[float], float]:
+InputFunction = Callable[[float, Mapping[str, float]], float]
+"""An input's value at time t (s) and state (coordinate and rate names -> values)."""
+
+
+def _input_function(name: str, spec: Any, file: str, state: frozenset[str]) -> InputFunction:
     if isinstance(spec, bool):
         raise ScenarioError(f"{file}: input {name!r} is a boolean (give a number or expression)")
     if isinstance(spec, int | float):
-        return lambda _t, v=float(spec): v
+        return lambda _t, _x, v=float(spec): v
     if isinstance(spec, str):
         try:
             expr = parse_expression(spec)
@@ -64,19 +72,20 @@ def _input_function(name: str, spec: Any, file: str) -> Callable[[float], float]
             raise ScenarioError(
                 f"{file}: input {name!r}: {exc} (write an expression of t)"
             ) from exc
-        if expr.names - {"t"}:
+        unknown = sorted(expr.names - {"t"} - state)
+        if unknown:
             raise ScenarioError(
-                f"{file}: input {name!r} uses {sorted(expr.names - {'t'})} "
-                "(only t is known in scenario expressions)"
+                f"{file}: input {name!r} uses unknown names {unknown} "
+                "(scenario expressions know t, the coordinates names.q and rates names.qd)"
             )
-        return lambda t: float(expr.evaluate({"t": t}, MATH_FUNCTIONS))
+        return lambda t, x: float(expr.evaluate({**x, "t": t}, MATH_FUNCTIONS))
     if isinstance(spec, dict) and set(spec) == {"table"}:
         table = np.asarray(spec["table"], dtype=float)
         if table.ndim != 2 or table.shape[1] != 2 or np.any(np.diff(table[:, 0]) <= 0):
             raise ScenarioError(
                 f"{file}: input {name!r}: table must be rows [t, value] with increasing t"
             )
-        return lambda t: float(np.interp(t, table[:, 0], table[:, 1]))
+        return lambda t, _x: float(np.interp(t, table[:, 0], table[:, 1]))
     raise ScenarioError(
         f"{file}: input {name!r} must be a number, an expression of t, or "
         "{table: [[t, value], ...]}"
@@ -131,6 +140,7 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
                 f"{file}: unknown parameter {name!r} (parameters: "
                 f"{', '.join(names['p']) or 'none'})"
             )
+    state = frozenset(names["q"]) | frozenset(names["qd"])
     duration = float(data.get("duration", 1.0))
     if not duration > 0:
         raise ScenarioError(f"{file}: duration must be > 0 s")
@@ -142,7 +152,7 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         parameters={k: float(v) for k, v in (data.get("parameters") or {}).items()},
         q0={k: float(v) for k, v in (initial.get("q") or {}).items()},
         qd0={k: float(v) for k, v in (initial.get("qd") or {}).items()},
-        inputs={k: _input_function(k, v, file) for k, v in inputs.items()},
+        inputs={k: _input_function(k, v, file, state) for k, v in inputs.items()},
     )
 
 
@@ -157,6 +167,15 @@ class Run:
     moved_by: float
 
 
+def input_values(model: GeneratedModel, scenario: Scenario, t: float, x: np.ndarray) -> np.ndarray:
+    """The inputs tau at time t (s) and state x = [q; qd] (0 for inputs not given)."""
+    names = model.info["names"]
+    at = dict(zip([*names["q"], *names["qd"]], np.asarray(x).tolist(), strict=True))
+    return np.array(
+        [scenario.inputs[n](t, at) if n in scenario.inputs else 0.0 for n in names["tau"]]
+    )
+
+
 def run(model: GeneratedModel, scenario: Scenario) -> Run:
     """Make the initial state consistent, then integrate (soagen.runtime.simulate)."""
     names = model.info["names"]
@@ -165,9 +184,8 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
     x0 = np.array([scenario.q0.get(n, 0.0) for n in names["q"]]
                   + [scenario.qd0.get(n, 0.0) for n in joint_names(model)])  # fmt: skip
 
-    def u(t: float) -> np.ndarray:
-        return np.array([scenario.inputs[n](t) if n in scenario.inputs else 0.0
-                         for n in names["tau"]])  # fmt: skip
+    def u(t: float, x: np.ndarray) -> np.ndarray:
+        return input_values(model, scenario, t, x)
 
     traj = simulate(model, x0, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
                     h_max=scenario.output_step)  # fmt: skip
@@ -250,12 +268,11 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     indeterminate force.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = run_.model.info["names"]
     t_out, xs = _resample(run_)
     header = ["t", *output_columns(run_.model)]
     rows = []
     for t, x in zip(t_out, xs, strict=True):
-        u = [run_.scenario.inputs[k](t) if k in run_.scenario.inputs else 0.0 for k in names["tau"]]
+        u = input_values(run_.model, run_.scenario, t, x).tolist()
         rows.append([t, *output_row(run_.model, x, u, run_.p)])
     table = np.array(rows)
     angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}

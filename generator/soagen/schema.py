@@ -117,9 +117,30 @@ _ARM = {
                     "properties": {
                         "radius": {**_SCALAR, "description": "wheel radius (m)"},
                         "ground": {**_SCALAR, "description": "ground plane height z (m), 0"},
+                        "tire": {
+                            **_NAME,
+                            "description": "the vertical prismatic tire joint before the "
+                            "wheel whose spring the terrain and the resistance use",
+                        },
+                        "terrain": {
+                            **_SCALAR,
+                            "description": "terrain height h(x, y) above the ground plane "
+                            "(m), over parameters and the contact's x, y: lifts the tire "
+                            "spring's ground end",
+                        },
+                        "resistance": {
+                            **_SCALAR,
+                            "description": "rolling-resistance coefficient f_r: spin torque "
+                            "f_r N r against the spin (N the tire's normal force)",
+                        },
+                        "resistance_speed": {
+                            **_SCALAR,
+                            "description": "spin rate (rad/s) smoothing the resistance's sign, 0.1",
+                        },
                     },
                     "description": "the base is the ground contact of a wheel (the first "
-                    "link) rolling without slip on the plane z = ground",
+                    "link that is not prismatic; prismatic links before it are the tire) "
+                    "rolling without slip on the plane z = ground",
                 },
             },
             "description": "base frame O_0 in the world frame, or in the frame of `body`; "

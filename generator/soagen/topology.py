@@ -52,6 +52,8 @@ JOINT_DOF: dict[str, int] = {
     "rolling": 3,
 }
 ROLLING_ANGLES = ("heading", "camber", "spin")
+TERRAIN_COORDINATES = frozenset({"x", "y"})
+"""The names a rolling base's terrain h(x, y) uses for the contact's ground position."""
 """The rolling contact's three angles (its spherical joint's sequence zxy)."""
 MAX_NESTING = 16
 """Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
@@ -201,16 +203,31 @@ class Placement:
 
 @dataclass(frozen=True)
 class Rolling:
-    """A rolling base: the arm's first link is a wheel rolling without slip on a plane.
+    """A rolling base: a wheel of the arm rolls without slip on a plane.
 
-    The plane is z = ``ground`` (world). The first joint (kind ``rolling``) pivots about
-    the wheel's material point at the contact, whose velocity is zero; the contact
-    point's ground position (x, y) is part of the configuration q.
+    The plane is z = ``ground`` (world). The wheel's joint (kind ``rolling``) pivots about
+    the wheel's material point at the contact, whose velocity is that of the wheel's
+    parent: the ground itself (V_b- = 0) when the wheel is the arm's first link, else the
+    tire links before it (prismatic, their frames at the contact, parallel to the world:
+    the tire's compliance). The contact point's ground position (x, y) is part of q.
+
+    ``terrain`` h(x, y) (m, over parameters and the contact's x, y) is the paper's
+    terrain platform: it lifts the ground end of the ``tire`` joint's spring and damper
+    by h under the contact. ``resistance`` f_r is a rolling-resistance torque
+    f_r N r s / sqrt(s^2 + s_0^2) opposing the spin s, N the tire's normal force,
+    s_0 = ``resistance_speed`` (rad/s) smoothing the sign.
     """
 
     radius: Scalar
     ground: Scalar
     line: int | None
+    wheel: int = 0
+    """Index in the arm's links of the wheel (the links before it are the tire's)."""
+    terrain: Scalar | None = None
+    tire: str = ""
+    """The tire joint (prismatic along world z, before the wheel) the terrain moves."""
+    resistance: Scalar = 0.0
+    resistance_speed: Scalar = 0.1
 
 
 @dataclass(frozen=True)
@@ -747,8 +764,10 @@ class _Builder:
         self.doc = doc
         self.parameter_names = parameter_names
 
-    def scalar(self, value: Any, path: tuple[Any, ...]) -> Scalar:
-        """Return a number, or an expression whose names are all parameters."""
+    def scalar(
+        self, value: Any, path: tuple[Any, ...], coordinates: frozenset[str] = frozenset()
+    ) -> Scalar:
+        """Return a number, or an expression whose names are parameters or ``coordinates``."""
         if isinstance(value, bool):
             raise self.doc.error(
                 path, f"{_where(path)}: expected a number, got {_kind_of(value)}", "write a number"
@@ -765,7 +784,7 @@ class _Builder:
                 f"{_where(path)}: {exc}",
                 "write a number, a parameter name, or arithmetic of them such as m1*l1**2/12",
             ) from exc
-        unknown = sorted(expr.names - self.parameter_names)
+        unknown = sorted(expr.names - self.parameter_names - coordinates)
         if unknown:
             known = sorted(self.parameter_names)
             close = difflib.get_close_matches(unknown[0], known, n=1)
@@ -907,8 +926,10 @@ class _Builder:
         base = spec.get("base") or {}
         rolling = None
         if "rolling" in base:
-            rolling = self.rolling(base, (*path, "base"))
-            links = (self.rolling_wheel(links[0], rolling, (*path, "links", 0)), *links[1:])
+            rolling = self.rolling(base, links, (*path, "base"))
+            w = rolling.wheel
+            wheel = self.rolling_wheel(links[w], rolling, (*path, "links", w))
+            links = (*links[:w], wheel, *links[w + 1 :])
         return Arm(
             name=spec["name"],
             base=self.placement(base, (*path, "base")),
@@ -919,8 +940,14 @@ class _Builder:
             rolling=rolling,
         )
 
-    def rolling(self, base: Mapping[str, Any], path: tuple[Any, ...]) -> Rolling:
-        """Return a rolling base; it takes no frame of its own."""
+    def rolling(
+        self, base: Mapping[str, Any], links: tuple[Link, ...], path: tuple[Any, ...]
+    ) -> Rolling:
+        """Return a rolling base; it takes no frame of its own.
+
+        The wheel is the arm's first link that is not prismatic; the prismatic links
+        before it (the tire) sit at the contact with frames parallel to the world.
+        """
         for key in ("position", "rpy", "body"):
             if key in base:
                 raise self.doc.error(
@@ -928,11 +955,68 @@ class _Builder:
                     f"a rolling base takes no {key}: the contact point moves on the ground",
                     "remove it; the contact's (x, y) are states, the plane is rolling.ground",
                 )
+        arm_path = path[:-1]
+        wheel = next((i for i, ln in enumerate(links) if ln.joint.kind != "prismatic"), None)
+        if wheel is None:
+            raise self.doc.error(
+                (*arm_path, "links"),
+                "a rolling arm needs a wheel: a spherical joint after its prismatic tire links",
+                "add the wheel link, joint: {type: spherical, sequence: zxy}",
+            )
+        for i, link in enumerate(links[:wheel]):
+            for key, value in (("offset", link.offset), ("rpy", link.rpy)):
+                if value != ZERO3:
+                    raise self.doc.error(
+                        (*arm_path, "links", i, key),
+                        f"the tire link {link.name!r} before a rolling wheel takes no {key}: "
+                        "the tire's frames sit at the contact, parallel to the world",
+                        f"remove {key}",
+                    )
         spec = base["rolling"]
+        where = (*path, "rolling")
+        tires = {ln.joint.name: ln.joint for ln in links[:wheel]}
+        tire = spec.get("tire", "")
+        if tire and tire not in tires:
+            raise self.doc.error(
+                (*where, "tire"),
+                f"rolling.tire {tire!r} is not a prismatic joint before the wheel "
+                f"{links[wheel].name!r}",
+                f"name one of: {', '.join(tires) or '(none: add a prismatic link before it)'}",
+            )
+        if tire and tires[tire].axis != (0.0, 0.0, 1.0):
+            raise self.doc.error(
+                (*where, "tire"),
+                f"the tire joint {tire!r} must slide along world z (axis [0, 0, 1])",
+                "give the tire joint axis: [0, 0, 1]",
+            )
+        for key in ("terrain", "resistance"):
+            if key in spec and not tire:
+                raise self.doc.error(
+                    (*where, key),
+                    f"rolling.{key} acts through the tire's normal spring, and no tire is named",
+                    "name the vertical tire joint as rolling.tire",
+                )
+        terrain = spec.get("terrain")
+        clash = sorted(self.parameter_names & TERRAIN_COORDINATES)
+        if terrain is not None and clash:
+            raise self.doc.error(
+                (*where, "terrain"),
+                f"parameter {clash[0]!r} clashes with the terrain's contact coordinate",
+                f"rename the parameter {clash[0]!r}; in a terrain x, y are the contact's",
+            )
         return Rolling(
-            radius=self.scalar(spec["radius"], (*path, "rolling", "radius")),
-            ground=self.scalar(spec.get("ground", 0.0), (*path, "rolling", "ground")),
-            line=self.doc.line((*path, "rolling")),
+            radius=self.scalar(spec["radius"], (*where, "radius")),
+            ground=self.scalar(spec.get("ground", 0.0), (*where, "ground")),
+            line=self.doc.line(where),
+            wheel=wheel,
+            terrain=None
+            if terrain is None
+            else self.scalar(terrain, (*where, "terrain"), TERRAIN_COORDINATES),
+            tire=tire,
+            resistance=self.scalar(spec.get("resistance", 0.0), (*where, "resistance")),
+            resistance_speed=self.scalar(
+                spec.get("resistance_speed", 0.1), (*where, "resistance_speed")
+            ),
         )
 
     def rolling_wheel(self, wheel: Link, rolling: Rolling, path: tuple[Any, ...]) -> Link:
@@ -1252,6 +1336,24 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
             if _eval_or_fail(arm.rolling.radius, env, doc, (*where, "radius")) <= 0:
                 raise doc.error(
                     (*where, "radius"), "a wheel radius must be positive", "give radius > 0"
+                )
+            if arm.rolling.terrain is not None:
+                at_origin = {**env, "x": 0.0, "y": 0.0}
+                _eval_or_fail(arm.rolling.terrain, at_origin, doc, (*where, "terrain"))
+            if _eval_or_fail(arm.rolling.resistance, env, doc, (*where, "resistance")) < 0:
+                raise doc.error(
+                    (*where, "resistance"),
+                    "a rolling-resistance coefficient must be >= 0",
+                    "give resistance >= 0",
+                )
+            speed = _eval_or_fail(
+                arm.rolling.resistance_speed, env, doc, (*where, "resistance_speed")
+            )
+            if speed <= 0:
+                raise doc.error(
+                    (*where, "resistance_speed"),
+                    "the rolling-resistance smoothing speed must be positive",
+                    "give resistance_speed > 0 (rad/s)",
                 )
         for key, place in (("base", arm.base), ("tip", arm.tip)):
             for part, vec in (("position", place.position), ("rpy", place.rpy)):

@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
+from soagen.expressions import value_and_gradient
 from soagen.joints import joint_kind
 from soagen.spatial import (
     bias_force,
@@ -41,7 +42,7 @@ from soagen.spatial import (
     spatial_inertia,
     symmetric_difference,
 )
-from soagen.topology import Arm, Grasp, Inertia, Link, Load, Placement, Topology
+from soagen.topology import Arm, Grasp, Inertia, Joint, Link, Load, Placement, Rolling, Topology
 
 
 @dataclass
@@ -80,6 +81,8 @@ class ArmOperators:
     p_tip: Mat
     l_tip: Mat
     V_tip: Mat
+    contact: Mat | None = None
+    """A rolling base's contact point (x, y) on the ground (m, world); else None."""
 
 
 @dataclass
@@ -210,7 +213,8 @@ def arm_operators(
         k += kind.nv
     R_t, p_t = placement(alg, arm.tip, env)
     l_tip = R_P @ p_t
-    return ArmOperators(arm, links, R_P @ R_t, p_P + l_tip, l_tip, phi_times(alg, l_tip, V_P))
+    V_tip = phi_times(alg, l_tip, V_P)
+    return ArmOperators(arm, links, R_P @ R_t, p_P + l_tip, l_tip, V_tip, contact)
 
 
 def tree_operators(
@@ -294,28 +298,90 @@ def load_pose(
     return R, p, c, R @ inertia_matrix(alg, load.inertia, env) @ R.T
 
 
-def joint_forces(
-    alg: Algebra, topology: Topology, q: Mat, qd: Mat, tau: Mat, env: Mapping[str, Sym]
-) -> Mat:
-    """T: inputs tau, constant joint torques, minus joint springs and dampers (N m, N).
+def terrain_lifts(
+    alg: Algebra, tree: TreeOperators, env: Mapping[str, Sym]
+) -> dict[str, tuple[Sym, Sym]]:
+    """Tire joint name -> (h, h_dot): the terrain platform under each rolling contact.
 
-    A unilateral joint's spring and damper act only while q < rest and only push:
-    T = max(0, -k (q - rest) - c qd) there, 0 elsewhere.
+    h = h(x, y) at the contact point (m) and h_dot = grad h . P_dot (m/s), the platform's
+    vertical velocity V_s as the contact moves over the terrain (paper 001, V_s).
     """
+    lifts: dict[str, tuple[Sym, Sym]] = {}
+    for arm in tree.arms:
+        rolling = arm.arm.rolling
+        if rolling is None or not rolling.tire:
+            continue
+        assert arm.contact is not None
+        P_dot = arm.links[rolling.wheel].P_dot
+        assert P_dot is not None
+        if rolling.terrain is None:
+            lifts[rolling.tire] = (alg.constant(0.0), alg.constant(0.0))
+            continue
+        xy = {"x": arm.contact[0], "y": arm.contact[1]}
+        h, grad = value_and_gradient(rolling.terrain, env, xy, alg.functions(), alg.constant)
+        lifts[rolling.tire] = (h, grad[0] * P_dot[0] + grad[1] * P_dot[1])
+    return lifts
+
+
+def spring_damper(
+    alg: Algebra, joint: Joint, i: int, q: Sym, qd: Sym, env: Mapping[str, Sym]
+) -> Sym:
+    """The joint's spring and damper force on DOF i at (q, qd) (N m, N).
+
+    -k (q - rest) - c qd; a unilateral joint pushes only, only while q < rest:
+    max(0, -k (q - rest) - c qd) there, 0 elsewhere.
+    """
+    kk, q0 = scalar(alg, joint.stiffness[i], env), scalar(alg, joint.rest[i], env)
+    spring = -kk * (q - q0) - scalar(alg, joint.damping[i], env) * qd
+    if not joint.unilateral:
+        return spring
+    push = alg.if_positive(spring, spring, alg.constant(0.0))
+    return alg.if_positive(q0 - q, push, alg.constant(0.0))
+
+
+def rolling_resistance(
+    alg: Algebra, rolling: Rolling, N: Sym, s: Sym, env: Mapping[str, Sym]
+) -> Sym:
+    """-f_r N r s / sqrt(s^2 + s_0^2): the torque against a wheel's spin s (N m)."""
+    f_r, r = scalar(alg, rolling.resistance, env), scalar(alg, rolling.radius, env)
+    s_0 = scalar(alg, rolling.resistance_speed, env)
+    return -f_r * N * r * s / alg.functions()["sqrt"](s * s + s_0 * s_0)
+
+
+def joint_forces(
+    alg: Algebra,
+    topology: Topology,
+    q: Mat,
+    qd: Mat,
+    tau: Mat,
+    env: Mapping[str, Sym],
+    lifts: Mapping[str, tuple[Sym, Sym]] | None = None,
+) -> Mat:
+    """T: inputs tau, constant joint torques, joint springs and dampers (N m, N).
+
+    ``lifts`` (from :func:`terrain_lifts`) moves each tire spring's ground end by the
+    terrain: the spring and damper act on (q - h, qd - h_dot). A rolling base with a
+    resistance adds its torque on the wheel's spin, from the tire's normal force.
+    """
+    lifts = lifts or {}
     T = [alg.constant(0.0) for _ in range(topology.nv)]
     for i, dof in enumerate(topology.actuated_dofs):
         T[dof] = T[dof] + tau[i]
     k = 0
-    for joint in topology.joints:
-        for i in range(joint.nv):
-            kk, q0 = scalar(alg, joint.stiffness[i], env), scalar(alg, joint.rest[i], env)
-            d = scalar(alg, joint.damping[i], env)
-            spring = -kk * (q[k] - q0) - d * qd[k]
-            if joint.unilateral:  # pushes only, only while compressed (q < rest)
-                push = alg.if_positive(spring, spring, alg.constant(0.0))
-                spring = alg.if_positive(q0 - q[k], push, alg.constant(0.0))
-            T[k] = T[k] + scalar(alg, joint.torque[i], env) + spring
-            k += 1
+    for arm in topology.arms:
+        normal = alg.constant(0.0)
+        for link in arm.links:
+            joint = link.joint
+            h, h_dot = lifts.get(joint.name, (0, 0))
+            for i in range(joint.nv):
+                force = spring_damper(alg, joint, i, q[k] - h, qd[k] - h_dot, env)
+                if arm.rolling is not None and joint.name == arm.rolling.tire:
+                    normal = force
+                T[k] = T[k] + scalar(alg, joint.torque[i], env) + force
+                k += 1
+            if joint.kind == "rolling" and arm.rolling is not None and arm.rolling.resistance:
+                spin = k - 1
+                T[spin] = T[spin] + rolling_resistance(alg, arm.rolling, normal, qd[spin], env)
     return alg.matrix([[t] for t in T])
 
 
@@ -553,10 +619,12 @@ def potential_energy(
             total = total - op.m * dot(g, op.p + op.c)
     for load in tree.loads:
         total = total - load.m * dot(g, load.c)
+    lifts = terrain_lifts(alg, tree, env)
     k = 0
     for joint in topology.joints:
+        h = lifts[joint.name][0] if joint.name in lifts else 0
         for i in range(joint.nv):
-            dq = q[k] - scalar(alg, joint.rest[i], env)
+            dq = q[k] - h - scalar(alg, joint.rest[i], env)
             if joint.unilateral:  # stores energy only while compressed
                 dq = alg.if_positive(-dq, dq, alg.constant(0.0))
             total = total + scalar(alg, joint.stiffness[i], env) * dq * dq / 2
