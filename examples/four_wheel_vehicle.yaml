@@ -10,8 +10,10 @@
 #   spin), the drive joint (axle bearing; tau > 0 drives the wheel forward, braking is a
 #   negative tau while moving forward), the carrier (upright), for the front wheels the
 #   kingpin, the suspension arm to its chassis pivot (a leading arm in front, a trailing
-#   arm at the rear) with its torsional spring and damper, and two pseudo joints at the
-#   pivot (the bearing's roll and yaw moments, output as pseudo_torques);
+#   arm at the rear: the wheel's spin lets its contact stay put as the arm swings, so the
+#   wheel rate is the torsional spring's k / L^2 alone) with its torsional spring and
+#   damper, and two pseudo joints at the pivot (the bearing's roll and yaw moments,
+#   output as pseudo_torques);
 # * the chassis: the common load all four arms hold (each tip carries a quarter of it);
 # * the trapezoidal steering: a steering arm on each front carrier, pointing rearward and
 #   inward at the rear axle's centre, joined by the tie rod (an arm on the left carrier

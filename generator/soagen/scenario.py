@@ -16,6 +16,12 @@ A scenario file (YAML)::
       tau_link3: {table: [[0, 0], [1, 2]]} # piecewise linear in t, held after the end
       tau_link4: "-5*(link4 - 0.2) - 0.5*link4_d"   # state feedback (names.q, names.qd)
 
+    outputs:                 # derived CSV columns: expressions of t and other columns
+      LTR: "(fl_normal - fr_normal) / (fl_normal + fr_normal)"
+    plots:                   # panels of the PNG (default: pose, speeds, forces, energy)
+      - [fl_normal, fr_normal]         # columns against t
+      - {x: load0_x, y: [load0_y]}     # or against another column (a path)
+
 An input expression may use t and the state: the coordinates by their names in
 ``model.json`` (names.q) and the joint rates as ``<joint>_d`` (names.qd).
 
@@ -27,7 +33,7 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +60,10 @@ class Scenario:
     q0: dict[str, float]
     qd0: dict[str, float]
     inputs: dict[str, Callable[[float, Mapping[str, float]], float]]
+    outputs: dict[str, Any] = field(default_factory=dict)
+    """Derived columns: name -> parsed expression over t and the other columns."""
+    plots: list[dict[str, Any]] = field(default_factory=list)
+    """PNG panels: {"x": column or "t", "y": [columns]}; empty: the default four."""
 
 
 InputFunction = Callable[[float, Mapping[str, float]], float]
@@ -112,6 +122,8 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         "parameters",
         "initial",
         "inputs",
+        "outputs",
+        "plots",
         "description",
     }
     if not isinstance(data, dict) or set(data) - allowed:
@@ -141,6 +153,8 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
                 f"{', '.join(names['p']) or 'none'})"
             )
     state = frozenset(names["q"]) | frozenset(names["qd"])
+    outputs = _derived_outputs(data.get("outputs") or {}, output_columns(model), file)
+    plots = _plots(data.get("plots") or [], [*output_columns(model), *outputs], file)
     duration = float(data.get("duration", 1.0))
     if not duration > 0:
         raise ScenarioError(f"{file}: duration must be > 0 s")
@@ -153,7 +167,46 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         q0={k: float(v) for k, v in (initial.get("q") or {}).items()},
         qd0={k: float(v) for k, v in (initial.get("qd") or {}).items()},
         inputs={k: _input_function(k, v, file, state) for k, v in inputs.items()},
+        outputs=outputs,
+        plots=plots,
     )
+
+
+def _derived_outputs(spec: Any, columns: list[str], file: str) -> dict[str, Any]:
+    """Parse the ``outputs`` mapping: each an expression of t and earlier columns."""
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{file}: outputs must map names to expressions of the columns")
+    known, out = {"t", *columns}, {}
+    for name, text in spec.items():
+        try:
+            expr = parse_expression(str(text))
+        except ExpressionError as exc:
+            raise ScenarioError(f"{file}: output {name!r}: {exc}") from exc
+        unknown = sorted(expr.names - known)
+        if unknown:
+            raise ScenarioError(
+                f"{file}: output {name!r} uses unknown columns {unknown} "
+                "(use t, the CSV's columns and outputs defined above it)"
+            )
+        out[str(name)] = expr
+        known.add(str(name))
+    return out
+
+
+def _plots(spec: Any, columns: list[str], file: str) -> list[dict[str, Any]]:
+    """Parse ``plots``: a list of panels, each [columns] or {x: column, y: [columns]}."""
+    panels = []
+    for k, panel in enumerate(spec if isinstance(spec, list) else [None]):
+        if isinstance(panel, list):
+            panel = {"x": "t", "y": panel}
+        if not isinstance(panel, dict) or set(panel) - {"x", "y"} or "y" not in panel:
+            raise ScenarioError(f"{file}: plots[{k}] must be [columns] or {{x: column, y: [...]}}")
+        ys = panel["y"] if isinstance(panel["y"], list) else [panel["y"]]
+        for name in [panel.get("x", "t"), *ys]:
+            if name != "t" and name not in columns:
+                raise ScenarioError(f"{file}: plots[{k}] names unknown column {name!r}")
+        panels.append({"x": panel.get("x", "t"), "y": [str(y) for y in ys]})
+    return panels
 
 
 @dataclass
@@ -273,7 +326,13 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     rows = []
     for t, x in zip(t_out, xs, strict=True):
         u = input_values(run_.model, run_.scenario, t, x).tolist()
-        rows.append([t, *output_row(run_.model, x, u, run_.p)])
+        row = [t, *output_row(run_.model, x, u, run_.p)]
+        values = dict(zip(header, row, strict=True))
+        for name, expr in run_.scenario.outputs.items():
+            values[name] = float(expr.evaluate(values, MATH_FUNCTIONS))
+            row.append(values[name])
+        rows.append(row)
+    header += list(run_.scenario.outputs)
     table = np.array(rows)
     angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}
     for k, name in enumerate(header):  # continuous Euler angles
@@ -284,11 +343,18 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
         writer = csv.writer(fh)
         writer.writerow(header)
         writer.writerows([[f"{v:.12g}" for v in row] for row in table])
-    return csv_path, _plot(table, header, run_.model.info, out_dir / "trajectory.png")
+    panels = run_.scenario.plots
+    return csv_path, _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels)
 
 
-def _plot(rows: np.ndarray, header: list[str], info: Mapping[str, Any], path: Path) -> Path | None:
-    """Pose (loads, or q), speeds qd, forces (contact or grasp) and energy, against t."""
+def _plot(
+    rows: np.ndarray,
+    header: list[str],
+    info: Mapping[str, Any],
+    path: Path,
+    chosen: list[dict[str, Any]] | None = None,
+) -> Path | None:
+    """The ``chosen`` panels, or pose (loads, or q), speeds, forces and energy against t."""
     try:
         import matplotlib
 
@@ -313,16 +379,25 @@ def _plot(rows: np.ndarray, header: list[str], info: Mapping[str, Any], path: Pa
         ),
         (["E_kin", "E_pot", "E_total"], "energy (J)"),
     ]
-    panels = [(c, label) for c, label in panels if c]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.6 * len(panels)), sharex=True)
-    t = rows[:, 0]
-    for ax, (names_k, label) in zip(axes, panels, strict=True):
-        for name in names_k:
-            ax.plot(t, rows[:, header.index(name)], label=name)
-        ax.set_ylabel(label)
+    layout = [{"x": "t", "y": c, "label": label} for c, label in panels if c]
+    if chosen:
+        layout = [{**panel, "label": ", ".join(panel["y"])} for panel in chosen]
+    against_t = all(panel["x"] == "t" for panel in layout)
+    fig, axes = plt.subplots(
+        len(layout), 1, figsize=(8, 2.6 * len(layout)), sharex=against_t, squeeze=False
+    )
+    for ax, panel in zip(axes[:, 0], layout, strict=True):
+        x = rows[:, header.index(panel["x"])]
+        for name in panel["y"]:
+            ax.plot(x, rows[:, header.index(name)], label=name)
+        ax.set_ylabel(panel["label"])
+        if panel["x"] != "t":
+            ax.set_xlabel(panel["x"])
+            ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6, ncol=4, loc="upper right")
-    axes[-1].set_xlabel("t (s)")
+    if against_t or layout[-1]["x"] == "t":
+        axes[-1, 0].set_xlabel("t (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -342,5 +417,45 @@ def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
         if "closure" in run_.model.functions
         else "tree: no closure to satisfy",
     ]
+    if paths.get("csv") is not None:
+        lines += events(Path(paths["csv"]), list(run_.scenario.outputs))
     lines += [f"wrote {p}" for p in paths.values() if p is not None]
     return "\n".join(lines)
+
+
+def airborne_intervals(t: np.ndarray, normal: np.ndarray) -> list[tuple[float, float]]:
+    """The time intervals (s) in which a wheel's normal force is zero (off the ground)."""
+    off = np.asarray(normal) <= 0.0
+    out, k = [], 0
+    while k < len(t):
+        if not off[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < len(t) and off[j + 1]:
+            j += 1
+        out.append((float(t[k]), float(t[min(j + 1, len(t) - 1)])))  # back on at j + 1
+        k = j + 1
+    return out
+
+
+def events(csv_path: Path, derived: list[str]) -> list[str]:
+    """Summary lines from a run's CSV: wheel lift-offs and the range of derived outputs."""
+    with open(csv_path, encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    table = np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2)
+    t, lines = table[:, 0], []
+    for k, name in enumerate(header):
+        if name.endswith("_normal"):
+            spans = airborne_intervals(t, table[:, k])
+            if spans:
+                listed = ", ".join(f"{a:.3f}-{b:.3f} s" for a, b in spans)
+                lines.append(f"wheel {name.removesuffix('_normal')} off the ground: {listed}")
+    for name in derived:
+        col = table[:, header.index(name)]
+        k_max, k_min = int(np.argmax(col)), int(np.argmin(col))
+        lines.append(
+            f"{name}: min {col[k_min]:.4g} at {t[k_min]:.3f} s, max {col[k_max]:.4g} at "
+            f"{t[k_max]:.3f} s"
+        )
+    return lines

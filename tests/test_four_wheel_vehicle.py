@@ -1,0 +1,300 @@
+"""The four-wheel full-suspension vehicle (examples/four_wheel_vehicle.yaml).
+
+Reference: ../shared/specs/four_wheel_vehicle.md (its numbers are in the topology file).
+Checked against things not derived from the generated code: the independent numpy KKT
+solution (soagen.numeric_closure) at random states, on bumps and along scenario V2; the
+static wheel loads by hand (whole-vehicle statics); modal frequencies by hand from the
+spring rates; energy conservation without damping and input; the steering linkage's
+Ackermann curve.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from soagen.linearize import linearise, modes
+from soagen.pipeline import build_checked
+from soagen.runtime import ClosureProjection, GeneratedModel, load_model
+from soagen.scenario import input_values, load_scenario, run
+from soagen.topology import parse_topology
+from soagen.validate import Comparison, compare_state, loads_welded_to_carriers, validate
+
+ROOT = Path(__file__).resolve().parents[1]
+TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
+SCENARIOS = ROOT / "examples" / "scenarios"
+WHEELS = ("fl", "fr", "rl", "rr")
+
+# the spec's numbers (../shared/specs/four_wheel_vehicle.md), for the hand calculations
+G = 9.81
+M_CHASSIS, IXX, IYY = 1200.0, 400.0, 1800.0
+M_UNSPRUNG = 25.0 + 15.0  # carrier + wheel, each corner
+M_TIE, L_STEER = 1.0, 0.15
+A, B, TRACK, H_CG, L_ARM = 1.1, 1.5, 1.5, 0.55, 0.4
+K_FRONT, K_REAR, K_TIRE_Z, K_TIRE_XY = 25000.0, 22000.0, 200000.0, 150000.0
+
+
+@pytest.fixture(scope="module")
+def model() -> GeneratedModel:
+    return load_model(ROOT / "generated" / "four_wheel_vehicle")
+
+
+def topology_with(**defaults: float):  # type: ignore[no-untyped-def]
+    """The vehicle's topology with some parameter defaults changed (e.g. bump=0.02)."""
+    text = TOPOLOGY.read_text(encoding="utf-8")
+    for name, value in defaults.items():
+        head = f"  {name}: {{value: "
+        start = text.index(head) + len(head)
+        end = text.index(",", start)
+        text = text[:start] + repr(float(value)) + text[end:]
+    return parse_topology(text, str(TOPOLOGY))
+
+
+def test_dof_table(model: GeneratedModel) -> None:
+    """36 joint DOF + 8 pseudo; 29 closure and lock rows, all independent; 15 free."""
+    assert model.info["dof"] == {
+        "joints": 36,
+        "pseudo": 8,
+        "total": 44,
+        "dependent": 21,
+        "independent": 15,
+    }
+    assert model.info["closure"]["rows"] == 29 and model.info["closure"]["rank"] == 29
+    assert len(model.info["names"]["contacts"]) == 8  # (x, y) of four tire contacts
+
+
+@pytest.mark.parametrize("bump", [0.0, 0.02])
+def test_matches_the_independent_kkt_solution(bump: float) -> None:
+    """Random consistent states, flat and on the bumps of V2 (trajectories: next test).
+
+    (validate's own trajectory is RK4 without projection: it drifts off G qd = 0, where
+    the six-step and KKT solutions differ by the drift, 3.6e-8 after 0.02 s.)
+    """
+    topology = topology_with(bump=bump)
+    result = validate(topology, build_checked(topology), states=6, duration=0.0)
+    assert result.worst() < 1e-10, result.table(1e-10)  # reached 7.2e-13
+
+
+def test_matches_the_kkt_solution_along_scenario_v2(model: GeneratedModel) -> None:
+    """States of V2 (10 m/s on the bumps, the drive holding speed), every 0.1 s."""
+    from soagen.numeric import NumericModel
+    from soagen.numeric_closure import ClosedChainNumeric
+
+    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_V2.yaml", model)
+    result = run(model, dataclasses.replace(scenario, duration=0.5))
+    topology = topology_with(bump=0.02)
+    built = build_checked(topology)
+    tree = NumericModel(loads_welded_to_carriers(topology))
+    closed = ClosedChainNumeric(topology)
+    out, n = Comparison(), model.info["sizes"]["q"]
+    for t, x in zip(result.trajectory.t[::20], result.trajectory.x[::20], strict=True):
+        tau = input_values(model, scenario, float(t), x)
+        compare_state(built, topology, (x[:n], x[n:], tau), tree, closed, out)
+    assert out.worst() < 1e-10, out.table(1e-10)
+
+
+def static_state(model: GeneratedModel) -> tuple[np.ndarray, list[float]]:
+    """The state after scenario V1 (3 s settling), polished to qdd = 0 by Newton steps.
+
+    Rolling resistance off (its smoothed sign is a damper that holds the wheels anyway).
+    """
+    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_V1.yaml", model)
+    scenario = dataclasses.replace(scenario, parameters={"f_roll": 0.0})
+    result = run(model, scenario)
+    p = result.p
+    n, u = model.info["sizes"]["q"], np.zeros(model.info["sizes"]["tau"])
+    project = ClosureProjection(model.functions["closure"], p)
+    x = result.trajectory.x[-1].copy()
+    x[n:] = 0.0
+    for _ in range(4):
+        lin = linearise(model, x[:n], x[n:], u, p)
+        ind = len(lin.independent)
+        qdd = np.asarray(model.functions["fd"](x[:n], x[n:], u, p)).ravel()
+        names = model.info["names"]["qd"]
+        qdd_ind = qdd[[names.index(f"{c}_d") for c in lin.independent]]
+        step = np.linalg.lstsq(lin.A[ind:, :ind], -qdd_ind, rcond=1e-9)[0]
+        x[: lin.N.shape[0]] += lin.N @ step
+        x, _ = project(x)
+    return x, p
+
+
+@pytest.fixture(scope="module")
+def static(model: GeneratedModel) -> tuple[np.ndarray, list[float]]:
+    return static_state(model)
+
+
+def hand_normal_forces() -> tuple[float, float]:
+    """Each front and each rear tire's load (N) by the whole vehicle's statics.
+
+    Vertical forces at the contacts under the wheel centres (x = a, -b) carry the weights:
+    chassis at x = 0, each corner's carrier and wheel at its wheel, and the tie rod at the
+    steering arms' ends, l_steer behind the kingpins towards the rear axle's centre.
+    """
+    x_tie = A - L_STEER * (A + B) / np.hypot(A + B, TRACK / 2)
+    total = G * (M_CHASSIS + 4 * M_UNSPRUNG + M_TIE)
+    front_pair = G * (M_CHASSIS * B + 2 * M_UNSPRUNG * (A + B) + M_TIE * (x_tie + B)) / (A + B)
+    return front_pair / 2, (total - front_pair) / 2
+
+
+def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
+    model: GeneratedModel, static: tuple[np.ndarray, list[float]]
+) -> None:
+    x, p = static
+    n = model.info["sizes"]["q"]
+    qdd = np.asarray(model.functions["fd"](x[:n], x[n:], np.zeros(5), p)).ravel()
+    # at rest: 1.5e-5 rad/s^2 is left along the free rolling direction (no stiffness
+    # there for the Newton steps to act on: the last tire-x preload rolls it very slowly)
+    assert np.abs(qdd).max() < 1e-4
+    forces = np.asarray(model.functions["contact_forces"](x[:n], x[n:], np.zeros(5), p)[0])
+    front, rear = hand_normal_forces()  # 3792.82 N, 2882.89 N
+    normal = forces[2]
+    assert np.allclose(normal, [front, front, rear, rear], rtol=2e-4)  # reached 1.1e-4
+    assert np.abs(forces[:2]).max() < 1e-3 * front  # no tangential load at rest
+    # the design: suspension arms horizontal, tires compressed by their loads
+    names = model.info["names"]["q"]
+    assert max(abs(x[names.index(f"susp_{w}")]) for w in WHEELS) < 2e-3
+    for w, load in zip(WHEELS, normal, strict=True):
+        assert x[names.index(f"tire_z_{w}")] == pytest.approx(-load / K_TIRE_Z, rel=1e-9)
+
+
+def hand_frequencies() -> dict[str, float]:
+    """Natural frequencies (Hz) from the spring rates (the quarter- and half-car models).
+
+    Bounce and pitch: the chassis on four corners, each the suspension and tire rates in
+    series (2 x 2 eigenproblem in heave and pitch). Roll: the chassis on the series rates
+    (roll stiffness 2 (t/2)^2 (k_f + k_r), less m g h) and the lateral tire springs at the
+    ground (2 x 2 in lateral sway and roll). Wheel hop: carrier and wheel on suspension +
+    tire rates, the carrier pitching with its arm (+ I_carrier / L^2).
+    """
+    kf = K_FRONT * K_TIRE_Z / (K_FRONT + K_TIRE_Z)
+    kr = K_REAR * K_TIRE_Z / (K_REAR + K_TIRE_Z)
+    K = np.array([[2 * (kf + kr), 2 * (kr * B - kf * A)], [2 * (kr * B - kf * A),
+                  2 * (kf * A**2 + kr * B**2)]])  # fmt: skip
+    bounce, pitch = np.sqrt(np.linalg.eigvals(np.linalg.solve(np.diag([M_CHASSIS, IYY]), K)))
+    m, h = M_CHASSIS, H_CG
+    K_roll = np.diag([4 * K_TIRE_XY, 2 * (TRACK / 2) ** 2 * (kf + kr) - m * G * h])
+    M_roll = np.array([[m, -m * h], [-m * h, IXX + m * h**2]])
+    roll = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M_roll, K_roll)).real))
+    m_hop = M_UNSPRUNG + 0.5 / L_ARM**2
+    hz = {
+        "bounce": min(bounce, pitch),
+        "pitch": max(bounce, pitch),
+        "roll": roll[0],
+        "sway": roll[1],
+        "hop front": np.sqrt((K_FRONT + K_TIRE_Z) / m_hop),
+        "hop rear": np.sqrt((K_REAR + K_TIRE_Z) / m_hop),
+    }
+    return {k: float(v) / (2 * np.pi) for k, v in hz.items()}
+
+
+def chassis_motion(model: GeneratedModel, q: np.ndarray, shape: np.ndarray, p: list[float]):  # type: ignore[no-untyped-def]
+    """(x, y, z, roll, pitch, yaw) of the chassis per unit of a mode's joint shape."""
+
+    def pose(qq: np.ndarray) -> np.ndarray:
+        k = model.functions["kinematics"](q=qq, qd=np.zeros(len(shape)), p=p)
+        P, R = np.asarray(k["p_loads"])[:, 0], np.asarray(k["R_loads"])[:, 0:3]
+        return np.array([*P, np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(R[2, 0]),
+                         np.arctan2(R[1, 0], R[0, 0])])  # fmt: skip
+
+    v = np.real(shape) if np.abs(shape.real).max() >= np.abs(shape.imag).max() else shape.imag
+    dq = np.zeros(len(q))
+    dq[: len(v)] = 1e-6 * v
+    return (pose(q + dq) - pose(q - dq)) / 2e-6
+
+
+def test_modes_at_static_equilibrium_match_the_hand_estimates(
+    model: GeneratedModel, static: tuple[np.ndarray, list[float]]
+) -> None:
+    """Linearised with CasADi Jacobians of ode_ind; modes told apart by their shapes."""
+    x, p = static
+    n = model.info["sizes"]["q"]
+    lin = linearise(model, x[:n], x[n:], np.zeros(5), p)
+    found: dict[str, float] = {}
+    names = model.info["names"]["qd"]
+    tire = [names.index(f"tire_z_{w}_d") for w in WHEELS]
+    for mode in modes(lin):
+        c = np.abs(chassis_motion(model, x[:n], mode.shape, p))
+        hop = np.abs(mode.shape[tire])
+        if hop.max() > 0.1 and c[2:5].max() < 0.05:
+            key = "hop front" if hop[:2].max() > hop[2:].max() else "hop rear"
+        elif c[3] > 0.3 and c[3] > c[4]:
+            key = "roll" if mode.frequency < 3 else "sway"
+        elif c[2] > c[4] and c[2] > 0.1:
+            key = "bounce"
+        elif c[4] > 0.1:
+            key = "pitch"
+        else:
+            continue
+        found.setdefault(key, mode.frequency)
+    hand = hand_frequencies()  # bounce 1.295, pitch 1.453, roll 1.134, sway 5.04, hop 11.5
+    assert set(found) == set(hand), found
+    for key, f in hand.items():  # reached: body 1.2-3.3 %, hop 2.6-3.8 %
+        assert found[key] == pytest.approx(f, rel=0.05), (key, found[key], f)
+
+
+def test_energy_is_conserved_without_damping_and_input(model: GeneratedModel) -> None:
+    """15 m/s with a steering and suspension disturbance, all dampers and resistance off."""
+    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_V1.yaml", model)
+    names = model.info["names"]
+    q0 = dict(scenario.q0)
+    q0.update({"tire_z_fl": -0.015, "tire_z_fr": -0.02, "tire_z_rl": -0.0144,
+               "tire_z_rr": -0.01, "steer_fl": 0.03})  # fmt: skip
+    spin = 15.0 / 0.3
+    qd0 = {f"drive_{w}": spin for w in WHEELS} | {f"wheel_{w}_spin": spin for w in WHEELS}
+    qd0["susp_fl"] = 0.3
+    off = {k: 0.0 for k in ("c_front", "c_rear", "c_tire_z", "c_tire_xy", "f_roll", "c_servo")}
+    scenario = dataclasses.replace(scenario, duration=2.0, rtol=1e-10, atol=1e-10,
+                                   q0=q0, qd0=qd0, parameters=off, outputs={})  # fmt: skip
+    result = run(model, scenario)
+    n = len(names["q"])
+    E = np.array([sum(float(e) for e in model.functions["energy"](x[:n], x[n:], result.p))
+                  for x in result.trajectory.x])  # fmt: skip
+    E_kin = np.array([float(model.functions["energy"](x[:n], x[n:], result.p)[0])
+                      for x in result.trajectory.x])  # fmt: skip
+    assert E_kin.max() - E_kin.min() > 500.0  # energy moves between kinetic and potential
+    assert np.abs(E - E[0]).max() < 2e-8 * abs(E[0])  # reached 8.7e-9 over 2 s
+
+
+def ackermann_curve(model: GeneratedModel, q_static: np.ndarray, p: list[float]):  # type: ignore[no-untyped-def]
+    """(inner, outer) front wheel angles (rad) of the linkage, left turn, chassis still.
+
+    The left kingpin angle steps up to 30 degrees; Gauss-Newton on the generated closure
+    (its exact Jacobian; minimum-norm steps over every other joint, from the previous
+    angle's solution) closes the loops again; the angles are relative to the chassis.
+    """
+    names = model.info["names"]["q"]
+    fl, fr = names.index("steer_fl"), names.index("steer_fr")
+    free = [i for i in range(len(model.info["names"]["qd"])) if i != fl]
+    q = ca.MX.sym("q", len(q_static))
+    r = model.functions["closure"](q=q, p=p)["residual"]
+    rj = ca.Function("rj", [q], [r, ca.jacobian(r, q)])
+    qq, out = q_static.copy(), []
+    for inner in np.radians(np.arange(0.5, 30.01, 0.5)):
+        qq[fl] = inner
+        for _ in range(20):
+            res, jac = (np.asarray(v) for v in rj(qq))
+            step = np.linalg.lstsq(jac[:, free], -res.ravel(), rcond=None)[0]
+            qq[free] += step
+            if np.abs(step).max() < 1e-13:
+                break
+        assert np.abs(np.asarray(rj(qq)[0])).max() < 1e-10
+        out.append((inner, qq[fr]))
+    return np.array(out)
+
+
+def test_steering_linkage_is_near_ackermann(
+    model: GeneratedModel, static: tuple[np.ndarray, list[float]]
+) -> None:
+    """cot(d_out) - cot(d_in) = track / wheelbase: exact for small angles, 2 deg at 30."""
+    x, p = static
+    curve = ackermann_curve(model, x[: model.info["sizes"]["q"]], p)
+    inner, outer = curve[:, 0], curve[:, 1]
+    ideal = np.arctan(1 / (1 / np.tan(inner) + TRACK / (A + B)))
+    error = np.degrees(outer - ideal)
+    assert np.all(outer < inner)  # the outer wheel turns less
+    assert abs(error[inner <= np.radians(1.0)]).max() < 0.01  # reached 0.005 deg at 1 deg
+    assert 1.8 < error[-1] < 2.2  # reached 1.97 deg at 30 deg (outer steers too much)
