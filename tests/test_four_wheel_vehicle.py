@@ -11,20 +11,25 @@ Ackermann curve.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
-from soagen.linearize import linearise, modes
 from soagen.pipeline import build_checked
-from soagen.runtime import ClosureProjection, GeneratedModel, load_model
+from soagen.runtime import GeneratedModel, load_model
 from soagen.scenario import input_values, load_scenario, run
 from soagen.topology import parse_topology
 from soagen.validate import Comparison, compare_state, loads_welded_to_carriers, validate
 
 ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location(
+    "four_wheel_vehicle_report", ROOT / "examples" / "four_wheel_vehicle_report.py"
+)
+assert _spec is not None and _spec.loader is not None
+report = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(report)
 TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
 SCENARIOS = ROOT / "examples" / "scenarios"
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -97,34 +102,9 @@ def test_matches_the_kkt_solution_along_scenario_v2(model: GeneratedModel) -> No
     assert out.worst() < 1e-10, out.table(1e-10)
 
 
-def static_state(model: GeneratedModel) -> tuple[np.ndarray, list[float]]:
-    """The state after scenario V1 (3 s settling), polished to qdd = 0 by Newton steps.
-
-    Rolling resistance off (its smoothed sign is a damper that holds the wheels anyway).
-    """
-    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_V1.yaml", model)
-    scenario = dataclasses.replace(scenario, parameters={"f_roll": 0.0})
-    result = run(model, scenario)
-    p = result.p
-    n, u = model.info["sizes"]["q"], np.zeros(model.info["sizes"]["tau"])
-    project = ClosureProjection(model.functions["closure"], p)
-    x = result.trajectory.x[-1].copy()
-    x[n:] = 0.0
-    for _ in range(4):
-        lin = linearise(model, x[:n], x[n:], u, p)
-        ind = len(lin.independent)
-        qdd = np.asarray(model.functions["fd"](x[:n], x[n:], u, p)).ravel()
-        names = model.info["names"]["qd"]
-        qdd_ind = qdd[[names.index(f"{c}_d") for c in lin.independent]]
-        step = np.linalg.lstsq(lin.A[ind:, :ind], -qdd_ind, rcond=1e-9)[0]
-        x[: lin.N.shape[0]] += lin.N @ step
-        x, _ = project(x)
-    return x, p
-
-
 @pytest.fixture(scope="module")
 def static(model: GeneratedModel) -> tuple[np.ndarray, list[float]]:
-    return static_state(model)
+    return report.static_state(model)
 
 
 def hand_normal_forces() -> tuple[float, float]:
@@ -152,7 +132,7 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
     forces = np.asarray(model.functions["contact_forces"](x[:n], x[n:], np.zeros(5), p)[0])
     front, rear = hand_normal_forces()  # 3792.82 N, 2882.89 N
     normal = forces[2]
-    assert np.allclose(normal, [front, front, rear, rear], rtol=2e-4)  # reached 1.1e-4
+    assert np.allclose(normal, [front, front, rear, rear], rtol=1e-5)  # reached 8e-7
     assert np.abs(forces[:2]).max() < 1e-3 * front  # no tangential load at rest
     # the design: suspension arms horizontal, tires compressed by their loads
     names = model.info["names"]["q"]
@@ -191,45 +171,12 @@ def hand_frequencies() -> dict[str, float]:
     return {k: float(v) / (2 * np.pi) for k, v in hz.items()}
 
 
-def chassis_motion(model: GeneratedModel, q: np.ndarray, shape: np.ndarray, p: list[float]):  # type: ignore[no-untyped-def]
-    """(x, y, z, roll, pitch, yaw) of the chassis per unit of a mode's joint shape."""
-
-    def pose(qq: np.ndarray) -> np.ndarray:
-        k = model.functions["kinematics"](q=qq, qd=np.zeros(len(shape)), p=p)
-        P, R = np.asarray(k["p_loads"])[:, 0], np.asarray(k["R_loads"])[:, 0:3]
-        return np.array([*P, np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(R[2, 0]),
-                         np.arctan2(R[1, 0], R[0, 0])])  # fmt: skip
-
-    v = np.real(shape) if np.abs(shape.real).max() >= np.abs(shape.imag).max() else shape.imag
-    dq = np.zeros(len(q))
-    dq[: len(v)] = 1e-6 * v
-    return (pose(q + dq) - pose(q - dq)) / 2e-6
-
-
 def test_modes_at_static_equilibrium_match_the_hand_estimates(
     model: GeneratedModel, static: tuple[np.ndarray, list[float]]
 ) -> None:
     """Linearised with CasADi Jacobians of ode_ind; modes told apart by their shapes."""
     x, p = static
-    n = model.info["sizes"]["q"]
-    lin = linearise(model, x[:n], x[n:], np.zeros(5), p)
-    found: dict[str, float] = {}
-    names = model.info["names"]["qd"]
-    tire = [names.index(f"tire_z_{w}_d") for w in WHEELS]
-    for mode in modes(lin):
-        c = np.abs(chassis_motion(model, x[:n], mode.shape, p))
-        hop = np.abs(mode.shape[tire])
-        if hop.max() > 0.1 and c[2:5].max() < 0.05:
-            key = "hop front" if hop[:2].max() > hop[2:].max() else "hop rear"
-        elif c[3] > 0.3 and c[3] > c[4]:
-            key = "roll" if mode.frequency < 3 else "sway"
-        elif c[2] > c[4] and c[2] > 0.1:
-            key = "bounce"
-        elif c[4] > 0.1:
-            key = "pitch"
-        else:
-            continue
-        found.setdefault(key, mode.frequency)
+    found = report.identified_modes(model, x, p)
     hand = hand_frequencies()  # bounce 1.295, pitch 1.453, roll 1.134, sway 5.04, hop 11.5
     assert set(found) == set(hand), found
     for key, f in hand.items():  # reached: body 1.2-3.3 %, hop 2.6-3.8 %
@@ -259,39 +206,12 @@ def test_energy_is_conserved_without_damping_and_input(model: GeneratedModel) ->
     assert np.abs(E - E[0]).max() < 2e-8 * abs(E[0])  # reached 8.7e-9 over 2 s
 
 
-def ackermann_curve(model: GeneratedModel, q_static: np.ndarray, p: list[float]):  # type: ignore[no-untyped-def]
-    """(inner, outer) front wheel angles (rad) of the linkage, left turn, chassis still.
-
-    The left kingpin angle steps up to 30 degrees; Gauss-Newton on the generated closure
-    (its exact Jacobian; minimum-norm steps over every other joint, from the previous
-    angle's solution) closes the loops again; the angles are relative to the chassis.
-    """
-    names = model.info["names"]["q"]
-    fl, fr = names.index("steer_fl"), names.index("steer_fr")
-    free = [i for i in range(len(model.info["names"]["qd"])) if i != fl]
-    q = ca.MX.sym("q", len(q_static))
-    r = model.functions["closure"](q=q, p=p)["residual"]
-    rj = ca.Function("rj", [q], [r, ca.jacobian(r, q)])
-    qq, out = q_static.copy(), []
-    for inner in np.radians(np.arange(0.5, 30.01, 0.5)):
-        qq[fl] = inner
-        for _ in range(20):
-            res, jac = (np.asarray(v) for v in rj(qq))
-            step = np.linalg.lstsq(jac[:, free], -res.ravel(), rcond=None)[0]
-            qq[free] += step
-            if np.abs(step).max() < 1e-13:
-                break
-        assert np.abs(np.asarray(rj(qq)[0])).max() < 1e-10
-        out.append((inner, qq[fr]))
-    return np.array(out)
-
-
 def test_steering_linkage_is_near_ackermann(
     model: GeneratedModel, static: tuple[np.ndarray, list[float]]
 ) -> None:
     """cot(d_out) - cot(d_in) = track / wheelbase: exact for small angles, 2 deg at 30."""
     x, p = static
-    curve = ackermann_curve(model, x[: model.info["sizes"]["q"]], p)
+    curve = report.ackermann_curve(model, x[: model.info["sizes"]["q"]], p)
     inner, outer = curve[:, 0], curve[:, 1]
     ideal = np.arctan(1 / (1 / np.tan(inner) + TRACK / (A + B)))
     error = np.degrees(outer - ideal)

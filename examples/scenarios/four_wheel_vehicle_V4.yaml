@@ -10,6 +10,7 @@ duration: 4.0
 output_step: 0.005
 rtol: 1.0e-8
 atol: 1.0e-8
+stop: "wheel_fl_camber**2 + wheel_fr_camber**2 - 2.0"   # front wheels tipped ~1 rad: rolled over
 initial:
   q: {tire_z_fl: -0.018964, tire_z_fr: -0.018964, tire_z_rl: -0.014414, tire_z_rr: -0.014414,
       fl_contact_x: 1.1, fl_contact_y: 0.75, fr_contact_x: 1.1, fr_contact_y: -0.75,

@@ -54,7 +54,8 @@ def linearise(
 ) -> Linearisation:
     """A and B about the state (q, qd), qd consistent (G qd = 0), input u (see module doc)."""
     F = model.functions
-    ind = [model.info["names"]["qd"].index(f"{n}_d") for n in model.info["partition"]["independent"]]
+    qd_names = model.info["names"]["qd"]
+    ind = [qd_names.index(f"{n}_d") for n in model.info["partition"]["independent"]]
     n_q, n_i = len(q), len(ind)
     x, w = ca.MX.sym("x", n_q + n_i), ca.MX.sym("u", len(u))
     rates = F["ode_ind"](x, w, p)[n_q:, 0]  # qdd_ind

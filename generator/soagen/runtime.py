@@ -198,12 +198,14 @@ def simulate(
     rtol: float = 1e-9,
     atol: float = 1e-9,
     h_max: float = 0.01,
+    stop=None,  # type: ignore[no-untyped-def]
 ) -> Trajectory:
     """Integrate the model's ``ode`` from x0 = [q; qd] to t_end (s), adaptive DOPRI5(4).
 
     ``u(t, x)`` gives the inputs tau at time t and state x (default zero): open-loop
     histories or state feedback. Closed chains are projected back onto the closure after
-    every accepted step (:class:`ClosureProjection`).
+    every accepted step (:class:`ClosureProjection`). ``stop(t, x)`` true after an
+    accepted step ends the run there (e.g. a vehicle that has rolled over).
     """
     p = model.parameter_defaults if p is None else p
     n_u = model.info["sizes"]["tau"]
@@ -232,6 +234,8 @@ def simulate(
                 largest = max(largest, moved)
             ts.append(t)
             xs.append(x.copy())
+            if stop is not None and stop(t, x):
+                break
         h = min(h_max, h * min(5.0, max(0.2, 0.9 * e**-0.2 if e > 0 else 5.0)))
     return Trajectory(np.array(ts), np.array(xs), largest)
 

@@ -16,6 +16,7 @@ A scenario file (YAML)::
       tau_link3: {table: [[0, 0], [1, 2]]} # piecewise linear in t, held after the end
       tau_link4: "-5*(link4 - 0.2) - 0.5*link4_d"   # state feedback (names.q, names.qd)
 
+    stop: "link1**2 - 1"     # end the run where positive (t, names.q, names.qd)
     outputs:                 # derived CSV columns: expressions of t and other columns
       LTR: "(fl_normal - fr_normal) / (fl_normal + fr_normal)"
     plots:                   # panels of the PNG (default: pose, speeds, forces, energy)
@@ -64,6 +65,8 @@ class Scenario:
     """Derived columns: name -> parsed expression over t and the other columns."""
     plots: list[dict[str, Any]] = field(default_factory=list)
     """PNG panels: {"x": column or "t", "y": [columns]}; empty: the default four."""
+    stop: tuple[str, InputFunction] | None = None
+    """(text, condition of t and the state): the run ends where it is first positive."""
 
 
 InputFunction = Callable[[float, Mapping[str, float]], float]
@@ -124,6 +127,7 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         "inputs",
         "outputs",
         "plots",
+        "stop",
         "description",
     }
     if not isinstance(data, dict) or set(data) - allowed:
@@ -169,6 +173,9 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         inputs={k: _input_function(k, v, file, state) for k, v in inputs.items()},
         outputs=outputs,
         plots=plots,
+        stop=None
+        if data.get("stop") is None
+        else (str(data["stop"]), _input_function("stop", str(data["stop"]), file, state)),
     )
 
 
@@ -240,14 +247,22 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
     def u(t: float, x: np.ndarray) -> np.ndarray:
         return input_values(model, scenario, t, x)
 
+    state = [*names["q"], *names["qd"]]
+    stop = None
+    if scenario.stop is not None:
+        condition = scenario.stop[1]
+
+        def stop(t: float, x: np.ndarray) -> bool:
+            return condition(t, dict(zip(state, x.tolist(), strict=True))) > 0
+
     traj = simulate(model, x0, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
-                    h_max=scenario.output_step)  # fmt: skip
+                    h_max=scenario.output_step, stop=stop)  # fmt: skip
     return Run(model, scenario, traj, p, float(np.abs(traj.x[0] - x0).max()))
 
 
 def _resample(run_: Run) -> tuple[np.ndarray, np.ndarray]:
     """States at the output times (linear interpolation of accepted steps, h <= output)."""
-    t_out = np.arange(0.0, run_.scenario.duration + 1e-12, run_.scenario.output_step)
+    t_out = np.arange(0.0, run_.trajectory.t[-1] + 1e-12, run_.scenario.output_step)
     traj = run_.trajectory
     x = np.column_stack([np.interp(t_out, traj.t, traj.x[:, k]) for k in range(traj.x.shape[1])])
     return t_out, x
@@ -417,6 +432,8 @@ def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
         if "closure" in run_.model.functions
         else "tree: no closure to satisfy",
     ]
+    if run_.scenario.stop is not None and traj.t[-1] < run_.scenario.duration - 1e-12:
+        lines.append(f"stopped at t = {traj.t[-1]:.4f} s: {run_.scenario.stop[0]} > 0")
     if paths.get("csv") is not None:
         lines += events(Path(paths["csv"]), list(run_.scenario.outputs))
     lines += [f"wrote {p}" for p in paths.values() if p is not None]
