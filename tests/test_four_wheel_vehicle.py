@@ -74,14 +74,10 @@ def test_dof_table(model: GeneratedModel) -> None:
 
 @pytest.mark.parametrize("bump", [0.0, 0.02])
 def test_matches_the_independent_kkt_solution(bump: float) -> None:
-    """Random consistent states, flat and on the bumps of V2 (trajectories: next test).
-
-    (validate's own trajectory is RK4 without projection: it drifts off G qd = 0, where
-    the six-step and KKT solutions differ by the drift, 3.6e-8 after 0.02 s.)
-    """
+    """Random consistent states and a 0.05 s trajectory, flat and on the bumps of V2."""
     topology = topology_with(bump=bump)
-    result = validate(topology, build_checked(topology), states=6, duration=0.0)
-    assert result.worst() < 1e-10, result.table(1e-10)  # reached 7.2e-13
+    result = validate(topology, build_checked(topology), states=6, duration=0.05)
+    assert result.worst() < 1e-10, result.table(1e-10)  # reached 1.2e-12
 
 
 def test_matches_the_kkt_solution_along_scenario_v2(model: GeneratedModel) -> None:

@@ -18,7 +18,7 @@ from soagen.build import BuiltModel
 from soagen.expressions import evaluate_float
 from soagen.numeric import NumericModel
 from soagen.numeric_closure import ClosedChainNumeric
-from soagen.runtime import rk4_step
+from soagen.runtime import ClosureProjection, rk4_step
 from soagen.topology import (
     Attachment,
     ForceElement,
@@ -152,12 +152,23 @@ def _random_states(
 
 
 def _rk4_trajectory(
-    ode: ca.Function, x0: np.ndarray, u: np.ndarray, p: list[float], duration: float, steps: int
+    ode: ca.Function,
+    x0: np.ndarray,
+    u: np.ndarray,
+    p: list[float],
+    duration: float,
+    steps: int,
+    project: ClosureProjection | None = None,
 ) -> list[np.ndarray]:
-    """States of the generated ode under constant input u, fixed-step RK4."""
+    """States of the generated ode under constant input u, fixed-step RK4.
+
+    Closed chains are moved back onto the closure after every step (``project``): off it
+    the six-step and KKT solutions differ by the drift, which is not what is compared.
+    """
     out = [x0.copy()]
     for _ in range(steps):
-        out.append(rk4_step(ode, out[-1], u, p, duration / steps))
+        x = rk4_step(ode, out[-1], u, p, duration / steps)
+        out.append(x if project is None else project(x)[0])
     return out
 
 
@@ -230,6 +241,7 @@ def validate(
         p,
         duration,
         steps=int(duration * 2000),
+        project=ClosureProjection(built.functions["closure"], p) if closed else None,
     )[:: max(1, int(duration * 200))]:
         compare_state(built, topology, (x[:n], x[n:], tau), tree, closed, out, "trajectory: ")
     return out

@@ -1,0 +1,147 @@
+"""The four-wheel vehicle at scale: generation, compilation and one ODE evaluation.
+
+    python3 benchmarks/vehicle.py            # about 3 minutes (gcc dominates)
+
+Measured in one run on this machine: ``soagen generate`` time and peak memory (a fresh
+process), gcc -O1 / -O2 compile time of the model's C, the operation counts of ``fd``
+and ``ode``, and one evaluation of the state-space right-hand side x_dot = ode(x, u, p)
+(x = [q; qd], 80 entries; eq. 43 over all joints) at a consistent state at 10 m/s:
+
+* the generated C in a C loop (gcc -O2), the reference of every ratio;
+* the same C from Python (soagen.runtime.FastFunction, buffers bound once);
+* the CasADi Function in CasADi's virtual machine (one call from Python);
+* soagen's independent numerical solution (numpy KKT: soagen.numeric_closure forward
+  dynamics and the tree's contact rates).
+
+Medians; the ratios are to the generated C of the same run.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from timing import ROOT, python_ns
+
+from soagen.emit import render_template
+from soagen.numeric_closure import ClosedChainNumeric
+from soagen.pipeline import generate
+from soagen.runtime import ClosureProjection, FastFunction, load_model
+from soagen.topology import load_topology
+
+TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
+
+
+def generation_cost(out: Path) -> tuple[float, float]:
+    """(seconds, peak resident MiB) of generating the vehicle in a fresh process."""
+    code = (
+        "import resource, sys, time\n"
+        "from soagen.pipeline import generate\n"
+        "t0 = time.perf_counter()\n"
+        "generate(sys.argv[1], sys.argv[2])\n"
+        "print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code, str(TOPOLOGY), str(out)],
+                         check=True, capture_output=True, text=True).stdout.split()  # fmt: skip
+    return float(res[0]), float(res[1]) / 1024
+
+
+def compile_object(folder: Path, stem: str, flag: str) -> tuple[Path, float]:
+    """The model's C compiled to an object file with ``flag``: (path, seconds)."""
+    obj = folder / f"{stem}{flag.replace('-', '_')}.o"
+    t0 = time.perf_counter()
+    subprocess.run(["gcc", "-std=c99", flag, "-fPIC", "-c", str(folder / f"{stem}.c"), "-o",
+                    str(obj)], check=True)  # fmt: skip
+    return obj, time.perf_counter() - t0
+
+
+def c_loop_ns(folder: Path, stem: str, obj: Path, function: str, inputs: list[int]) -> float:
+    """Median ns per call of ``function`` in templates/bench_loop.c.j2, linked to ``obj``."""
+    src, exe = folder / "bench.c", folder / "bench"
+    src.write_text(render_template("bench_loop.c.j2", header=f"{stem}.h", function=function,
+                                   inputs=inputs, repeats=2000))  # fmt: skip
+    subprocess.run(["gcc", "-std=c99", "-O2", f"-I{folder}", str(src), str(obj), "-o", str(exe),
+                    "-lm"], check=True)  # fmt: skip
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+    return statistics.median(float(v) for v in out.split())
+
+
+def rolling_state(model, topology, speed: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+    """A consistent state at rest on its tires, rolling straight at ``speed`` (m/s)."""
+    names = model.info["names"]
+    q = np.zeros(len(names["q"]))
+    corners = {"fl": (1.1, 0.75, -0.019), "fr": (1.1, -0.75, -0.019),
+               "rl": (-1.5, 0.75, -0.0144), "rr": (-1.5, -0.75, -0.0144)}  # fmt: skip
+    for w, (x, y, dz) in corners.items():
+        q[names["q"].index(f"{w}_contact_x")], q[names["q"].index(f"{w}_contact_y")] = x, y
+        q[names["q"].index(f"tire_z_{w}")] = dz
+    qd = np.zeros(len(names["qd"]))
+    for w in ("fl", "fr", "rl", "rr"):
+        for j in (f"wheel_{w}_spin_d", f"drive_{w}_d"):
+            qd[names["qd"].index(j)] = speed / 0.3
+    x, _ = ClosureProjection(model.functions["closure"], model.parameter_defaults)(
+        np.concatenate([q, qd])
+    )
+    return x, np.zeros(len(names["tau"]))
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        gen_s, gen_mib = generation_cost(tmp / "gen")
+        folder = tmp / "model"
+        generate(TOPOLOGY, folder)
+        model = load_model(folder)
+        stem, F, p = model.info["name"], model.functions, model.parameter_defaults
+        _, o1 = compile_object(folder, stem, "-O1")
+        obj, o2 = compile_object(folder, stem, "-O2")
+        x, u = rolling_state(model, load_topology(TOPOLOGY), 10.0)
+        ode = F["ode"]
+        c_ns = c_loop_ns(folder, stem, obj, model.info["functions"]["ode"]["c_name"],
+                         [ode.nnz_in(i) for i in range(ode.n_in())])  # fmt: skip
+        lib = folder / "libfast.so"
+        batch = folder / "batch.c"
+        batch.write_text(render_template("c_runtime/batch.c.j2"), encoding="utf-8")
+        subprocess.run(["gcc", "-O2", "-fPIC", "-shared", str(obj), str(batch), "-o", str(lib),
+                        "-lm"], check=True)  # fmt: skip
+        fast = FastFunction(lib, ode)
+        for buffer, value in zip(fast.inputs, (x, u, p), strict=True):
+            buffer[: len(value)] = value
+        fast.call()
+        assert np.allclose(fast.outputs[0][: len(x)], np.asarray(ode(x, u, p)).ravel(),
+                           rtol=1e-9, atol=1e-9)  # fmt: skip
+        topology = load_topology(TOPOLOGY)
+        closed = ClosedChainNumeric(topology)
+        n = len(model.info["names"]["q"])
+
+        def numeric() -> object:
+            qdd = closed.forward_dynamics(x[:n], x[n:], u)
+            return qdd, closed.tree.contact_rates(x[:n], x[n:])
+
+        rows = [
+            ("generated C, C loop, gcc -O2", c_ns),
+            ("generated C from Python (FastFunction.call)", python_ns(fast.call, 2000)),
+            ("CasADi virtual machine (Function call)", python_ns(lambda: ode(x, u, p), 200)),
+            ("numerical solution (numpy KKT)", python_ns(numeric, 5, batches=5)),
+        ]
+        print(f"four_wheel_vehicle: {model.info['dof']['joints']} joint DOF + "
+              f"{model.info['dof']['pseudo']} pseudo, {model.info['dof']['independent']} "
+              "independent; state x has", len(x), "entries")  # fmt: skip
+        print(f"  generation {gen_s:.2f} s, peak {gen_mib:.0f} MiB; C compile -O1 {o1:.1f} s, "
+              f"-O2 {o2:.1f} s; ops fd {F['fd'].n_instructions()}, "
+              f"reactions {F['reactions'].n_instructions()}")  # fmt: skip
+        print("| ode(x, u, p), one evaluation | median | ratio to generated C |")
+        print("|---|---|---|")
+        for label, ns in rows:
+            print(f"| {label} | {ns / 1000:.2f} us | {ns / c_ns:.2f}x |")
+
+
+if __name__ == "__main__":
+    main()
