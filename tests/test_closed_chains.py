@@ -187,7 +187,7 @@ def test_closure_acceleration_is_satisfied() -> None:
 
 def test_examples_list_is_complete() -> None:
     with_loads = {p.stem for p in Path(EXAMPLES).glob("*.yaml") if "loads:" in p.read_text()}
-    # the rolling ones have their own files: tests/test_two_wheeled_cart.py, test_four_wheel_vehicle.py
+    # the rolling ones have their own test files (test_two_wheeled_cart, test_four_wheel_vehicle)
     assert with_loads == set(CLOSED) | {"two_wheeled_cart", "four_wheel_vehicle"}
 
 
