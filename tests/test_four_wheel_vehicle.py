@@ -214,3 +214,34 @@ def test_steering_linkage_is_near_ackermann(
     assert np.all(outer < inner)  # the outer wheel turns less
     assert abs(error[inner <= np.radians(1.0)]).max() < 0.01  # reached 0.005 deg at 1 deg
     assert 1.8 < error[-1] < 2.2  # reached 1.97 deg at 30 deg (outer steers too much)
+
+
+@pytest.mark.parametrize(
+    ("name", "lift_off", "rolled_over"),
+    [("V3", (1.45, 1.52), (1.6, 1.8)), ("V4", (0.40, 0.45), (0.55, 0.65))],
+)
+def test_manoeuvres_report_the_lift_off_and_stop_at_the_roll_over(
+    model: GeneratedModel, tmp_path: Path, name: str, lift_off: tuple, rolled_over: tuple
+) -> None:
+    """V3 and V4 run; the LTR reaches -1 after the first lift-off, which is reported.
+
+    (The no-slip tires turn the vehicle kinematically, so both manoeuvres roll it over:
+    docs/four_wheel_vehicle.md. Times as measured, to 0.05 s.)
+    """
+    from soagen.scenario import airborne_intervals, describe, write_outputs
+
+    scenario = load_scenario(SCENARIOS / f"four_wheel_vehicle_{name}.yaml", model)
+    result = run(model, scenario)
+    csv_path, _ = write_outputs(result, tmp_path)
+    report = describe(result, {"csv": csv_path})
+    assert rolled_over[0] < result.trajectory.t[-1] < rolled_over[1]
+    assert "stopped at t = " in report and "off the ground" in report
+    table = np.genfromtxt(csv_path, delimiter=",", names=True)
+    first = min(
+        spans[0][0]
+        for w in WHEELS
+        if (spans := airborne_intervals(table["t"], table[f"{w}_normal"]))
+    )
+    assert lift_off[0] < first < lift_off[1]
+    assert table["LTR"].min() == pytest.approx(-1.0, abs=1e-9)  # a side carries nothing
+    assert np.all(np.abs(table["LTR"][table["t"] < first]) < 1.0)

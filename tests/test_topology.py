@@ -648,3 +648,78 @@ def test_rolling_and_share_errors(case: tuple) -> None:  # type: ignore[type-arg
     assert "\n" not in str(err), str(err)
     assert problem in err.problem and fix in err.fix, str(err)
     assert err.line == line, str(err)
+
+
+TIRE = """name: corner
+parameters:
+  bump: 0.02
+arms:
+  - name: corner
+    base: {rolling: {radius: 0.3, tire: tire_z, terrain: "bump*sin(x) + 0.01*y", resistance: 0.015}}
+    links:
+      - {name: tire_x, joint: {type: prismatic, axis: [1, 0, 0], stiffness: 1.0e5}, mass: 0}
+      - {name: tire_z, joint: {type: prismatic, axis: [0, 0, 1], stiffness: 2.0e5}, mass: 0}
+      - name: wheel
+        joint: {type: spherical, sequence: zxy}
+        mass: 15
+        inertia: {ixx: 0.45, iyy: 0.8, izz: 0.45}
+      - {name: hub, joint: {type: revolute, axis: [0, -1, 0], actuated: true}, mass: 1}
+"""
+
+
+def test_tire_document_is_valid() -> None:
+    rolling = parse_topology(TIRE, "corner.yaml").arms[0].rolling
+    assert rolling is not None and rolling.wheel == 2 and rolling.tire == "tire_z"
+    assert rolling.terrain is not None and rolling.terrain.names == {"bump", "x", "y"}
+
+
+# fmt: off
+TIRE_CASES = [
+    ("tire after the wheel", ("tire: tire_z,", "tire: hub,"), 6,
+     "rolling.tire 'hub' is not a prismatic joint before the wheel 'wheel'",
+     "name one of: tire_x, tire_z"),
+    ("tire not vertical", ("tire: tire_z,", "tire: tire_x,"), 6,
+     "the tire joint 'tire_x' must slide along world z", "axis: [0, 0, 1]"),
+    ("terrain without a tire", ("tire: tire_z, ", ""), 6,
+     "rolling.terrain acts through the tire's normal spring", "name the vertical tire joint"),
+    ("tire link with an offset", ("axis: [1, 0, 0], stiffness: 1.0e5}, mass: 0}",
+     "axis: [1, 0, 0], stiffness: 1.0e5}, mass: 0, offset: [0, 0, 0.1]}"), 8,
+     "the tire link 'tire_x' before a rolling wheel takes no offset", "remove offset"),
+    ("terrain with an unknown name", ("0.01*y", "0.01*z"), 6,
+     "unknown parameter 'z'", "define it under parameters"),
+    ("parameter named x", ("  bump: 0.02\n", "  bump: 0.02\n  x: 1.0\n"), 7,
+     "parameter 'x' clashes with the terrain's contact coordinate", "rename the parameter"),
+    ("negative resistance", ("resistance: 0.015", "resistance: -0.1"), 6,
+     "a rolling-resistance coefficient must be >= 0", "give resistance >= 0"),
+    ("zero smoothing speed", ("resistance: 0.015", "resistance: 0.015, resistance_speed: 0"), 6,
+     "the rolling-resistance smoothing speed must be positive", "resistance_speed > 0"),
+    ("no wheel", ("joint: {type: spherical, sequence: zxy}",
+     "joint: {type: prismatic, axis: [0, 1, 0]}"), 14,
+     "the wheel 'hub' of a rolling base needs a spherical joint", "sequence: zxy"),
+]
+# fmt: on
+
+
+@pytest.mark.parametrize("case", TIRE_CASES, ids=[c[0] for c in TIRE_CASES])
+def test_tire_and_terrain_errors(case: tuple) -> None:  # type: ignore[type-arg]
+    _, (old, new), line, problem, fix = case
+    assert old in TIRE
+    with pytest.raises(TopologyError) as info:
+        parse_topology(TIRE.replace(old, new, 1), "corner.yaml")
+    err = info.value
+    assert "\n" not in str(err), str(err)
+    assert problem in err.problem and fix in err.fix, str(err)
+    assert err.line == line, str(err)
+
+
+def test_a_rolling_arm_of_tire_links_only_has_no_wheel() -> None:
+    text = """name: no_wheel
+arms:
+  - name: corner
+    base: {rolling: {radius: 0.3}}
+    links:
+      - {name: tire_z, joint: {type: prismatic, axis: [0, 0, 1]}, mass: 1}
+"""
+    with pytest.raises(TopologyError) as info:
+        parse_topology(text, "no_wheel.yaml")
+    assert "a rolling arm needs a wheel" in info.value.problem and info.value.line == 5
