@@ -171,3 +171,6 @@ loads:
     grasps:
       - {arm: tie_rod}
       - {arm: steering_arm_fr, type: ball}
+outputs:
+  # the load transfer ratio, the roll-over warning: +-1 when one side carries nothing
+  LTR: "(fl_normal + rl_normal - fr_normal - rr_normal) / (fl_normal + rl_normal + fr_normal + rr_normal)"

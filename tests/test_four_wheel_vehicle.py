@@ -243,5 +243,8 @@ def test_manoeuvres_report_the_lift_off_and_stop_at_the_roll_over(
         if (spans := airborne_intervals(table["t"], table[f"{w}_normal"]))
     )
     assert lift_off[0] < first < lift_off[1]
+    normal = {w: table[f"{w}_normal"] for w in WHEELS}  # the model's LTR output is
+    by_hand = (normal["fl"] + normal["rl"] - normal["fr"] - normal["rr"]) / sum(normal.values())
+    assert np.abs(table["LTR"] - by_hand).max() < 1e-9  # the spec's formula (CSV: 12 digits)
     assert table["LTR"].min() == pytest.approx(-1.0, abs=1e-9)  # a side carries nothing
     assert np.all(np.abs(table["LTR"][table["t"] < first]) < 1.0)

@@ -686,7 +686,7 @@ TIRE_CASES = [
      "axis: [1, 0, 0], stiffness: 1.0e5}, mass: 0, offset: [0, 0, 0.1]}"), 8,
      "the tire link 'tire_x' before a rolling wheel takes no offset", "remove offset"),
     ("terrain with an unknown name", ("0.01*y", "0.01*z"), 6,
-     "unknown parameter 'z'", "define it under parameters"),
+     "unknown name 'z'", "use a parameter (defined are: bump) or x, y"),
     ("parameter named x", ("  bump: 0.02\n", "  bump: 0.02\n  x: 1.0\n"), 7,
      "parameter 'x' clashes with the terrain's contact coordinate", "rename the parameter"),
     ("negative resistance", ("resistance: 0.015", "resistance: -0.1"), 6,

@@ -12,8 +12,7 @@ initial:
   q: {tire_z_fl: 0.001036, tire_z_fr: 0.001036, tire_z_rl: 0.005586, tire_z_rr: 0.005586,
       fl_contact_x: 1.1, fl_contact_y: 0.75, fr_contact_x: 1.1, fr_contact_y: -0.75,
       rl_contact_x: -1.5, rl_contact_y: 0.75, rr_contact_x: -1.5, rr_contact_y: -0.75}
-outputs:
-  LTR: "(fl_normal + rl_normal - fr_normal - rr_normal) / (fl_normal + rl_normal + fr_normal + rr_normal)"
+outputs:                    # besides the model's own output LTR (the roll-over warning)
   speed: "0.3 * (wheel_rl_spin_d + wheel_rr_spin_d) / 2"   # rear wheels' rolling speed r s (m/s)
   roll: load0_roll                                          # chassis roll angle (rad)
 plots:

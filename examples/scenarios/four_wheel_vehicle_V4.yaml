@@ -21,8 +21,7 @@ inputs:
   tau_steer_fl: {table: [[0, 0], [0.5, 240], [1.5, -240], [4, -240]]}
   tau_drive_rl: "30 + 50 * (66.6667 - wheel_rl_spin_d)"   # holds speed: feedforward
   tau_drive_rr: "30 + 50 * (66.6667 - wheel_rr_spin_d)"   # (rolling resistance) + P
-outputs:
-  LTR: "(fl_normal + rl_normal - fr_normal - rr_normal) / (fl_normal + rl_normal + fr_normal + rr_normal)"
+outputs:                    # besides the model's own output LTR (the roll-over warning)
   speed: "0.3 * (wheel_rl_spin_d + wheel_rr_spin_d) / 2"   # rear wheels' rolling speed r s (m/s)
   roll: load0_roll                                          # chassis roll angle (rad)
 plots:

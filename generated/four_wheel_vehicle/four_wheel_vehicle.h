@@ -233,6 +233,24 @@ int four_wheel_vehicle_contact_forces_work_bytes(casadi_int *sz_arg, casadi_int*
 #define four_wheel_vehicle_contact_forces_SZ_RES 7
 #define four_wheel_vehicle_contact_forces_SZ_IW 0
 #define four_wheel_vehicle_contact_forces_SZ_W 1978
+int four_wheel_vehicle_outputs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int four_wheel_vehicle_outputs_checkout(void);
+void four_wheel_vehicle_outputs_release(int mem);
+void four_wheel_vehicle_outputs_incref(void);
+void four_wheel_vehicle_outputs_decref(void);
+casadi_int four_wheel_vehicle_outputs_n_in(void);
+casadi_int four_wheel_vehicle_outputs_n_out(void);
+casadi_real four_wheel_vehicle_outputs_default_in(casadi_int i);
+const char* four_wheel_vehicle_outputs_name_in(casadi_int i);
+const char* four_wheel_vehicle_outputs_name_out(casadi_int i);
+const casadi_int* four_wheel_vehicle_outputs_sparsity_in(casadi_int i);
+const casadi_int* four_wheel_vehicle_outputs_sparsity_out(casadi_int i);
+int four_wheel_vehicle_outputs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int four_wheel_vehicle_outputs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define four_wheel_vehicle_outputs_SZ_ARG 8
+#define four_wheel_vehicle_outputs_SZ_RES 6
+#define four_wheel_vehicle_outputs_SZ_IW 0
+#define four_wheel_vehicle_outputs_SZ_W 1975
 int four_wheel_vehicle_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_id_checkout(void);
 void four_wheel_vehicle_id_release(int mem);

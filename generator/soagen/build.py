@@ -36,6 +36,7 @@ from soagen.constraints import (
     tip_constraint_wrenches,
     with_pseudo_locks,
 )
+from soagen.expressions import Expr
 from soagen.forces import element_joint_forces, element_point_forces, element_potential
 from soagen.topology import Topology
 
@@ -165,6 +166,7 @@ class FunctionSpec:
             "tree": not topology.closed,
             "closed": topology.closed,
             "rolling": bool(topology.contact_names),
+            "outputs": bool(topology.outputs),
         }[self.models]
 
     @property
@@ -272,6 +274,15 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "frame (N), one column per wheel, NaN where indeterminate; and their sum in world "
         "axes",
         models="rolling",
+        via="reactions",
+    ),
+    FunctionSpec(
+        "outputs",
+        ("q", "qd", "tau", "p"),
+        (("y", "y"),),
+        "the topology file's derived outputs (model.json names.outputs), from the state, "
+        "the parameters and the rolling contacts' forces",
+        models="outputs",
         via="reactions",
     ),
     FunctionSpec(
@@ -424,8 +435,29 @@ def _calling_function(
     q = ca.MX.sym("q", n_q)
     qd = ca.MX.sym("qd", len(topology.state_dofs))
     values = callee.call({"q": q, "qd": qd, "tau": u, "p": p})
+    if spec.name == "outputs":
+        y = derived_outputs(topology, q, qd, p, values.get("F_contact"))
+        return ca.Function(name, [q, qd, u, p], [y], list(spec.inputs), ["y"])
     return ca.Function(name, [q, qd, u, p], [values[key] for _, key in spec.outputs],
                        list(spec.inputs), list(spec.output_names))  # fmt: skip
+
+
+def derived_outputs(
+    topology: Topology, q: ca.MX, qd: ca.MX, p: ca.MX, F_contact: ca.MX | None
+) -> ca.MX:
+    """The topology's ``outputs`` expressions at (q, qd, p) and the contact forces."""
+    env = {par.name: p[i] for i, par in enumerate(topology.parameters)}
+    env |= {n: q[i] for i, n in enumerate(topology.position_names)}
+    env |= {f"{n}_d": qd[i] for i, n in enumerate(topology.state_names)}
+    for k, name in enumerate(topology.contact_force_names):  # 3 rows per wheel column
+        assert F_contact is not None
+        env[name] = F_contact[k % 3, k // 3]
+    functions = {"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sqrt": ca.sqrt,
+                 "atan2": ca.atan2}  # fmt: skip
+    return ca.vertcat(*(
+        value.evaluate(env, functions, ca.MX) if isinstance(value, Expr) else ca.MX(value)
+        for _, value in topology.outputs
+    ))  # fmt: skip
 
 
 @dataclass(frozen=True)

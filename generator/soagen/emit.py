@@ -101,6 +101,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
             "tau": list(topology.input_names),
             "pseudo": [all_names[i] for i in topology.pseudo_dofs],
             "contacts": list(topology.contact_names),
+            "outputs": [name for name, _ in topology.outputs],
             "p": [p.name for p in topology.parameters],
             "x": [*topology.position_names, *(f"{n}_d" for n in names)],
         },

@@ -302,6 +302,8 @@ def output_columns(model: GeneratedModel) -> list[str]:
         wheels = [c.removesuffix("_contact_x") for c in names["contacts"][::2]]
         cols += [f"{w}_{c}" for w in wheels for c in ("longitudinal", "lateral", "normal")]
         cols += [f"contact_total_{c}" for c in ("x", "y", "z")]
+    if "outputs" in F:
+        cols += list(names["outputs"])
     return cols
 
 
@@ -325,6 +327,8 @@ def output_row(model: GeneratedModel, x: np.ndarray, u: list[float], p: list[flo
     if "contact_forces" in F:
         per_wheel, total = F["contact_forces"](q, qd, u, p)
         row += [*per_wheel.full().T.ravel(), *total.full().ravel()]
+    if "outputs" in F:
+        row += list(F["outputs"](q, qd, u, p).full().ravel())
     return row
 
 
@@ -332,8 +336,8 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there).
 
     Columns: t, q, qd, qdd, inputs, the world pose of every link and load (origin, ZYX
-    angles), energies, grasp wrenches, pseudo-joint torques, contact forces; NaN marks an
-    indeterminate force.
+    angles), energies, grasp wrenches, pseudo-joint torques, contact forces, the model's
+    derived outputs, then the scenario's; NaN marks an indeterminate force.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     t_out, xs = _resample(run_)
@@ -435,7 +439,8 @@ def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
     if run_.scenario.stop is not None and traj.t[-1] < run_.scenario.duration - 1e-12:
         lines.append(f"stopped at t = {traj.t[-1]:.4f} s: {run_.scenario.stop[0]} > 0")
     if paths.get("csv") is not None:
-        lines += events(Path(paths["csv"]), list(run_.scenario.outputs))
+        derived = [*run_.model.info["names"].get("outputs", []), *run_.scenario.outputs]
+        lines += events(Path(paths["csv"]), derived)
     lines += [f"wrote {p}" for p in paths.values() if p is not None]
     return "\n".join(lines)
 

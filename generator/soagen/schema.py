@@ -280,5 +280,13 @@ SCHEMA: dict[str, Any] = {
             "items": _LOAD,
             "description": "common loads: rigid bodies held by arm tips (closed chains)",
         },
+        "outputs": {
+            "type": "object",
+            "propertyNames": _NAME,
+            "additionalProperties": _SCALAR,
+            "description": "derived outputs: name -> expression over parameters, "
+            "coordinates, rates (<name>_d) and rolling contacts' forces "
+            "(<arm>_longitudinal, _lateral, _normal); the generated function outputs",
+        },
     },
 }

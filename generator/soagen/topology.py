@@ -53,6 +53,10 @@ JOINT_DOF: dict[str, int] = {
 }
 ROLLING_ANGLES = ("heading", "camber", "spin")
 TERRAIN_COORDINATES = frozenset({"x", "y"})
+OUTPUT_NAMES_HELP = (
+    "a coordinate (model.json names.q), a rate <joint>_d or a rolling contact's force "
+    "<arm>_longitudinal, <arm>_lateral, <arm>_normal"
+)
 """The names a rolling base's terrain h(x, y) uses for the contact's ground position."""
 """The rolling contact's three angles (its spherical joint's sequence zxy)."""
 MAX_NESTING = 16
@@ -341,11 +345,26 @@ class Topology:
     independent: tuple[str, ...] = ()
     forces: tuple[ForceElement, ...] = ()
     """Requested independent coordinates of a closed chain (empty: chosen automatically)."""
+    outputs: tuple[tuple[str, Scalar], ...] = ()
+    """Derived outputs: name and expression over parameters, coordinates, rates and the
+    rolling contacts' forces (:attr:`output_variables`), in file order."""
 
     @property
     def nv(self) -> int:
         """Total number of joint DOF."""
         return sum(arm.nv for arm in self.arms)
+
+    @property
+    def contact_force_names(self) -> tuple[str, ...]:
+        """``<arm>_longitudinal``, ``_lateral``, ``_normal`` of every rolling arm (N)."""
+        parts = ("longitudinal", "lateral", "normal")
+        return tuple(f"{arm.name}_{c}" for arm in self.arms if arm.rolling for c in parts)
+
+    @property
+    def output_variables(self) -> tuple[str, ...]:
+        """Names a derived output may use besides parameters: q, qd (``_d``), contact forces."""
+        rates = tuple(f"{n}_d" for n in self.state_names)
+        return self.position_names + rates + self.contact_force_names
 
     @property
     def joints(self) -> tuple[Joint, ...]:
@@ -765,9 +784,16 @@ class _Builder:
         self.parameter_names = parameter_names
 
     def scalar(
-        self, value: Any, path: tuple[Any, ...], coordinates: frozenset[str] = frozenset()
+        self,
+        value: Any,
+        path: tuple[Any, ...],
+        coordinates: frozenset[str] = frozenset(),
+        also: str = "",
     ) -> Scalar:
-        """Return a number, or an expression whose names are parameters or ``coordinates``."""
+        """Return a number, or an expression whose names are parameters or ``coordinates``.
+
+        ``also`` says in error messages what the coordinates are.
+        """
         if isinstance(value, bool):
             raise self.doc.error(
                 path, f"{_where(path)}: expected a number, got {_kind_of(value)}", "write a number"
@@ -787,9 +813,15 @@ class _Builder:
         unknown = sorted(expr.names - self.parameter_names - coordinates)
         if unknown:
             known = sorted(self.parameter_names)
-            close = difflib.get_close_matches(unknown[0], known, n=1)
+            close = difflib.get_close_matches(unknown[0], [*known, *coordinates], n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
             listed = f"defined are: {', '.join(known)}" if known else "none are defined yet"
+            if also:
+                raise self.doc.error(
+                    path,
+                    f"{_where(path)}: unknown name {unknown[0]!r}",
+                    f"{hint}use a parameter ({listed}) or {also}",
+                )
             raise self.doc.error(
                 path,
                 f"{_where(path)}: unknown parameter {unknown[0]!r}",
@@ -1011,7 +1043,9 @@ class _Builder:
             wheel=wheel,
             terrain=None
             if terrain is None
-            else self.scalar(terrain, (*where, "terrain"), TERRAIN_COORDINATES),
+            else self.scalar(
+                terrain, (*where, "terrain"), TERRAIN_COORDINATES, "x, y (the contact's)"
+            ),
             tire=tire,
             resistance=self.scalar(spec.get("resistance", 0.0), (*where, "resistance")),
             resistance_speed=self.scalar(
@@ -1556,7 +1590,15 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
     _check_supports(topology, doc)
     _check_independent(topology, doc)
     _check_forces(topology, doc)
-    return topology
+    variables = frozenset(topology.output_variables)
+    outputs = data.get("outputs") or {}
+    return replace(
+        topology,
+        outputs=tuple(
+            (name, builder.scalar(value, ("outputs", name), variables, OUTPUT_NAMES_HELP))
+            for name, value in outputs.items()
+        ),
+    )
 
 
 def load_topology(path: str | Path) -> Topology:

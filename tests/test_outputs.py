@@ -1,0 +1,41 @@
+"""Derived outputs (topology key ``outputs``): the generated function ``outputs``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from soagen.pipeline import build_checked
+from soagen.topology import TopologyError, parse_topology
+
+PENDULUM = """name: pendulum_with_outputs
+parameters:
+  l: {value: 1.5, unit: m}
+arms:
+  - name: arm
+    links:
+      - {name: rod, joint: {type: revolute, axis: [0, 1, 0]}, mass: 1.0, com: [0, 0, -1],
+         inertia: {ixx: 0.01, iyy: 0.01, izz: 0.001}}
+outputs:
+  bob_x: "l*sin(rod)"
+  bob_speed: "l*sqrt(rod_d**2)"
+"""
+
+
+def test_outputs_evaluate_their_expressions() -> None:
+    built = build_checked(parse_topology(PENDULUM, "p.yaml"))
+    f = built.functions["outputs"]
+    for q, qd, l_ in [(0.3, -2.0, 1.5), (-1.2, 0.5, 0.7)]:
+        y = np.asarray(f([q], [qd], [], [l_])).ravel()
+        np.testing.assert_allclose(y, [l_ * np.sin(q), l_ * abs(qd)], rtol=1e-15)
+
+
+def test_a_model_without_outputs_has_no_outputs_function() -> None:
+    text = PENDULUM[: PENDULUM.index("outputs:")]
+    assert "outputs" not in build_checked(parse_topology(text, "p.yaml")).functions
+
+
+def test_contact_forces_are_only_known_on_rolling_bases() -> None:
+    with pytest.raises(TopologyError) as info:
+        parse_topology(PENDULUM.replace("l*sin(rod)", "arm_normal"), "p.yaml")
+    assert "unknown name 'arm_normal'" in info.value.problem and info.value.line == 10
