@@ -47,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 
 from timing import c_loop_ns, python_ns  # noqa: E402
 
+from soagen.build import operation_count  # noqa: E402
 from soagen.numeric import NumericModel  # noqa: E402
 from soagen.numeric_closure import ClosedChainNumeric  # noqa: E402
 from soagen.pipeline import generate  # noqa: E402
@@ -422,7 +423,7 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
     compile_s = {
         flag: compile_seconds(folder, info["name"], flag) for flag in ("-O1", "-O2", "-O3")
     }
-    ops = fd.n_instructions()
+    ops = operation_count(fd)
     limit_ns = ops / throughput * 1e9
     print(f"\n{name}: {len(topology.state_dofs)} joint DOF ({info['dof']['independent']} "
           f"independent); fd {ops} operations; op-count limit {limit_ns / 1000:.3f} us "

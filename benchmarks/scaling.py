@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from timing import c_loop_ns, python_ns  # noqa: E402
 
-from soagen.build import build_model  # noqa: E402
+from soagen.build import build_model, operation_count  # noqa: E402
 from soagen.topology import parse_topology  # noqa: E402
 
 AXES = ([0, 0, 1], [0, 1, 0], [1, 0, 0])
@@ -115,9 +115,9 @@ def main() -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 cc, c_ns = c_timing(fd, Path(tmp))
             vm = vm_ns(fd)
-            for key, value in zip(table, (fd.n_instructions(), gen, cc, c_ns, vm), strict=True):
+            for key, value in zip(table, (operation_count(fd), gen, cc, c_ns, vm), strict=True):
                 table[key].append(value)
-            print(f"{n:4d} {topology.nv:5d} {fd.n_instructions():9d} {gen:11.2f} {cc:10.2f} "
+            print(f"{n:4d} {topology.nv:5d} {operation_count(fd):9d} {gen:11.2f} {cc:10.2f} "
                   f"{c_ns / 1000:9.2f} {vm / 1000:9.1f}", flush=True)  # fmt: skip
         for span, sizes in (("all sizes", args.sizes), ("two largest", args.sizes[-2:])):
             k = len(sizes)

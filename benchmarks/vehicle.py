@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import ROOT, python_ns
 
+from soagen.build import operation_count
 from soagen.emit import render_template
 from soagen.numeric_closure import ClosedChainNumeric
 from soagen.pipeline import generate
@@ -135,8 +136,8 @@ def main() -> None:
               f"{model.info['dof']['pseudo']} pseudo, {model.info['dof']['independent']} "
               "independent; state x has", len(x), "entries")  # fmt: skip
         print(f"  generation {gen_s:.2f} s, peak {gen_mib:.0f} MiB; C compile -O1 {o1:.1f} s, "
-              f"-O2 {o2:.1f} s; ops fd {F['fd'].n_instructions()}, "
-              f"reactions {F['reactions'].n_instructions()}")  # fmt: skip
+              f"-O2 {o2:.1f} s; ops fd {operation_count(F['fd'])}, "
+              f"ode {operation_count(F['ode'])}")  # fmt: skip
         print("| ode(x, u, p), one evaluation | median | ratio to generated C |")
         print("|---|---|---|")
         for label, ns in rows:

@@ -417,167 +417,169 @@ CASADI_SYMBOL_EXPORT int double_pendulum_position_rates_work_bytes(casadi_int *s
   return 0;
 }
 
-/* double_pendulum_reactions:(q[2],qd[2],tau,p[5])->(F_base[6]) */
+/* double_pendulum_reactions:(q[2],qd[2],tau,p[5])->(qdd[2],F_base[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24;
-  a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
-  a01=arg[3]? arg[3][1] : 0;
-  a02=arg[3]? arg[3][3] : 0;
-  a03=casadi_sq(a02);
-  a03=(a01*a03);
-  a04=12.;
-  a03=(a03/a04);
-  a04=arg[0]? arg[0][0] : 0;
-  a05=sin(a04);
-  a06=2.;
-  a06=(a02/a06);
-  a07=(a05*a06);
-  a08=casadi_sq(a07);
-  a09=cos(a04);
-  a06=(a09*a06);
-  a10=casadi_sq(a06);
-  a08=(a08+a10);
-  a08=(a01*a08);
-  a03=(a03+a08);
-  a08=arg[2]? arg[2][0] : 0;
-  a10=arg[3]? arg[3][4] : 0;
-  a10=(a10*a04);
-  a08=(a08-a10);
-  a10=(a05*a02);
-  a04=arg[3]? arg[3][2] : 0;
-  a11=arg[1]? arg[1][0] : 0;
-  a02=(a09*a02);
-  a12=(a11*a02);
-  a12=(a11*a12);
-  a13=(a04*a12);
-  a14=arg[1]? arg[1][1] : 0;
-  a14=(a11+a14);
-  a15=-1.4999999999999999e-01;
-  a16=arg[0]? arg[0][1] : 0;
-  a17=cos(a16);
-  a18=(a09*a17);
-  a16=sin(a16);
-  a19=(a05*a16);
-  a18=(a18-a19);
-  a18=(a15*a18);
-  a19=(a14*a18);
-  a19=(a14*a19);
-  a19=(a04*a19);
-  a13=(a13-a19);
-  a09=(a09*a16);
-  a05=(a05*a17);
-  a09=(a09+a05);
-  a15=(a15*a09);
-  a09=(a04*a15);
-  a05=casadi_sq(a15);
-  a17=casadi_sq(a18);
-  a05=(a05+a17);
-  a05=(a04*a05);
-  a17=(a09/a05);
-  a16=(a04*a18);
-  a20=(a11*a10);
-  a20=(a11*a20);
-  a21=(a16*a20);
-  a22=(a04*a15);
-  a23=(a22*a12);
-  a21=(a21-a23);
-  a23=(a17*a21);
-  a13=(a13+a23);
-  a13=(a10*a13);
-  a23=(a04*a20);
-  a15=(a14*a15);
-  a14=(a14*a15);
-  a14=(a04*a14);
-  a23=(a23-a14);
-  a18=(a04*a18);
-  a15=(a18/a05);
-  a24=(a15*a21);
-  a23=(a23-a24);
-  a23=(a02*a23);
-  a13=(a13-a23);
-  a08=(a08-a13);
-  a13=(a15*a09);
-  a23=(a10*a13);
-  a24=(a15*a18);
-  a24=(a04-a24);
-  a24=(a02*a24);
-  a23=(a23-a24);
-  a23=(a02*a23);
-  a24=(a17*a09);
-  a24=(a04-a24);
-  a24=(a10*a24);
-  a13=(a02*a13);
-  a24=(a24-a13);
-  a13=(a10*a24);
-  a23=(a23-a13);
-  a23=(a03-a23);
-  a08=(a08/a23);
-  a13=(a01*a07);
-  a24=(a13+a24);
-  a24=(a24/a23);
-  a23=arg[3]? arg[3][0] : 0;
-  a24=(a24*a23);
-  a08=(a08-a24);
-  a03=(a03*a08);
-  a24=(a01*a07);
-  a24=(a24*a23);
-  a03=(a03+a24);
-  a21=(a21/a05);
-  a24=(a08*a02);
-  a15=(a15*a24);
-  a15=(a08-a15);
-  a24=(a08*a10);
-  a24=(a23+a24);
-  a17=(a17*a24);
-  a15=(a15-a17);
-  a21=(a21+a15);
-  a21=(a08-a21);
-  a05=(a05*a21);
-  a15=(a08*a02);
-  a20=(a20-a15);
-  a16=(a16*a20);
-  a05=(a05+a16);
-  a16=(a08*a10);
-  a16=(a23+a16);
-  a16=(a16+a12);
-  a22=(a22*a16);
-  a05=(a05-a22);
-  a16=(a04*a16);
-  a09=(a09*a21);
-  a16=(a16-a09);
-  a16=(a16-a19);
-  a10=(a10*a16);
-  a18=(a18*a21);
-  a04=(a04*a20);
-  a18=(a18+a04);
-  a18=(a18-a14);
-  a02=(a02*a18);
-  a10=(a10-a02);
-  a05=(a05+a10);
-  a03=(a03+a05);
-  if (res[0]!=0) res[0][1]=a03;
-  if (res[0]!=0) res[0][2]=a00;
-  a07=(a11*a07);
-  a07=(a11*a07);
-  a07=(a01*a07);
-  a03=(a01*a06);
-  a03=(a03*a08);
-  a07=(a07-a03);
-  a07=(a07+a18);
-  if (res[0]!=0) res[0][3]=a07;
-  if (res[0]!=0) res[0][4]=a00;
-  a13=(a13*a08);
-  a23=(a01*a23);
-  a13=(a13+a23);
-  a06=(a11*a06);
-  a11=(a11*a06);
-  a01=(a01*a11);
-  a13=(a13+a01);
+  a00=arg[2]? arg[2][0] : 0;
+  a01=arg[3]? arg[3][4] : 0;
+  a02=arg[0]? arg[0][0] : 0;
+  a01=(a01*a02);
+  a00=(a00-a01);
+  a01=sin(a02);
+  a03=arg[3]? arg[3][3] : 0;
+  a04=(a01*a03);
+  a05=arg[3]? arg[3][2] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a02=cos(a02);
+  a07=(a02*a03);
+  a08=(a06*a07);
+  a08=(a06*a08);
+  a09=(a05*a08);
+  a10=arg[1]? arg[1][1] : 0;
+  a10=(a06+a10);
+  a11=-1.4999999999999999e-01;
+  a12=arg[0]? arg[0][1] : 0;
+  a13=cos(a12);
+  a14=(a02*a13);
+  a12=sin(a12);
+  a15=(a01*a12);
+  a14=(a14-a15);
+  a14=(a11*a14);
+  a15=(a10*a14);
+  a15=(a10*a15);
+  a15=(a05*a15);
+  a09=(a09-a15);
+  a12=(a02*a12);
+  a13=(a01*a13);
+  a12=(a12+a13);
+  a11=(a11*a12);
+  a12=(a05*a11);
+  a13=casadi_sq(a11);
+  a16=casadi_sq(a14);
   a13=(a13+a16);
-  if (res[0]!=0) res[0][5]=a13;
+  a13=(a05*a13);
+  a16=(a12/a13);
+  a17=(a05*a14);
+  a18=(a06*a04);
+  a18=(a06*a18);
+  a19=(a17*a18);
+  a20=(a05*a11);
+  a21=(a20*a08);
+  a19=(a19-a21);
+  a21=(a16*a19);
+  a09=(a09+a21);
+  a09=(a04*a09);
+  a21=(a05*a18);
+  a11=(a10*a11);
+  a10=(a10*a11);
+  a10=(a05*a10);
+  a21=(a21-a10);
+  a14=(a05*a14);
+  a11=(a14/a13);
+  a22=(a11*a19);
+  a21=(a21-a22);
+  a21=(a07*a21);
+  a09=(a09-a21);
+  a00=(a00-a09);
+  a09=arg[3]? arg[3][1] : 0;
+  a21=casadi_sq(a03);
+  a21=(a09*a21);
+  a22=12.;
+  a21=(a21/a22);
+  a22=2.;
+  a03=(a03/a22);
+  a01=(a01*a03);
+  a22=casadi_sq(a01);
+  a02=(a02*a03);
+  a03=casadi_sq(a02);
+  a22=(a22+a03);
+  a22=(a09*a22);
+  a21=(a21+a22);
+  a22=(a11*a12);
+  a03=(a04*a22);
+  a23=(a11*a14);
+  a23=(a05-a23);
+  a23=(a07*a23);
+  a03=(a03-a23);
+  a03=(a07*a03);
+  a23=(a16*a12);
+  a23=(a05-a23);
+  a23=(a04*a23);
+  a22=(a07*a22);
+  a23=(a23-a22);
+  a22=(a04*a23);
+  a03=(a03-a22);
+  a03=(a21-a03);
+  a00=(a00/a03);
+  a22=(a09*a01);
+  a23=(a22+a23);
+  a23=(a23/a03);
+  a03=arg[3]? arg[3][0] : 0;
+  a23=(a23*a03);
+  a00=(a00-a23);
+  if (res[0]!=0) res[0][0]=a00;
+  a19=(a19/a13);
+  a23=(a00*a07);
+  a11=(a11*a23);
+  a11=(a00-a11);
+  a23=(a00*a04);
+  a23=(a03+a23);
+  a16=(a16*a23);
+  a11=(a11-a16);
+  a19=(a19+a11);
+  a11=(-a19);
+  if (res[0]!=0) res[0][1]=a11;
+  a11=0.;
+  if (res[1]!=0) res[1][0]=a11;
+  a21=(a21*a00);
+  a16=(a09*a01);
+  a16=(a16*a03);
+  a21=(a21+a16);
+  a19=(a00-a19);
+  a13=(a13*a19);
+  a16=(a00*a07);
+  a18=(a18-a16);
+  a17=(a17*a18);
+  a13=(a13+a17);
+  a17=(a00*a04);
+  a17=(a03+a17);
+  a17=(a17+a08);
+  a20=(a20*a17);
+  a13=(a13-a20);
+  a17=(a05*a17);
+  a12=(a12*a19);
+  a17=(a17-a12);
+  a17=(a17-a15);
+  a04=(a04*a17);
+  a14=(a14*a19);
+  a05=(a05*a18);
+  a14=(a14+a05);
+  a14=(a14-a10);
+  a07=(a07*a14);
+  a04=(a04-a07);
+  a13=(a13+a04);
+  a21=(a21+a13);
+  if (res[1]!=0) res[1][1]=a21;
+  if (res[1]!=0) res[1][2]=a11;
+  a01=(a06*a01);
+  a01=(a06*a01);
+  a01=(a09*a01);
+  a21=(a09*a02);
+  a21=(a21*a00);
+  a01=(a01-a21);
+  a01=(a01+a14);
+  if (res[1]!=0) res[1][3]=a01;
+  if (res[1]!=0) res[1][4]=a11;
+  a22=(a22*a00);
+  a03=(a09*a03);
+  a22=(a22+a03);
+  a02=(a06*a02);
+  a06=(a06*a02);
+  a09=(a09*a06);
+  a22=(a22+a09);
+  a22=(a22+a17);
+  if (res[1]!=0) res[1][5]=a22;
   return 0;
 }
 
@@ -600,7 +602,7 @@ CASADI_SYMBOL_EXPORT void double_pendulum_reactions_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int double_pendulum_reactions_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int double_pendulum_reactions_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int double_pendulum_reactions_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real double_pendulum_reactions_default_in(casadi_int i) {
   switch (i) {
@@ -620,7 +622,8 @@ CASADI_SYMBOL_EXPORT const char* double_pendulum_reactions_name_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const char* double_pendulum_reactions_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "F_base";
+    case 0: return "qdd";
+    case 1: return "F_base";
     default: return 0;
   }
 }
@@ -637,14 +640,15 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_reactions_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_reactions_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s3;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -652,7 +656,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_reactions_work(casadi_int *sz_arg, casa
 
 CASADI_SYMBOL_EXPORT int double_pendulum_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -737,7 +741,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_fd_work_bytes(casadi_int *sz_arg, casad
 
 /* double_pendulum_base_wrenches:(q[2],qd[2],tau,p[5])->(F_base[6]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+25, *w1=w+27, w2, *w3=w+29, *w4=w+34;
+  casadi_real **res1=res+1, *w0=w+24, *w1=w+26, w2, *w3=w+28, *w4=w+33;
   const casadi_real **arg1=arg+4;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 2, w0);
@@ -747,12 +751,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][0] : 0;
   /* #3: @3 = input[3][0] */
   casadi_copy(arg[3], 5, w3);
-  /* #4: @4 = double_pendulum_reactions(@0, @1, @2, @3) */
+  /* #4: {NULL, @4} = double_pendulum_reactions(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
   arg1[3]=w3;
-  res1[0]=w4;
+  res1[0]=0;
+  res1[1]=w4;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
   /* #5: output[0][0] = @4 */
   casadi_copy(w4, 6, res[0]);
@@ -822,17 +827,17 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_base_wrenches_sparsity_ou
 
 CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 2;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 40;
+  if (sz_w) *sz_w = 39;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 40*sizeof(casadi_real);
+  if (sz_w) *sz_w = 39*sizeof(casadi_real);
   return 0;
 }
 

@@ -68,7 +68,7 @@ const casadi_int* double_pendulum_reactions_sparsity_out(casadi_int i);
 int double_pendulum_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int double_pendulum_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define double_pendulum_reactions_SZ_ARG 4
-#define double_pendulum_reactions_SZ_RES 1
+#define double_pendulum_reactions_SZ_RES 2
 #define double_pendulum_reactions_SZ_IW 0
 #define double_pendulum_reactions_SZ_W 0
 int double_pendulum_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -104,9 +104,9 @@ const casadi_int* double_pendulum_base_wrenches_sparsity_out(casadi_int i);
 int double_pendulum_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int double_pendulum_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define double_pendulum_base_wrenches_SZ_ARG 8
-#define double_pendulum_base_wrenches_SZ_RES 2
+#define double_pendulum_base_wrenches_SZ_RES 3
 #define double_pendulum_base_wrenches_SZ_IW 0
-#define double_pendulum_base_wrenches_SZ_W 40
+#define double_pendulum_base_wrenches_SZ_W 39
 int double_pendulum_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int double_pendulum_fd_composite_checkout(void);
 void double_pendulum_fd_composite_release(int mem);

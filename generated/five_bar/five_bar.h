@@ -31,10 +31,10 @@ const casadi_int* five_bar_ode_sparsity_in(casadi_int i);
 const casadi_int* five_bar_ode_sparsity_out(casadi_int i);
 int five_bar_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int five_bar_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define five_bar_ode_SZ_ARG 7
-#define five_bar_ode_SZ_RES 2
+#define five_bar_ode_SZ_ARG 11
+#define five_bar_ode_SZ_RES 6
 #define five_bar_ode_SZ_IW 0
-#define five_bar_ode_SZ_W 65
+#define five_bar_ode_SZ_W 111
 int five_bar_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_position_rates_checkout(void);
 void five_bar_position_rates_release(int mem);
@@ -68,7 +68,7 @@ const casadi_int* five_bar_reactions_sparsity_out(casadi_int i);
 int five_bar_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int five_bar_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define five_bar_reactions_SZ_ARG 4
-#define five_bar_reactions_SZ_RES 3
+#define five_bar_reactions_SZ_RES 4
 #define five_bar_reactions_SZ_IW 0
 #define five_bar_reactions_SZ_W 0
 int five_bar_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -85,10 +85,10 @@ const casadi_int* five_bar_fd_sparsity_in(casadi_int i);
 const casadi_int* five_bar_fd_sparsity_out(casadi_int i);
 int five_bar_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int five_bar_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define five_bar_fd_SZ_ARG 4
-#define five_bar_fd_SZ_RES 1
+#define five_bar_fd_SZ_ARG 8
+#define five_bar_fd_SZ_RES 5
 #define five_bar_fd_SZ_IW 0
-#define five_bar_fd_SZ_W 0
+#define five_bar_fd_SZ_W 104
 int five_bar_fd_free(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_fd_free_checkout(void);
 void five_bar_fd_free_release(int mem);
@@ -122,9 +122,9 @@ const casadi_int* five_bar_grasp_wrenches_sparsity_out(casadi_int i);
 int five_bar_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int five_bar_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define five_bar_grasp_wrenches_SZ_ARG 8
-#define five_bar_grasp_wrenches_SZ_RES 4
+#define five_bar_grasp_wrenches_SZ_RES 5
 #define five_bar_grasp_wrenches_SZ_IW 0
-#define five_bar_grasp_wrenches_SZ_W 112
+#define five_bar_grasp_wrenches_SZ_W 111
 int five_bar_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_pseudo_torques_checkout(void);
 void five_bar_pseudo_torques_release(int mem);
@@ -157,10 +157,10 @@ const casadi_int* five_bar_ode_ind_sparsity_in(casadi_int i);
 const casadi_int* five_bar_ode_ind_sparsity_out(casadi_int i);
 int five_bar_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int five_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define five_bar_ode_ind_SZ_ARG 7
-#define five_bar_ode_ind_SZ_RES 2
+#define five_bar_ode_ind_SZ_ARG 11
+#define five_bar_ode_ind_SZ_RES 6
 #define five_bar_ode_ind_SZ_IW 0
-#define five_bar_ode_ind_SZ_W 92
+#define five_bar_ode_ind_SZ_W 138
 int five_bar_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_velocity_map_checkout(void);
 void five_bar_velocity_map_release(int mem);
@@ -212,9 +212,9 @@ const casadi_int* five_bar_base_wrenches_sparsity_out(casadi_int i);
 int five_bar_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int five_bar_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define five_bar_base_wrenches_SZ_ARG 8
-#define five_bar_base_wrenches_SZ_RES 4
+#define five_bar_base_wrenches_SZ_RES 5
 #define five_bar_base_wrenches_SZ_IW 0
-#define five_bar_base_wrenches_SZ_W 112
+#define five_bar_base_wrenches_SZ_W 111
 int five_bar_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int five_bar_id_checkout(void);
 void five_bar_id_release(int mem);

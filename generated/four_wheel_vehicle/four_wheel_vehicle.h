@@ -31,10 +31,10 @@ const casadi_int* four_wheel_vehicle_ode_sparsity_in(casadi_int i);
 const casadi_int* four_wheel_vehicle_ode_sparsity_out(casadi_int i);
 int four_wheel_vehicle_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define four_wheel_vehicle_ode_SZ_ARG 7
-#define four_wheel_vehicle_ode_SZ_RES 2
+#define four_wheel_vehicle_ode_SZ_ARG 11
+#define four_wheel_vehicle_ode_SZ_RES 8
 #define four_wheel_vehicle_ode_SZ_IW 0
-#define four_wheel_vehicle_ode_SZ_W 1758
+#define four_wheel_vehicle_ode_SZ_W 2130
 int four_wheel_vehicle_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_position_rates_checkout(void);
 void four_wheel_vehicle_position_rates_release(int mem);
@@ -68,7 +68,7 @@ const casadi_int* four_wheel_vehicle_reactions_sparsity_out(casadi_int i);
 int four_wheel_vehicle_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define four_wheel_vehicle_reactions_SZ_ARG 4
-#define four_wheel_vehicle_reactions_SZ_RES 5
+#define four_wheel_vehicle_reactions_SZ_RES 6
 #define four_wheel_vehicle_reactions_SZ_IW 0
 #define four_wheel_vehicle_reactions_SZ_W 0
 int four_wheel_vehicle_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -85,10 +85,10 @@ const casadi_int* four_wheel_vehicle_fd_sparsity_in(casadi_int i);
 const casadi_int* four_wheel_vehicle_fd_sparsity_out(casadi_int i);
 int four_wheel_vehicle_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define four_wheel_vehicle_fd_SZ_ARG 4
-#define four_wheel_vehicle_fd_SZ_RES 1
+#define four_wheel_vehicle_fd_SZ_ARG 8
+#define four_wheel_vehicle_fd_SZ_RES 7
 #define four_wheel_vehicle_fd_SZ_IW 0
-#define four_wheel_vehicle_fd_SZ_W 0
+#define four_wheel_vehicle_fd_SZ_W 1934
 int four_wheel_vehicle_fd_free(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_fd_free_checkout(void);
 void four_wheel_vehicle_fd_free_release(int mem);
@@ -122,9 +122,9 @@ const casadi_int* four_wheel_vehicle_grasp_wrenches_sparsity_out(casadi_int i);
 int four_wheel_vehicle_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define four_wheel_vehicle_grasp_wrenches_SZ_ARG 8
-#define four_wheel_vehicle_grasp_wrenches_SZ_RES 6
+#define four_wheel_vehicle_grasp_wrenches_SZ_RES 7
 #define four_wheel_vehicle_grasp_wrenches_SZ_IW 0
-#define four_wheel_vehicle_grasp_wrenches_SZ_W 1999
+#define four_wheel_vehicle_grasp_wrenches_SZ_W 1934
 int four_wheel_vehicle_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_pseudo_torques_checkout(void);
 void four_wheel_vehicle_pseudo_torques_release(int mem);
@@ -140,9 +140,9 @@ const casadi_int* four_wheel_vehicle_pseudo_torques_sparsity_out(casadi_int i);
 int four_wheel_vehicle_pseudo_torques_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define four_wheel_vehicle_pseudo_torques_SZ_ARG 8
-#define four_wheel_vehicle_pseudo_torques_SZ_RES 6
+#define four_wheel_vehicle_pseudo_torques_SZ_RES 7
 #define four_wheel_vehicle_pseudo_torques_SZ_IW 0
-#define four_wheel_vehicle_pseudo_torques_SZ_W 1971
+#define four_wheel_vehicle_pseudo_torques_SZ_W 1906
 int four_wheel_vehicle_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_ode_ind_checkout(void);
 void four_wheel_vehicle_ode_ind_release(int mem);
@@ -157,10 +157,10 @@ const casadi_int* four_wheel_vehicle_ode_ind_sparsity_in(casadi_int i);
 const casadi_int* four_wheel_vehicle_ode_ind_sparsity_out(casadi_int i);
 int four_wheel_vehicle_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define four_wheel_vehicle_ode_ind_SZ_ARG 7
-#define four_wheel_vehicle_ode_ind_SZ_RES 2
+#define four_wheel_vehicle_ode_ind_SZ_ARG 11
+#define four_wheel_vehicle_ode_ind_SZ_RES 8
 #define four_wheel_vehicle_ode_ind_SZ_IW 0
-#define four_wheel_vehicle_ode_ind_SZ_W 2334
+#define four_wheel_vehicle_ode_ind_SZ_W 2706
 int four_wheel_vehicle_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_velocity_map_checkout(void);
 void four_wheel_vehicle_velocity_map_release(int mem);
@@ -212,9 +212,9 @@ const casadi_int* four_wheel_vehicle_base_wrenches_sparsity_out(casadi_int i);
 int four_wheel_vehicle_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define four_wheel_vehicle_base_wrenches_SZ_ARG 8
-#define four_wheel_vehicle_base_wrenches_SZ_RES 6
+#define four_wheel_vehicle_base_wrenches_SZ_RES 7
 #define four_wheel_vehicle_base_wrenches_SZ_IW 0
-#define four_wheel_vehicle_base_wrenches_SZ_W 1999
+#define four_wheel_vehicle_base_wrenches_SZ_W 1934
 int four_wheel_vehicle_contact_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_contact_forces_checkout(void);
 void four_wheel_vehicle_contact_forces_release(int mem);
@@ -230,9 +230,9 @@ const casadi_int* four_wheel_vehicle_contact_forces_sparsity_out(casadi_int i);
 int four_wheel_vehicle_contact_forces_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_contact_forces_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define four_wheel_vehicle_contact_forces_SZ_ARG 8
-#define four_wheel_vehicle_contact_forces_SZ_RES 7
+#define four_wheel_vehicle_contact_forces_SZ_RES 8
 #define four_wheel_vehicle_contact_forces_SZ_IW 0
-#define four_wheel_vehicle_contact_forces_SZ_W 1978
+#define four_wheel_vehicle_contact_forces_SZ_W 1913
 int four_wheel_vehicle_outputs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_outputs_checkout(void);
 void four_wheel_vehicle_outputs_release(int mem);
@@ -248,9 +248,9 @@ const casadi_int* four_wheel_vehicle_outputs_sparsity_out(casadi_int i);
 int four_wheel_vehicle_outputs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int four_wheel_vehicle_outputs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define four_wheel_vehicle_outputs_SZ_ARG 8
-#define four_wheel_vehicle_outputs_SZ_RES 6
+#define four_wheel_vehicle_outputs_SZ_RES 7
 #define four_wheel_vehicle_outputs_SZ_IW 0
-#define four_wheel_vehicle_outputs_SZ_W 1975
+#define four_wheel_vehicle_outputs_SZ_W 1910
 int four_wheel_vehicle_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_id_checkout(void);
 void four_wheel_vehicle_id_release(int mem);

@@ -68,7 +68,7 @@ const casadi_int* seven_link_arm_reactions_sparsity_out(casadi_int i);
 int seven_link_arm_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seven_link_arm_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define seven_link_arm_reactions_SZ_ARG 4
-#define seven_link_arm_reactions_SZ_RES 1
+#define seven_link_arm_reactions_SZ_RES 2
 #define seven_link_arm_reactions_SZ_IW 0
 #define seven_link_arm_reactions_SZ_W 0
 int seven_link_arm_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -104,7 +104,7 @@ const casadi_int* seven_link_arm_base_wrenches_sparsity_out(casadi_int i);
 int seven_link_arm_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seven_link_arm_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define seven_link_arm_base_wrenches_SZ_ARG 8
-#define seven_link_arm_base_wrenches_SZ_RES 2
+#define seven_link_arm_base_wrenches_SZ_RES 3
 #define seven_link_arm_base_wrenches_SZ_IW 0
 #define seven_link_arm_base_wrenches_SZ_W 319
 int seven_link_arm_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

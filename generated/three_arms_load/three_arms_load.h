@@ -31,10 +31,10 @@ const casadi_int* three_arms_load_ode_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_ode_sparsity_out(casadi_int i);
 int three_arms_load_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_ode_SZ_ARG 7
-#define three_arms_load_ode_SZ_RES 2
+#define three_arms_load_ode_SZ_ARG 11
+#define three_arms_load_ode_SZ_RES 6
 #define three_arms_load_ode_SZ_IW 0
-#define three_arms_load_ode_SZ_W 672
+#define three_arms_load_ode_SZ_W 1019
 int three_arms_load_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_position_rates_checkout(void);
 void three_arms_load_position_rates_release(int mem);
@@ -68,7 +68,7 @@ const casadi_int* three_arms_load_reactions_sparsity_out(casadi_int i);
 int three_arms_load_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define three_arms_load_reactions_SZ_ARG 4
-#define three_arms_load_reactions_SZ_RES 3
+#define three_arms_load_reactions_SZ_RES 4
 #define three_arms_load_reactions_SZ_IW 0
 #define three_arms_load_reactions_SZ_W 0
 int three_arms_load_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -85,10 +85,10 @@ const casadi_int* three_arms_load_fd_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_fd_sparsity_out(casadi_int i);
 int three_arms_load_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_fd_SZ_ARG 4
-#define three_arms_load_fd_SZ_RES 1
+#define three_arms_load_fd_SZ_ARG 8
+#define three_arms_load_fd_SZ_RES 5
 #define three_arms_load_fd_SZ_IW 0
-#define three_arms_load_fd_SZ_W 0
+#define three_arms_load_fd_SZ_W 929
 int three_arms_load_fd_free(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_fd_free_checkout(void);
 void three_arms_load_fd_free_release(int mem);
@@ -122,9 +122,9 @@ const casadi_int* three_arms_load_grasp_wrenches_sparsity_out(casadi_int i);
 int three_arms_load_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define three_arms_load_grasp_wrenches_SZ_ARG 8
-#define three_arms_load_grasp_wrenches_SZ_RES 4
+#define three_arms_load_grasp_wrenches_SZ_RES 5
 #define three_arms_load_grasp_wrenches_SZ_IW 0
-#define three_arms_load_grasp_wrenches_SZ_W 918
+#define three_arms_load_grasp_wrenches_SZ_W 929
 int three_arms_load_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_pseudo_torques_checkout(void);
 void three_arms_load_pseudo_torques_release(int mem);
@@ -157,10 +157,10 @@ const casadi_int* three_arms_load_ode_ind_sparsity_in(casadi_int i);
 const casadi_int* three_arms_load_ode_ind_sparsity_out(casadi_int i);
 int three_arms_load_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define three_arms_load_ode_ind_SZ_ARG 7
-#define three_arms_load_ode_ind_SZ_RES 2
+#define three_arms_load_ode_ind_SZ_ARG 11
+#define three_arms_load_ode_ind_SZ_RES 6
 #define three_arms_load_ode_ind_SZ_IW 0
-#define three_arms_load_ode_ind_SZ_W 798
+#define three_arms_load_ode_ind_SZ_W 1145
 int three_arms_load_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_velocity_map_checkout(void);
 void three_arms_load_velocity_map_release(int mem);
@@ -212,9 +212,9 @@ const casadi_int* three_arms_load_base_wrenches_sparsity_out(casadi_int i);
 int three_arms_load_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int three_arms_load_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define three_arms_load_base_wrenches_SZ_ARG 8
-#define three_arms_load_base_wrenches_SZ_RES 4
+#define three_arms_load_base_wrenches_SZ_RES 5
 #define three_arms_load_base_wrenches_SZ_IW 0
-#define three_arms_load_base_wrenches_SZ_W 918
+#define three_arms_load_base_wrenches_SZ_W 929
 int three_arms_load_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int three_arms_load_id_checkout(void);
 void three_arms_load_id_release(int mem);

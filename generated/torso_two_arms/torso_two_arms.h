@@ -68,7 +68,7 @@ const casadi_int* torso_two_arms_reactions_sparsity_out(casadi_int i);
 int torso_two_arms_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int torso_two_arms_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define torso_two_arms_reactions_SZ_ARG 4
-#define torso_two_arms_reactions_SZ_RES 1
+#define torso_two_arms_reactions_SZ_RES 2
 #define torso_two_arms_reactions_SZ_IW 0
 #define torso_two_arms_reactions_SZ_W 0
 int torso_two_arms_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -104,9 +104,9 @@ const casadi_int* torso_two_arms_base_wrenches_sparsity_out(casadi_int i);
 int torso_two_arms_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int torso_two_arms_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define torso_two_arms_base_wrenches_SZ_ARG 8
-#define torso_two_arms_base_wrenches_SZ_RES 2
+#define torso_two_arms_base_wrenches_SZ_RES 3
 #define torso_two_arms_base_wrenches_SZ_IW 0
-#define torso_two_arms_base_wrenches_SZ_W 329
+#define torso_two_arms_base_wrenches_SZ_W 328
 int torso_two_arms_fd_composite(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int torso_two_arms_fd_composite_checkout(void);
 void torso_two_arms_fd_composite_release(int mem);

@@ -31,10 +31,10 @@ const casadi_int* two_arms_bar_ode_sparsity_in(casadi_int i);
 const casadi_int* two_arms_bar_ode_sparsity_out(casadi_int i);
 int two_arms_bar_ode_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_arms_bar_ode_SZ_ARG 7
-#define two_arms_bar_ode_SZ_RES 2
+#define two_arms_bar_ode_SZ_ARG 11
+#define two_arms_bar_ode_SZ_RES 6
 #define two_arms_bar_ode_SZ_IW 0
-#define two_arms_bar_ode_SZ_W 322
+#define two_arms_bar_ode_SZ_W 485
 int two_arms_bar_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_position_rates_checkout(void);
 void two_arms_bar_position_rates_release(int mem);
@@ -68,7 +68,7 @@ const casadi_int* two_arms_bar_reactions_sparsity_out(casadi_int i);
 int two_arms_bar_reactions_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_reactions_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define two_arms_bar_reactions_SZ_ARG 4
-#define two_arms_bar_reactions_SZ_RES 3
+#define two_arms_bar_reactions_SZ_RES 4
 #define two_arms_bar_reactions_SZ_IW 0
 #define two_arms_bar_reactions_SZ_W 0
 int two_arms_bar_fd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -85,10 +85,10 @@ const casadi_int* two_arms_bar_fd_sparsity_in(casadi_int i);
 const casadi_int* two_arms_bar_fd_sparsity_out(casadi_int i);
 int two_arms_bar_fd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_arms_bar_fd_SZ_ARG 4
-#define two_arms_bar_fd_SZ_RES 1
+#define two_arms_bar_fd_SZ_ARG 8
+#define two_arms_bar_fd_SZ_RES 5
 #define two_arms_bar_fd_SZ_IW 0
-#define two_arms_bar_fd_SZ_W 0
+#define two_arms_bar_fd_SZ_W 444
 int two_arms_bar_fd_free(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_fd_free_checkout(void);
 void two_arms_bar_fd_free_release(int mem);
@@ -122,9 +122,9 @@ const casadi_int* two_arms_bar_grasp_wrenches_sparsity_out(casadi_int i);
 int two_arms_bar_grasp_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define two_arms_bar_grasp_wrenches_SZ_ARG 8
-#define two_arms_bar_grasp_wrenches_SZ_RES 4
+#define two_arms_bar_grasp_wrenches_SZ_RES 5
 #define two_arms_bar_grasp_wrenches_SZ_IW 0
-#define two_arms_bar_grasp_wrenches_SZ_W 469
+#define two_arms_bar_grasp_wrenches_SZ_W 448
 int two_arms_bar_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_pseudo_torques_checkout(void);
 void two_arms_bar_pseudo_torques_release(int mem);
@@ -140,9 +140,9 @@ const casadi_int* two_arms_bar_pseudo_torques_sparsity_out(casadi_int i);
 int two_arms_bar_pseudo_torques_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define two_arms_bar_pseudo_torques_SZ_ARG 8
-#define two_arms_bar_pseudo_torques_SZ_RES 4
+#define two_arms_bar_pseudo_torques_SZ_RES 5
 #define two_arms_bar_pseudo_torques_SZ_IW 0
-#define two_arms_bar_pseudo_torques_SZ_W 461
+#define two_arms_bar_pseudo_torques_SZ_W 440
 int two_arms_bar_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_ode_ind_checkout(void);
 void two_arms_bar_ode_ind_release(int mem);
@@ -157,10 +157,10 @@ const casadi_int* two_arms_bar_ode_ind_sparsity_in(casadi_int i);
 const casadi_int* two_arms_bar_ode_ind_sparsity_out(casadi_int i);
 int two_arms_bar_ode_ind_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_arms_bar_ode_ind_SZ_ARG 7
-#define two_arms_bar_ode_ind_SZ_RES 2
+#define two_arms_bar_ode_ind_SZ_ARG 11
+#define two_arms_bar_ode_ind_SZ_RES 6
 #define two_arms_bar_ode_ind_SZ_IW 0
-#define two_arms_bar_ode_ind_SZ_W 346
+#define two_arms_bar_ode_ind_SZ_W 509
 int two_arms_bar_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_velocity_map_checkout(void);
 void two_arms_bar_velocity_map_release(int mem);
@@ -212,9 +212,9 @@ const casadi_int* two_arms_bar_base_wrenches_sparsity_out(casadi_int i);
 int two_arms_bar_base_wrenches_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_arms_bar_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define two_arms_bar_base_wrenches_SZ_ARG 8
-#define two_arms_bar_base_wrenches_SZ_RES 4
+#define two_arms_bar_base_wrenches_SZ_RES 5
 #define two_arms_bar_base_wrenches_SZ_IW 0
-#define two_arms_bar_base_wrenches_SZ_W 469
+#define two_arms_bar_base_wrenches_SZ_W 448
 int two_arms_bar_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_arms_bar_id_checkout(void);
 void two_arms_bar_id_release(int mem);

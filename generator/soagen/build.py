@@ -197,15 +197,35 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         "reactions",
         ("q", "qd", "tau", "p"),
         (),
-        "every constraint and support force at once (the outputs of grasp_wrenches, "
-        "pseudo_torques, base_wrenches, contact_forces that the model has); those call it",
+        "the accelerations and every constraint and support force at once (the outputs "
+        "of fd, grasp_wrenches, pseudo_torques, base_wrenches, contact_forces that the "
+        "model has); with loops those call it",
+        models="closed",
+    ),
+    FunctionSpec(
+        "reactions",
+        ("q", "qd", "tau", "p"),
+        (),
+        "the accelerations and the support forces at once (the outputs of fd, "
+        "base_wrenches, contact_forces); those but fd call it",
+        models="tree",
     ),
     FunctionSpec(
         "fd",
         ("q", "qd", "tau", "p"),
         (("qdd", "qdd"),),
-        "forward dynamics: articulated-body recursion; with loads, the six-step "
-        "constrained dynamics of paper 000 (steps 1-6)",
+        "forward dynamics: the six-step constrained dynamics of paper 000 (steps 1-6); "
+        "calls reactions (the reaction forces cost 5 % more operations, and the C holds "
+        "the dynamics once)",
+        models="closed",
+        via="reactions",
+    ),
+    FunctionSpec(
+        "fd",
+        ("q", "qd", "tau", "p"),
+        (("qdd", "qdd"),),
+        "forward dynamics: articulated-body recursion (paper 000 eqs. 1-6)",
+        models="tree",
     ),
     FunctionSpec(
         "fd_free",
@@ -334,6 +354,18 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
 )
 
 
+def operation_count(function: ca.Function) -> int:
+    """Scalar operations one call of ``function`` executes.
+
+    Its own if it is an SX function, else those of the SX functions it calls (each
+    distinct one once).
+    """
+    if function.is_a("SXFunction"):
+        return int(function.n_instructions())
+    called = function.find_functions(-1)
+    return sum(int(f.n_instructions()) for f in called if f.is_a("SXFunction"))
+
+
 @dataclass
 class BuiltModel:
     """A model's functions by short name, and its closure analysis (None for trees)."""
@@ -382,7 +414,7 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
         _reaction_forces(model, exprs, exprs["qdd_tree"])
     specs = [spec for spec in FUNCTION_SPECS if spec.applies(topology)]
     built: dict[str, ca.Function] = {}
-    for spec in sorted(specs, key=lambda sp: bool(sp.via)):  # callees before callers
+    for spec in _callees_first(specs):
         if progress:
             progress(f"function {spec.name}")
         if spec.via:
@@ -402,7 +434,19 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
     return BuiltModel(out, report, partition, tuple(exprs["indeterminate"]))
 
 
-REACTION_OUTPUTS = ("F_grasp", "T_pseudo", "F_base", "F_contact", "F_contact_total")
+def _callees_first(specs: list[FunctionSpec]) -> list[FunctionSpec]:
+    """``specs`` ordered so that every function comes after the one it calls (``via``)."""
+    done: set[str] = set()
+    ordered: list[FunctionSpec] = []
+    while len(ordered) < len(specs):
+        ready = [s for s in specs if s not in ordered and (not s.via or s.via in done)]
+        assert ready, "a cycle of via calls"
+        ordered += ready
+        done |= {s.name for s in ready}
+    return ordered
+
+
+REACTION_OUTPUTS = ("qdd", "F_grasp", "T_pseudo", "F_base", "F_contact", "F_contact_total")
 """The outputs of ``reactions``, where the model has them."""
 
 

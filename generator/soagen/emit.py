@@ -22,7 +22,7 @@ import jinja2
 
 from soagen import __version__
 from soagen.analysis import RankReport
-from soagen.build import FUNCTION_SPECS, BuiltModel
+from soagen.build import FUNCTION_SPECS, BuiltModel, operation_count
 from soagen.topology import Topology
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
@@ -72,7 +72,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
     names = topology.state_names
     all_names = topology.dof_names
     functions = built.functions
-    specs = [spec for spec in FUNCTION_SPECS if spec.name in functions]
+    specs = [spec for spec in FUNCTION_SPECS if spec.name in functions and spec.applies(topology)]
     dof = dof_counts(topology, built.closure)
     return {
         "closure": closure_description(built.closure),
@@ -127,7 +127,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
                     for n in functions[spec.name].name_out()
                 },
                 "calls": spec.via or None,
-                "instructions": functions[spec.name].n_instructions(),
+                "instructions": operation_count(functions[spec.name]),
             }
             for spec in specs
         },
