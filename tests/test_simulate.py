@@ -50,6 +50,9 @@ def test_bad_scenarios_are_one_line_errors(tmp_path: Path, capsys) -> None:  # t
         ("inputs: {tau_nope: 1}", "unknown input 'tau_nope'"),
         ("initial: {q: {elbow: 1}}", "unknown coordinate 'elbow'"),
         ("inputs: {tau_link1: 'x*2'}", "uses unknown names"),
+        ("stop: 'link1 - zz'", "uses unknown names"),
+        ("outputs: {a: 'nope + 1'}", "uses unknown columns"),
+        ("plots: [[nope]]", "names unknown column"),
         ("speed: 3", "unknown scenario keys ['speed']"),
     ]:
         bad.write_text(text)

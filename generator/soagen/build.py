@@ -215,7 +215,7 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         ("q", "qd", "tau", "p"),
         (("qdd", "qdd"),),
         "forward dynamics: the six-step constrained dynamics of paper 000 (steps 1-6); "
-        "calls reactions (the reaction forces cost 5 % more operations, and the C holds "
+        "calls reactions (the reaction forces cost 5-11 % more operations, and the C holds "
         "the dynamics once)",
         models="closed",
         via="reactions",
@@ -496,8 +496,7 @@ def derived_outputs(
     for k, name in enumerate(topology.contact_force_names):  # 3 rows per wheel column
         assert F_contact is not None
         env[name] = F_contact[k % 3, k // 3]
-    functions = {"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sqrt": ca.sqrt,
-                 "atan2": ca.atan2}  # fmt: skip
+    functions = CasadiSX().functions()  # CasADi's functions take MX as well
     return ca.vertcat(*(
         value.evaluate(env, functions, ca.MX) if isinstance(value, Expr) else ca.MX(value)
         for _, value in topology.outputs

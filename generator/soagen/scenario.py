@@ -227,13 +227,17 @@ class Run:
     moved_by: float
 
 
+def state_values(model: GeneratedModel, x: np.ndarray) -> dict[str, float]:
+    """The state x = [q; qd] by name: coordinates (names.q) and rates (names.qd)."""
+    names = model.info["names"]
+    return dict(zip([*names["q"], *names["qd"]], np.asarray(x).tolist(), strict=True))
+
+
 def input_values(model: GeneratedModel, scenario: Scenario, t: float, x: np.ndarray) -> np.ndarray:
     """The inputs tau at time t (s) and state x = [q; qd] (0 for inputs not given)."""
-    names = model.info["names"]
-    at = dict(zip([*names["q"], *names["qd"]], np.asarray(x).tolist(), strict=True))
-    return np.array(
-        [scenario.inputs[n](t, at) if n in scenario.inputs else 0.0 for n in names["tau"]]
-    )
+    at = state_values(model, x)
+    return np.array([scenario.inputs[n](t, at) if n in scenario.inputs else 0.0
+                     for n in model.info["names"]["tau"]])  # fmt: skip
 
 
 def run(model: GeneratedModel, scenario: Scenario) -> Run:
@@ -247,13 +251,12 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
     def u(t: float, x: np.ndarray) -> np.ndarray:
         return input_values(model, scenario, t, x)
 
-    state = [*names["q"], *names["qd"]]
     stop = None
     if scenario.stop is not None:
         condition = scenario.stop[1]
 
         def stop(t: float, x: np.ndarray) -> bool:
-            return condition(t, dict(zip(state, x.tolist(), strict=True))) > 0
+            return condition(t, state_values(model, x)) > 0
 
     traj = simulate(model, x0, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
                     h_max=scenario.output_step, stop=stop)  # fmt: skip
