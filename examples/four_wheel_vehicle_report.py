@@ -3,8 +3,8 @@
 Run ``python examples/four_wheel_vehicle_report.py`` (after ``soagen generate
 examples/four_wheel_vehicle.yaml``, i.e. with generated/four_wheel_vehicle) to print the
 tables of docs/four_wheel_vehicle.md and draw docs/four_wheel_vehicle.png. Uses only the
-generated model (soagen.runtime, soagen.linearize, soagen.scenario). tests/test_four_
-wheel_vehicle.py checks these results against hand calculations.
+generated model (soagen.runtime, soagen.linearize, soagen.scenario). The tests in
+tests/test_four_wheel_vehicle.py check these results against hand calculations.
 """
 
 from __future__ import annotations

@@ -248,3 +248,17 @@ def test_manoeuvres_report_the_lift_off_and_stop_at_the_roll_over(
     assert np.abs(table["LTR"] - by_hand).max() < 1e-9  # the spec's formula (CSV: 12 digits)
     assert table["LTR"].min() == pytest.approx(-1.0, abs=1e-9)  # a side carries nothing
     assert np.all(np.abs(table["LTR"][table["t"] < first]) < 1.0)
+
+
+def test_v2_bumps_keep_every_wheel_on_the_ground_at_speed(
+    model: GeneratedModel, tmp_path: Path
+) -> None:
+    """The whole of V2 (5 s): loads 1904-4763 N, speed held at 10 m/s to 0.6 %."""
+    from soagen.scenario import write_outputs
+
+    result = run(model, load_scenario(SCENARIOS / "four_wheel_vehicle_V2.yaml", model))
+    table = np.genfromtxt(write_outputs(result, tmp_path)[0], delimiter=",", names=True)
+    normal = np.array([table[f"{w}_normal"] for w in WHEELS])
+    assert 1800 < normal.min() and normal.max() < 4900
+    assert np.all(np.abs(table["speed"] - 10.0) < 0.06)
+    assert np.abs(table["LTR"]).max() < 1e-5  # straight ahead: no side loads the other

@@ -53,11 +53,12 @@ JOINT_DOF: dict[str, int] = {
 }
 ROLLING_ANGLES = ("heading", "camber", "spin")
 TERRAIN_COORDINATES = frozenset({"x", "y"})
+"""The names a rolling base's terrain h(x, y) uses for the contact's ground position."""
 OUTPUT_NAMES_HELP = (
     "a coordinate (model.json names.q), a rate <joint>_d or a rolling contact's force "
     "<arm>_longitudinal, <arm>_lateral, <arm>_normal"
 )
-"""The names a rolling base's terrain h(x, y) uses for the contact's ground position."""
+"""What a derived output may use besides parameters (for error messages)."""
 """The rolling contact's three angles (its spherical joint's sequence zxy)."""
 MAX_NESTING = 16
 """Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
