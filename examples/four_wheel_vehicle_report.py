@@ -94,7 +94,7 @@ def identified_modes(model: GeneratedModel, x: np.ndarray, p: list[float]) -> di
 
 
 def ackermann_curve(model: GeneratedModel, q_static: np.ndarray, p: list[float]):  # type: ignore[no-untyped-def]
-    """(inner, outer) front wheel angles (rad) of the linkage, left turn, chassis still.
+    """(inner, outer) front wheel angles (rad) of the linkage in a left turn.
 
     The left kingpin angle steps up to 30 degrees; Gauss-Newton on the generated closure
     (its exact Jacobian; minimum-norm steps over every other joint, from the previous

@@ -81,7 +81,7 @@ def test_matches_the_independent_kkt_solution(bump: float) -> None:
 
 
 def test_matches_the_kkt_solution_along_scenario_v2(model: GeneratedModel) -> None:
-    """States of V2 (10 m/s on the bumps, the drive holding speed), every 0.1 s."""
+    """States of V2 (10 m/s on the bumps, the drive holding speed): every 20th step."""
     from soagen.numeric import NumericModel
     from soagen.numeric_closure import ClosedChainNumeric
 
@@ -133,7 +133,8 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
     # the design: suspension arms horizontal, tires compressed by their loads
     names = model.info["names"]["q"]
     assert max(abs(x[names.index(f"susp_{w}")]) for w in WHEELS) < 2e-3
-    for w, load in zip(WHEELS, normal, strict=True):
+    for w, load in zip(WHEELS, normal, strict=True):  # wiring: the normal force is the
+        # massless tire link's spring force (not an independent check)
         assert x[names.index(f"tire_z_{w}")] == pytest.approx(-load / K_TIRE_Z, rel=1e-9)
 
 

@@ -52,6 +52,7 @@ def test_bad_scenarios_are_one_line_errors(tmp_path: Path, capsys) -> None:  # t
         ("inputs: {tau_link1: 'x*2'}", "uses unknown names"),
         ("stop: 'link1 - zz'", "uses unknown names"),
         ("outputs: {a: 'nope + 1'}", "uses unknown columns"),
+        ("outputs: {E_kin: '1'}", "is already a column"),
         ("plots: [[nope]]", "names unknown column"),
         ("speed: 3", "unknown scenario keys ['speed']"),
     ]:

@@ -355,10 +355,10 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
 
 
 def operation_count(function: ca.Function) -> int:
-    """Scalar operations one call of ``function`` executes.
+    """Scalar operations of ``function``: the generated code's size, about its cost.
 
-    Its own if it is an SX function, else those of the SX functions it calls (each
-    distinct one once).
+    Its own if it is an SX function, else the sum over the distinct SX functions it
+    calls (each counted once; the few MX-level operations between them are not).
     """
     if function.is_a("SXFunction"):
         return int(function.n_instructions())

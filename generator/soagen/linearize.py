@@ -4,8 +4,11 @@ The state-space model ``ode_ind`` (paper 001 eq. 43) has the state x_ind = [q; q
 all positions q (joints and rolling contacts) but only the independent velocities. About a
 consistent state (an equilibrium, or a steady motion such as straight rolling), a
 perturbation that stays on the closure moves the joints by delta_q = N delta_q_ind
-(``velocity_map``: the closure's tangent map) and, to first order, leaves the rolling
-contacts' ground coordinates alone (on flat ground nothing depends on them). So
+(``velocity_map``: the closure's tangent map) with the rolling contacts' ground
+coordinates held where they are. That leaves out one coupling: a perturbed wheel spin
+moves its contact point, which changes the closure's geometry (and, on a terrain, the
+ground under it); it matters for the slow rolling motions, not for the suspension,
+body and wheel-hop modes. So
 
     d/dt [dq_ind; dqd_ind] = A [dq_ind; dqd_ind] + B du,
     A = [[0, I], [d(qdd_ind)/dq N, d(qdd_ind)/d(qd_ind)]],   B = [[0], [d(qdd_ind)/du]],

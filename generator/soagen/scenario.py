@@ -49,6 +49,10 @@ class ScenarioError(ValueError):
     """A scenario that cannot be run; ``str()`` is the one-line report with its fix."""
 
 
+InputFunction = Callable[[float, Mapping[str, float]], float]
+"""An input's value at time t (s) and state (coordinate and rate names -> values)."""
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A parsed scenario: times (s), tolerances, parameters, initial state, inputs u(t)."""
@@ -60,17 +64,13 @@ class Scenario:
     parameters: dict[str, float]
     q0: dict[str, float]
     qd0: dict[str, float]
-    inputs: dict[str, Callable[[float, Mapping[str, float]], float]]
+    inputs: dict[str, InputFunction]
     outputs: dict[str, Any] = field(default_factory=dict)
     """Derived columns: name -> parsed expression over t and the other columns."""
     plots: list[dict[str, Any]] = field(default_factory=list)
     """PNG panels: {"x": column or "t", "y": [columns]}; empty: the default four."""
     stop: tuple[str, InputFunction] | None = None
     """(text, condition of t and the state): the run ends where it is first positive."""
-
-
-InputFunction = Callable[[float, Mapping[str, float]], float]
-"""An input's value at time t (s) and state (coordinate and rate names -> values)."""
 
 
 def _input_function(name: str, spec: Any, file: str, state: frozenset[str]) -> InputFunction:
@@ -185,6 +185,8 @@ def _derived_outputs(spec: Any, columns: list[str], file: str) -> dict[str, Any]
         raise ScenarioError(f"{file}: outputs must map names to expressions of the columns")
     known, out = {"t", *columns}, {}
     for name, text in spec.items():
+        if name in known:
+            raise ScenarioError(f"{file}: output {name!r} is already a column (rename it)")
         try:
             expr = parse_expression(str(text))
         except ExpressionError as exc:
@@ -348,18 +350,20 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     rows = []
     for t, x in zip(t_out, xs, strict=True):
         u = input_values(run_.model, run_.scenario, t, x).tolist()
-        row = [t, *output_row(run_.model, x, u, run_.p)]
-        values = dict(zip(header, row, strict=True))
-        for name, expr in run_.scenario.outputs.items():
-            values[name] = float(expr.evaluate(values, MATH_FUNCTIONS))
-            row.append(values[name])
-        rows.append(row)
-    header += list(run_.scenario.outputs)
+        rows.append([t, *output_row(run_.model, x, u, run_.p)])
     table = np.array(rows)
     angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}
     for k, name in enumerate(header):  # continuous Euler angles
         if name in angles:
             table[:, k] = np.unwrap(table[:, k])
+    derived = []
+    for row in table:  # the scenario's columns, from the unwrapped ones
+        values = dict(zip(header, row.tolist(), strict=True))
+        for name, expr in run_.scenario.outputs.items():
+            values[name] = float(expr.evaluate(values, MATH_FUNCTIONS))
+        derived.append([values[name] for name in run_.scenario.outputs])
+    header += list(run_.scenario.outputs)
+    table = np.column_stack([table, np.array(derived).reshape(len(table), -1)])
     csv_path = out_dir / "trajectory.csv"
     with open(csv_path, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
@@ -448,9 +452,13 @@ def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
     return "\n".join(lines)
 
 
+AIRBORNE = 1e-6
+"""A normal force below this (N) is zero: off the ground (the solve leaves ~1e-11 N)."""
+
+
 def airborne_intervals(t: np.ndarray, normal: np.ndarray) -> list[tuple[float, float]]:
     """The time intervals (s) in which a wheel's normal force is zero (off the ground)."""
-    off = np.asarray(normal) <= 0.0
+    off = np.asarray(normal) <= AIRBORNE
     out, k = [], 0
     while k < len(t):
         if not off[k]:
@@ -478,7 +486,10 @@ def events(csv_path: Path, derived: list[str]) -> list[str]:
                 lines.append(f"wheel {name.removesuffix('_normal')} off the ground: {listed}")
     for name in derived:
         col = table[:, header.index(name)]
-        k_max, k_min = int(np.argmax(col)), int(np.argmin(col))
+        if np.all(np.isnan(col)):
+            lines.append(f"{name}: undefined (NaN) throughout")
+            continue
+        k_max, k_min = int(np.nanargmax(col)), int(np.nanargmin(col))
         lines.append(
             f"{name}: min {col[k_min]:.4g} at {t[k_min]:.3f} s, max {col[k_max]:.4g} at "
             f"{t[k_max]:.3f} s"

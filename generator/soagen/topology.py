@@ -31,12 +31,14 @@ import yaml
 from soagen.expressions import (
     CONSTANTS,
     FUNCTIONS,
+    MATH_FUNCTIONS,
     Expr,
     ExpressionError,
     Scalar,
     evaluate_float,
     parse_expression,
     show,
+    value_and_gradient,
 )
 from soagen.schema import SCHEMA
 
@@ -52,6 +54,7 @@ JOINT_DOF: dict[str, int] = {
     "rolling": 3,
 }
 ROLLING_ANGLES = ("heading", "camber", "spin")
+"""The rolling contact's three angles (its spherical joint's sequence zxy)."""
 TERRAIN_COORDINATES = frozenset({"x", "y"})
 """The names a rolling base's terrain h(x, y) uses for the contact's ground position."""
 OUTPUT_NAMES_HELP = (
@@ -59,7 +62,6 @@ OUTPUT_NAMES_HELP = (
     "<arm>_longitudinal, <arm>_lateral, <arm>_normal"
 )
 """What a derived output may use besides parameters (for error messages)."""
-"""The rolling contact's three angles (its spherical joint's sequence zxy)."""
 MAX_NESTING = 16
 """Deepest nesting of YAML lists and mappings accepted (a topology file needs 7)."""
 MAX_VALUES = 100_000
@@ -1375,6 +1377,15 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
             if arm.rolling.terrain is not None:
                 at_origin = {**env, "x": 0.0, "y": 0.0}
                 _eval_or_fail(arm.rolling.terrain, at_origin, doc, (*where, "terrain"))
+                try:  # its gradient is generated too: exponents must not depend on x, y
+                    value_and_gradient(arm.rolling.terrain, env, {"x": 0.0, "y": 0.0},
+                                       MATH_FUNCTIONS)  # fmt: skip
+                except ExpressionError as exc:
+                    raise doc.error(
+                        (*where, "terrain"),
+                        f"{_where((*where, 'terrain'))}: {exc}",
+                        "write powers of x and y with constant exponents (x**2, not 2**x)",
+                    ) from exc
             if _eval_or_fail(arm.rolling.resistance, env, doc, (*where, "resistance")) < 0:
                 raise doc.error(
                     (*where, "resistance"),
