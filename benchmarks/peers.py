@@ -45,7 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from timing import c_loop_ns, python_ns  # noqa: E402
+from timing import c_loop_ns, generation_cost, python_ns  # noqa: E402
 
 from soagen.build import operation_count  # noqa: E402
 from soagen.numeric import NumericModel  # noqa: E402
@@ -94,20 +94,6 @@ def compile_seconds(folder: Path, name: str, flag: str) -> float:
     subprocess.run(["gcc", flag, "-fPIC", "-c", str(folder / f"{name}.c"), "-o",
                     str(folder / "o.o")], check=True)  # fmt: skip
     return time.perf_counter() - t0
-
-
-def generation_cost(topology_file: Path, tmp: Path) -> tuple[float, float]:
-    """(seconds, peak resident MiB) of ``soagen generate`` in a fresh process."""
-    code = (
-        "import resource, sys, time\n"
-        "from soagen.pipeline import generate\n"
-        "t0 = time.perf_counter()\n"
-        "generate(sys.argv[1], sys.argv[2])\n"
-        "print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code, str(topology_file), str(tmp / "gen")],
-                         check=True, capture_output=True, text=True).stdout.split()  # fmt: skip
-    return float(out[0]), float(out[1]) / 1024
 
 
 @dataclass
@@ -418,7 +404,7 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
         state = dict.fromkeys(kane_cart.STATE_NAMES, 0.1)
         kane_ns = python_ns(lambda: kane_cart.forward(0.2, state, (0.1, 0.2)), reps)
         rows.append((f"sympy Kane, lambdified (derivation {derive_s:.1f} s), from Python", kane_ns))
-    gen_s, gen_mib = generation_cost(topology_file, tmp / f"{name}_gen")
+    gen_s, gen_mib = generation_cost(topology_file, tmp / f"{name}_gen" / "gen")
     info = model.info
     compile_s = {
         flag: compile_seconds(folder, info["name"], flag) for flag in ("-O1", "-O2", "-O3")

@@ -21,21 +21,42 @@ from soagen.emit import render_template  # noqa: E402
 
 
 def c_loop_ns(
-    folder: Path, stem: str, function: ca.Function, flags: list[str], repeats: int = 5000
+    folder: Path,
+    stem: str,
+    function: ca.Function,
+    flags: list[str],
+    repeats: int = 5000,
+    model_object: Path | None = None,
 ) -> float:
     """Median ns per call of ``function`` in a C timing loop (templates/bench_loop.c.j2).
 
-    Compiled with ``flags`` from ``folder/stem.c`` and its header.
+    Compiled with ``flags`` from ``folder/stem.c`` and its header, or linked to
+    ``model_object`` (that C already compiled, when compiling it again takes long).
     """
     inputs = [function.nnz_in(i) for i in range(function.n_in())]
     loop = render_template("bench_loop.c.j2", header=f"{stem}.h", function=function.name(),
                            inputs=inputs, repeats=repeats)  # fmt: skip
     src, exe = folder / "bench.c", folder / "bench"
     src.write_text(loop)
-    subprocess.run(["gcc", "-std=c99", *flags, str(src), str(folder / f"{stem}.c"), "-o",
+    model = model_object or folder / f"{stem}.c"
+    subprocess.run(["gcc", "-std=c99", *flags, f"-I{folder}", str(src), str(model), "-o",
                     str(exe), "-lm"], check=True)  # fmt: skip
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     return statistics.median(float(v) for v in out.split())
+
+
+def generation_cost(topology_file: Path, out: Path) -> tuple[float, float]:
+    """(seconds, peak resident MiB) of ``soagen generate`` in a fresh process."""
+    code = (
+        "import resource, sys, time\n"
+        "from soagen.pipeline import generate\n"
+        "t0 = time.perf_counter()\n"
+        "generate(sys.argv[1], sys.argv[2])\n"
+        "print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code, str(topology_file), str(out)],
+                         check=True, capture_output=True, text=True).stdout.split()  # fmt: skip
+    return float(res[0]), float(res[1]) / 1024
 
 
 def python_ns(call: Callable[[], object], repeats: int, batches: int = 15) -> float:

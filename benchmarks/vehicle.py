@@ -18,7 +18,6 @@ Medians; the ratios are to the generated C of the same run.
 
 from __future__ import annotations
 
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -28,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing import ROOT, python_ns
+from timing import ROOT, c_loop_ns, generation_cost, python_ns
 
 from soagen.build import operation_count
 from soagen.emit import render_template
@@ -40,20 +39,6 @@ from soagen.topology import load_topology
 TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
 
 
-def generation_cost(out: Path) -> tuple[float, float]:
-    """(seconds, peak resident MiB) of generating the vehicle in a fresh process."""
-    code = (
-        "import resource, sys, time\n"
-        "from soagen.pipeline import generate\n"
-        "t0 = time.perf_counter()\n"
-        "generate(sys.argv[1], sys.argv[2])\n"
-        "print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code, str(TOPOLOGY), str(out)],
-                         check=True, capture_output=True, text=True).stdout.split()  # fmt: skip
-    return float(res[0]), float(res[1]) / 1024
-
-
 def compile_object(folder: Path, stem: str, flag: str) -> tuple[Path, float]:
     """The model's C compiled to an object file with ``flag``: (path, seconds)."""
     obj = folder / f"{stem}{flag.replace('-', '_')}.o"
@@ -61,17 +46,6 @@ def compile_object(folder: Path, stem: str, flag: str) -> tuple[Path, float]:
     subprocess.run(["gcc", "-std=c99", flag, "-fPIC", "-c", str(folder / f"{stem}.c"), "-o",
                     str(obj)], check=True)  # fmt: skip
     return obj, time.perf_counter() - t0
-
-
-def c_loop_ns(folder: Path, stem: str, obj: Path, function: str, inputs: list[int]) -> float:
-    """Median ns per call of ``function`` in templates/bench_loop.c.j2, linked to ``obj``."""
-    src, exe = folder / "bench.c", folder / "bench"
-    src.write_text(render_template("bench_loop.c.j2", header=f"{stem}.h", function=function,
-                                   inputs=inputs, repeats=2000))  # fmt: skip
-    subprocess.run(["gcc", "-std=c99", "-O2", f"-I{folder}", str(src), str(obj), "-o", str(exe),
-                    "-lm"], check=True)  # fmt: skip
-    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-    return statistics.median(float(v) for v in out.split())
 
 
 def rolling_state(model, topology, speed: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
@@ -96,7 +70,7 @@ def rolling_state(model, topology, speed: float) -> tuple[np.ndarray, np.ndarray
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        gen_s, gen_mib = generation_cost(tmp / "gen")
+        gen_s, gen_mib = generation_cost(TOPOLOGY, tmp / "gen")
         folder = tmp / "model"
         generate(TOPOLOGY, folder)
         model = load_model(folder)
@@ -105,8 +79,7 @@ def main() -> None:
         obj, o2 = compile_object(folder, stem, "-O2")
         x, u = rolling_state(model, load_topology(TOPOLOGY), 10.0)
         ode = F["ode"]
-        c_ns = c_loop_ns(folder, stem, obj, model.info["functions"]["ode"]["c_name"],
-                         [ode.nnz_in(i) for i in range(ode.n_in())])  # fmt: skip
+        c_ns = c_loop_ns(folder, stem, ode, ["-O2"], repeats=2000, model_object=obj)
         lib = folder / "libfast.so"
         batch = folder / "batch.c"
         batch.write_text(render_template("c_runtime/batch.c.j2"), encoding="utf-8")

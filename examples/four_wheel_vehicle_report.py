@@ -13,12 +13,11 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 from soagen.linearize import linearise, modes
-from soagen.runtime import ClosureProjection, GeneratedModel, load_model
-from soagen.scenario import load_scenario, run
+from soagen.runtime import ClosureProjection, GeneratedModel, gauss_newton, load_model
+from soagen.scenario import euler_zyx, load_scenario, run
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"
@@ -40,11 +39,9 @@ def static_state(model: GeneratedModel) -> tuple[np.ndarray, list[float]]:
     x[n:] = 0.0
     for _ in range(4):
         lin = linearise(model, x[:n], x[n:], u, p)
-        ind = len(lin.independent)
+        ind = len(lin.rows)
         qdd = np.asarray(model.functions["fd"](x[:n], x[n:], u, p)).ravel()
-        names = model.info["names"]["qd"]
-        qdd_ind = qdd[[names.index(f"{c}_d") for c in lin.independent]]
-        step = np.linalg.lstsq(lin.A[ind:, :ind], -qdd_ind, rcond=1e-9)[0]
+        step = np.linalg.lstsq(lin.A[ind:, :ind], -qdd[lin.rows], rcond=1e-9)[0]
         x[: lin.N.shape[0]] += lin.N @ step
         x, _ = project(x)
     return x, p
@@ -55,9 +52,8 @@ def chassis_motion(model: GeneratedModel, q: np.ndarray, shape: np.ndarray, p: l
 
     def pose(qq: np.ndarray) -> np.ndarray:
         k = model.functions["kinematics"](q=qq, qd=np.zeros(len(shape)), p=p)
-        P, R = np.asarray(k["p_loads"])[:, 0], np.asarray(k["R_loads"])[:, 0:3]
-        return np.array([*P, np.arctan2(R[2, 1], R[2, 2]), -np.arcsin(R[2, 0]),
-                         np.arctan2(R[1, 0], R[0, 0])])  # fmt: skip
+        yaw, pitch, roll = euler_zyx(np.asarray(k["R_loads"])[:, 0:3])
+        return np.array([*np.asarray(k["p_loads"])[:, 0], roll, pitch, yaw])
 
     v = np.real(shape) if np.abs(shape.real).max() >= np.abs(shape.imag).max() else shape.imag
     dq = np.zeros(len(q))
@@ -103,19 +99,18 @@ def ackermann_curve(model: GeneratedModel, q_static: np.ndarray, p: list[float])
     names = model.info["names"]["q"]
     fl, fr = names.index("steer_fl"), names.index("steer_fr")
     free = [i for i in range(len(model.info["names"]["qd"])) if i != fl]
-    q = ca.MX.sym("q", len(q_static))
-    r = model.functions["closure"](q=q, p=p)["residual"]
-    rj = ca.Function("rj", [q], [r, ca.jacobian(r, q)])
+    rj = ClosureProjection(model.functions["closure"], p).residual_and_jacobian
     qq, out = q_static.copy(), []
+
+    def on_free(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        qq[free] = z
+        r, J = (np.asarray(v) for v in rj(qq))
+        return r.ravel(), J[:, free]
+
     for inner in np.radians(np.arange(0.5, 30.01, 0.5)):
         qq[fl] = inner
-        for _ in range(20):
-            res, jac = (np.asarray(v) for v in rj(qq))
-            step = np.linalg.lstsq(jac[:, free], -res.ravel(), rcond=None)[0]
-            qq[free] += step
-            if np.abs(step).max() < 1e-13:
-                break
-        assert np.abs(np.asarray(rj(qq)[0])).max() < 1e-10
+        qq[free], _, residual = gauss_newton(on_free, qq[free], 1e-12, 20)
+        assert residual < 1e-10
         out.append((inner, qq[fr]))
     return np.array(out)
 

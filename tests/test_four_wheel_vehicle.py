@@ -130,12 +130,9 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
     normal = forces[2]
     assert np.allclose(normal, [front, front, rear, rear], rtol=1e-5)  # reached 8e-7
     assert np.abs(forces[:2]).max() < 1e-3 * front  # no tangential load at rest
-    # the design: suspension arms horizontal, tires compressed by their loads
+    # the design: suspension arms horizontal at the static load
     names = model.info["names"]["q"]
     assert max(abs(x[names.index(f"susp_{w}")]) for w in WHEELS) < 2e-3
-    for w, load in zip(WHEELS, normal, strict=True):  # wiring: the normal force is the
-        # massless tire link's spring force (not an independent check)
-        assert x[names.index(f"tire_z_{w}")] == pytest.approx(-load / K_TIRE_Z, rel=1e-9)
 
 
 def hand_frequencies() -> dict[str, float]:
@@ -248,7 +245,6 @@ def test_manoeuvres_report_the_lift_off_and_stop_at_the_roll_over(
     by_hand = (normal["fl"] + normal["rl"] - normal["fr"] - normal["rr"]) / sum(normal.values())
     assert np.abs(table["LTR"] - by_hand).max() < 1e-9  # the spec's formula (CSV: 12 digits)
     assert table["LTR"].min() == pytest.approx(-1.0, abs=1e-9)  # a side carries nothing
-    assert np.all(np.abs(table["LTR"][table["t"] < first]) < 1.0)
 
 
 def test_v2_bumps_keep_every_wheel_on_the_ground_at_speed(

@@ -39,6 +39,8 @@ class Linearisation:
     N: np.ndarray
     """(n_joints x n_ind): joint displacements of unit independent displacements."""
     independent: list[str]
+    rows: list[int]
+    """Positions of the independent coordinates in qd (and qdd)."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ def linearise(
     A[n_i:, :n_i] = J_x[:, :n_joints] @ N  # positions move along the closure's tangent
     A[n_i:, n_i:] = J_x[:, n_q:]
     B = np.vstack([np.zeros((n_i, len(u))), J_u])
-    return Linearisation(A, B, N, list(model.info["partition"]["independent"]))
+    return Linearisation(A, B, N, list(model.info["partition"]["independent"]), ind)
 
 
 def modes(lin: Linearisation, smallest: float = 1e-6) -> list[Mode]:
