@@ -285,7 +285,8 @@ def mjcf(topology: Topology) -> str:
     )
 
 
-def mujoco_call(topology: Topology, s: State) -> Callable[[], object] | None:
+def mujoco_call(topology: Topology, s: State) -> tuple[Callable[[], object], object] | None:
+    """(mj_forward at state s, its MjData), or None (no MuJoCo or no equivalent model)."""
     try:
         import mujoco
     except ImportError:
@@ -305,10 +306,34 @@ def mujoco_call(topology: Topology, s: State) -> Callable[[], object] | None:
         mujoco.mju_mulQuat(model.eq_data[i, 6:10], q1_inv, data.xquat[b2])
     data.qvel[:] = s.qd
     data.ctrl[:] = s.tau[: model.nu]
-    return lambda: mujoco.mj_forward(model, data)
+    return (lambda: mujoco.mj_forward(model, data)), data
 
 
-def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Path | None) -> None:
+@dataclass
+class SystemRun:
+    """One system's figures from one run (times in ns; ``rows[0]`` is the reference)."""
+
+    name: str
+    joint_dof: int
+    independent: int
+    ops: int
+    limit_ns: float
+    generation_s: float
+    generation_mib: float
+    compile_s: dict[str, float]
+    rows: list[tuple[str, float | None]]
+    mujoco_error: float | None
+    """|qacc_MuJoCo - qdd| / |qdd| at the benchmark state (None: no MuJoCo model)."""
+
+    def ns(self, label_start: str) -> float | None:
+        """The median of the first row whose label starts with ``label_start``."""
+        return next(ns for label, ns in self.rows if label.startswith(label_start))
+
+
+def run_system(
+    name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Path | None
+) -> SystemRun:
+    """Generate ``examples/<name>.yaml`` and time its fd against every peer."""
     topology_file = ROOT / "examples" / f"{name}.yaml"
     topology = load_topology(topology_file)
     folder = tmp / name
@@ -387,13 +412,16 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
     rows.append((label, python_ns(pin_call, reps) if pin_call else None))
     cpp = pinocchio_cpp_ns(topology, s, pin_exe, tmp) if pin_exe else None
     rows.append((label.replace("pin.", "pinocchio::").replace("from Python", "C++ loop -O2"), cpp))
-    mj = mujoco_call(topology, s)
+    mj, mj_error = mujoco_call(topology, s), None
     rows.append(
         (
             "MuJoCo mj_forward (MJCF; welds are soft), from Python",
-            python_ns(mj, reps) if mj else None,
+            python_ns(mj[0], reps) if mj else None,
         )
     )
+    if mj:  # how far its soft constraints leave it from the exact accelerations
+        qdd = np.asarray(fd(s.q, s.qd, s.tau, p)).ravel()
+        mj_error = float(np.linalg.norm(mj[1].qacc - qdd) / np.linalg.norm(qdd))
     if name == "two_wheeled_cart":
         from tests.reference import kane_cart
 
@@ -409,21 +437,39 @@ def run_system(name: str, tmp: Path, throughput: float, quick: bool, pin_exe: Pa
     compile_s = {
         flag: compile_seconds(folder, info["name"], flag) for flag in ("-O1", "-O2", "-O3")
     }
-    ops = operation_count(fd)
-    limit_ns = ops / throughput * 1e9
-    print(f"\n{name}: {len(topology.state_dofs)} joint DOF ({info['dof']['independent']} "
-          f"independent); fd {ops} operations; op-count limit {limit_ns / 1000:.3f} us "
-          f"(C -O2 at {c_o2 / limit_ns:.2f}x it)")  # fmt: skip
-    print(
-        f"  generation {gen_s:.2f} s, peak {gen_mib:.0f} MiB; model C compile "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in compile_s.items())
+    return SystemRun(
+        name,
+        len(topology.state_dofs),
+        info["dof"]["independent"],
+        operation_count(fd),
+        operation_count(fd) / throughput * 1e9,
+        gen_s,
+        gen_mib,
+        compile_s,
+        rows,
+        mj_error,
     )
-    print(f"  {'implementation':62s} {'median':>12s} {'ratio to C -O2':>15s}")
-    for label, ns in rows:
-        if ns is None:
-            print(f"  {label:62s} {'n/a':>12s}")
-        else:
-            print(f"  {label:62s} {ns / 1000:9.3f} us {ns / c_o2:14.2f}x")
+
+
+def report(run: SystemRun) -> str:
+    """One system's figures as text, every time also as a ratio to the C at -O2."""
+    c_o2 = run.rows[0][1]
+    assert c_o2 is not None
+    lines = [
+        f"{run.name}: {run.joint_dof} joint DOF ({run.independent} independent); fd {run.ops} "
+        f"operations; op-count limit {run.limit_ns / 1000:.3f} us (C -O2 at "
+        f"{c_o2 / run.limit_ns:.2f}x it)",
+        f"  generation {run.generation_s:.2f} s, peak {run.generation_mib:.0f} MiB; model C "
+        "compile " + ", ".join(f"{k} {v:.1f} s" for k, v in run.compile_s.items()),
+        f"  MuJoCo's accelerations off the exact ones by {run.mujoco_error:.1e} (relative)"
+        if run.mujoco_error is not None
+        else "  no MuJoCo model",
+        f"  {'implementation':62s} {'median':>12s} {'ratio to C -O2':>15s}",
+    ]
+    for label, ns in run.rows:
+        ratio = "n/a" if ns is None else f"{ns / 1000:9.3f} us {ns / c_o2:14.2f}x"
+        lines.append(f"  {label:62s} {ratio:>12s}")
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -438,7 +484,7 @@ def main() -> None:
         pin_exe = build_pinocchio_loop(Path(tmp))
         print("Pinocchio C++ loop: " + ("built" if pin_exe else "not built (compile failed)"))
         for name in args.systems:
-            run_system(name, Path(tmp), throughput, args.quick, pin_exe)
+            print("\n" + report(run_system(name, Path(tmp), throughput, args.quick, pin_exe)))
 
 
 if __name__ == "__main__":

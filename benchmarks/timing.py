@@ -45,13 +45,13 @@ def c_loop_ns(
     return statistics.median(float(v) for v in out.split())
 
 
-def generation_cost(topology_file: Path, out: Path) -> tuple[float, float]:
+def generation_cost(topology_file: Path, out: Path, split_above: int = 0) -> tuple[float, float]:
     """(seconds, peak resident MiB) of ``soagen generate`` in a fresh process."""
     code = (
         "import resource, sys, time\n"
         "from soagen.pipeline import generate\n"
         "t0 = time.perf_counter()\n"
-        "generate(sys.argv[1], sys.argv[2])\n"
+        f"generate(sys.argv[1], sys.argv[2], split_above={split_above})\n"
         "print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
     )
     res = subprocess.run([sys.executable, "-c", code, str(topology_file), str(out)],

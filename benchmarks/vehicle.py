@@ -1,6 +1,6 @@
 """The four-wheel vehicle at scale: generation, compilation and one ODE evaluation.
 
-    python3 benchmarks/vehicle.py            # about 3 minutes (gcc dominates)
+    python3 benchmarks/vehicle.py [--split-above OPS]   # about 3 minutes (gcc dominates)
 
 Measured in one run on this machine: ``soagen generate`` time and peak memory (a fresh
 process), gcc -O1 / -O2 compile time of the model's C, the operation counts of ``fd``
@@ -18,10 +18,12 @@ Medians; the ratios are to the generated C of the same run.
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -67,12 +69,29 @@ def rolling_state(model, topology, speed: float) -> tuple[np.ndarray, np.ndarray
     return x, np.zeros(len(names["tau"]))
 
 
-def main() -> None:
+@dataclass
+class VehicleRun:
+    """One run of the vehicle benchmark: costs of making the code, and ode timings (ns)."""
+
+    split_above: int
+    dof: dict[str, int]
+    n_x: int
+    generation_s: float
+    generation_mib: float
+    compile_s: dict[str, float]
+    c_bytes: int
+    ops: dict[str, int]
+    rows: list[tuple[str, float]] = field(default_factory=list)
+    """(implementation, median ns of one ode evaluation); the first is the reference."""
+
+
+def measure(split_above: int = 0, numeric: bool = True) -> VehicleRun:
+    """Generate, compile and time the vehicle's ode (``split_above``: see soagen.split)."""
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        gen_s, gen_mib = generation_cost(TOPOLOGY, tmp / "gen")
+        gen_s, gen_mib = generation_cost(TOPOLOGY, tmp / "gen", split_above)
         folder = tmp / "model"
-        generate(TOPOLOGY, folder)
+        generate(TOPOLOGY, folder, split_above=split_above)
         model = load_model(folder)
         stem, F, p = model.info["name"], model.functions, model.parameter_defaults
         _, o1 = compile_object(folder, stem, "-O1")
@@ -91,30 +110,55 @@ def main() -> None:
         fast.call()
         assert np.allclose(fast.outputs[0][: len(x)], np.asarray(ode(x, u, p)).ravel(),
                            rtol=1e-9, atol=1e-9)  # fmt: skip
-        topology = load_topology(TOPOLOGY)
-        closed = ClosedChainNumeric(topology)
-        n = len(model.info["names"]["q"])
-
-        def numeric() -> object:
-            qdd = closed.forward_dynamics(x[:n], x[n:], u)
-            return qdd, closed.tree.contact_rates(x[:n], x[n:])
-
-        rows = [
+        run = VehicleRun(
+            split_above,
+            model.info["dof"],
+            len(x),
+            gen_s,
+            gen_mib,
+            {"-O1": o1, "-O2": o2},
+            (folder / f"{stem}.c").stat().st_size,
+            {k: operation_count(F[k]) for k in ("fd", "ode")},
+        )
+        run.rows = [
             ("generated C, C loop, gcc -O2", c_ns),
             ("generated C from Python (FastFunction.call)", python_ns(fast.call, 2000)),
             ("CasADi virtual machine (Function call)", python_ns(lambda: ode(x, u, p), 200)),
-            ("numerical solution (numpy KKT)", python_ns(numeric, 5, batches=5)),
         ]
-        print(f"four_wheel_vehicle: {model.info['dof']['joints']} joint DOF + "
-              f"{model.info['dof']['pseudo']} pseudo, {model.info['dof']['independent']} "
-              "independent; state x has", len(x), "entries")  # fmt: skip
-        print(f"  generation {gen_s:.2f} s, peak {gen_mib:.0f} MiB; C compile -O1 {o1:.1f} s, "
-              f"-O2 {o2:.1f} s; ops fd {operation_count(F['fd'])}, "
-              f"ode {operation_count(F['ode'])}")  # fmt: skip
-        print("| ode(x, u, p), one evaluation | median | ratio to generated C |")
-        print("|---|---|---|")
-        for label, ns in rows:
-            print(f"| {label} | {ns / 1000:.2f} us | {ns / c_ns:.2f}x |")
+        if numeric:
+            topology = load_topology(TOPOLOGY)
+            closed = ClosedChainNumeric(topology)
+            n = len(model.info["names"]["q"])
+
+            def kkt() -> object:
+                qdd = closed.forward_dynamics(x[:n], x[n:], u)
+                return qdd, closed.tree.contact_rates(x[:n], x[n:])
+
+            run.rows.append(("numerical solution (numpy KKT)", python_ns(kkt, 5, batches=5)))
+        return run
+
+
+def report(run: VehicleRun) -> str:
+    """The run as text: DOF, costs, and the ode table in Markdown."""
+    d, c_ns = run.dof, run.rows[0][1]
+    lines = [
+        f"four_wheel_vehicle{f' (split above {run.split_above})' if run.split_above else ''}: "
+        f"{d['joints']} joint DOF + {d['pseudo']} pseudo, {d['independent']} independent; "
+        f"state x has {run.n_x} entries",
+        f"  generation {run.generation_s:.2f} s, peak {run.generation_mib:.0f} MiB; C "
+        f"({run.c_bytes / 1e6:.1f} MB) compile -O1 {run.compile_s['-O1']:.1f} s, "
+        f"-O2 {run.compile_s['-O2']:.1f} s; ops fd {run.ops['fd']}, ode {run.ops['ode']}",
+        "| ode(x, u, p), one evaluation | median | ratio to generated C |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {label} | {ns / 1000:.2f} us | {ns / c_ns:.2f}x |" for label, ns in run.rows]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--split-above", type=int, default=0, help="see soagen generate")
+    print(report(measure(parser.parse_args().split_above)))
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from soagen.constraints import (
 )
 from soagen.expressions import Expr
 from soagen.forces import element_joint_forces, element_point_forces, element_potential
+from soagen.split import split_function
 from soagen.topology import Topology
 
 Progress = Callable[[str], None]
@@ -375,6 +376,8 @@ class BuiltModel:
     partition: Partition | None = None
     indeterminate: tuple[str, ...] = ()
     """Support-force entries a self-stress leaves indeterminate (NaN in the functions)."""
+    split_above: int = 0
+    """Largest SX function before it was cut into pieces (0: none was)."""
 
 
 def casadi_functions(
@@ -384,8 +387,15 @@ def casadi_functions(
     return build_model(topology, progress).functions
 
 
-def build_model(topology: Topology, progress: Progress | None = None) -> BuiltModel:
-    """Build every function of :data:`FUNCTION_SPECS` that applies, with CasADi SX."""
+def build_model(
+    topology: Topology, progress: Progress | None = None, split_above: int = 0
+) -> BuiltModel:
+    """Build every function of :data:`FUNCTION_SPECS` that applies, with CasADi SX.
+
+    ``split_above`` > 0 cuts each SX function of more operations into a chain of pieces
+    of at most that many (:func:`soagen.split.split_function`): the same arithmetic, in C
+    functions that gcc compiles in linear time, at some call overhead.
+    """
     model = symbolic_model(topology, CasadiSX())
     exprs = tree_expressions(model, progress)
     exprs["q_dot"] = position_rates(model)
@@ -423,15 +433,16 @@ def build_model(topology: Topology, progress: Progress | None = None) -> BuiltMo
         outputs = spec.outputs
         if spec.name == "reactions":
             outputs = tuple((k, k) for k in REACTION_OUTPUTS if k in exprs)
-        built[spec.name] = ca.Function(
+        f = ca.Function(
             f"{topology.name}_{spec.name}",
             [inputs[i] for i in spec.inputs],
             [exprs[key] for _, key in outputs],
             list(spec.inputs),
             [name for name, _ in outputs],
         )
+        built[spec.name] = split_function(f, split_above) if split_above else f
     out = {spec.name: built[spec.name] for spec in specs}
-    return BuiltModel(out, report, partition, tuple(exprs["indeterminate"]))
+    return BuiltModel(out, report, partition, tuple(exprs["indeterminate"]), split_above)
 
 
 def _callees_first(specs: list[FunctionSpec]) -> list[FunctionSpec]:

@@ -28,7 +28,14 @@ def cmd_generate(args: argparse.Namespace) -> int:
     say = _progress(start) if not args.quiet else None
     if out is None:
         out = Path("generated") / load_topology(args.topology).name
-    generate(args.topology, out, backend=args.backend, progress=say, target=args.target)
+    generate(
+        args.topology,
+        out,
+        backend=args.backend,
+        progress=say,
+        target=args.target,
+        split_above=args.split_above,
+    )
     info = json.loads((out / "model.json").read_text(encoding="utf-8"))
     dof = info["dof"]
     print(
@@ -199,6 +206,17 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
+def _operations(text: str) -> int:
+    """--split-above's value: 0, or a piece size of at least 1000 operations."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value != 0 and value < 1000:
+        raise argparse.ArgumentTypeError(f"{text!r}: give 0 (never split) or at least 1000")
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="soagen",
@@ -221,6 +239,14 @@ def parser() -> argparse.ArgumentParser:
         choices=("model", "c-runtime"),
         default="model",
         help="c-runtime also writes simulate.c (RK4 + CSV) and a Makefile",
+    )
+    g.add_argument(
+        "--split-above",
+        type=_operations,
+        default=0,
+        metavar="OPS",
+        help="write functions of more than OPS operations as C pieces of at most OPS "
+        "(gcc compiles large models 2-3x faster, calls cost ~30%% more; 0: never)",
     )
     g.set_defaults(run=cmd_generate)
     i = sub.add_parser("info", help="print a table of arms, joints and DOF")

@@ -95,6 +95,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
             for arm in topology.arms
         ],
         "indeterminate": list(built.indeterminate),
+        "split_above": built.split_above or None,
         "names": {
             "q": list(topology.position_names),
             "qd": [f"{n}_d" for n in names],

@@ -12,10 +12,12 @@ from soagen.equations import MAX_SYMPY_DOF, eom_files
 from soagen.topology import Topology, TopologyError, load_topology
 
 
-def build_checked(topology: Topology, progress: Callable[[str], None] | None = None) -> BuiltModel:
+def build_checked(
+    topology: Topology, progress: Callable[[str], None] | None = None, split_above: int = 0
+) -> BuiltModel:
     """build_model, with a failed analysis reported as the topology's one-line error."""
     try:
-        return build_model(topology, progress)
+        return build_model(topology, progress, split_above)
     except ClosureError as exc:
         raise TopologyError(topology.source, exc.line, str(exc), exc.fix) from exc
 
@@ -26,8 +28,13 @@ def generate(
     backend: str = "casadi",
     progress: Callable[[str], None] | None = None,
     target: str = "model",
+    split_above: int = 0,
 ) -> Topology:
-    """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically)."""
+    """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically).
+
+    ``split_above`` > 0: functions of more operations go into C as pieces of at most that
+    many (faster compilation of large models, slower calls: docs/benchmarks.md).
+    """
     topology = load_topology(topology_file)
     if backend == "sympy" and topology.closed:
         raise TopologyError(
@@ -44,7 +51,7 @@ def generate(
             f"{topology.nv} DOF is too many for the SymPy back end (at most {MAX_SYMPY_DOF})",
             "use --backend casadi",
         )
-    built = build_checked(topology, progress)
+    built = build_checked(topology, progress, split_above)
     extra = eom_files(topology, progress) if backend == "sympy" else {}
     if progress:
         progress(f"writing {out_dir}")

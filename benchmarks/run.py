@@ -1,0 +1,206 @@
+"""The whole benchmark suite in one run; writes docs/benchmarks.md and its plot.
+
+    python3 -m pip install -e ".[test,bench]" && python3 benchmarks/run.py   # about 35 min
+
+Runs benchmarks/peers.py (the four systems against their peers), benchmarks/vehicle.py
+(the four-wheel vehicle, one C function per generated function and split into pieces) and
+benchmarks/scaling.py (the size families), then renders benchmarks/report.md.j2 with the
+figures, the machine, the versions and the date into docs/benchmarks.md, and the scaling
+panels into docs/benchmarks_scaling.png. ``--quick`` (fewer repetitions and sizes) is for
+trying the suite, not for the document.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib.metadata
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import jinja2
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import peers
+import scaling
+import vehicle
+from timing import ROOT
+
+from soagen.split import MAX_PIECE_INSTRUCTIONS
+
+DOC = ROOT / "docs" / "benchmarks.md"
+PLOT = ROOT / "docs" / "benchmarks_scaling.png"
+PACKAGES = ("casadi", "numpy", "sympy", "pin", "mujoco", "soagen")
+
+
+def machine() -> dict[str, str]:
+    """CPU, cores, memory, OS, compiler and package versions, and the commit measured."""
+    cpu = "unknown CPU"
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        found = re.search(r"model name\s*:\s*(.+)", cpuinfo.read_text())
+        cpu = found.group(1).strip() if found else cpu
+    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True, cwd=ROOT).stdout.strip()  # fmt: skip
+    versions = []
+    for name in PACKAGES:
+        try:
+            versions.append(f"{name} {importlib.metadata.version(name)}")
+        except importlib.metadata.PackageNotFoundError:
+            versions.append(f"{name} (not installed)")
+    return {
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "memory": f"{memory:.0f} GiB",
+        "os": platform.platform(),
+        "gcc": gcc.splitlines()[0] if gcc else "gcc (not found)",
+        "python": platform.python_version(),
+        "packages": ", ".join(versions),
+        "commit": commit or "unknown",
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+
+
+def canonical(label: str) -> str:
+    """A peer table row for a run's label (trees and closed chains name their peers apart)."""
+    label = re.sub(r" \(derivation [^)]*\)", "", label)
+    label = label.replace("(numpy KKT)", "(numpy)").replace("(numpy tree)", "(numpy)")
+    for pin in ("pin.", "pinocchio::"):
+        label = re.sub(rf"{re.escape(pin)}(aba|constraintDynamics)",
+                       f"{pin}aba / {pin}constraintDynamics", label)  # fmt: skip
+    return label
+
+
+def ratio(value: float) -> str:
+    """A ratio with three significant digits, without exponents."""
+    return f"{value:.0f}x" if value >= 100 else f"{value:.3g}x"
+
+
+def peer_table(runs: list[peers.SystemRun]) -> list[list[str]]:
+    """Rows [implementation, figure per system]: the reference in us, the others as ratios."""
+    order: list[str] = []
+    cells: dict[str, dict[str, float | None]] = {}
+    for run in runs:
+        for label, ns in run.rows:
+            key = canonical(label)
+            if key not in cells:
+                order.append(key)
+                cells[key] = {}
+            cells[key][run.name] = ns
+    table = []
+    for i, key in enumerate(order):
+        row = [key]
+        for run in runs:
+            ns, ref = cells[key].get(run.name), run.rows[0][1]
+            assert ref is not None
+            row.append("n/a" if ns is None else f"**{ns / 1000:.3g} us**" if i == 0
+                       else ratio(ns / ref))  # fmt: skip
+        table.append(row)
+    return table
+
+
+def targets(runs: list[peers.SystemRun], cars: list[vehicle.VehicleRun]) -> list[list[str]]:
+    """Each performance target of issue 6 with the ratios measured in this run."""
+    closed = [r for r in runs if r.name in ("two_arms_box", "three_arms_load")]
+    by = {r.name: r for r in runs}
+
+    def ratios(peer: str) -> str:
+        values = []
+        for r in closed:
+            ns = r.ns(peer)
+            values.append(f"{r.rows[0][1] / ns:.2f}x" if ns else "n/a")  # type: ignore[operator]
+        return " / ".join(values)
+
+    def met(ok: bool) -> str:
+        return "met" if ok else "**not met**"
+
+    def closed_ok(peer: str) -> bool:
+        peer_ns = [r.ns(peer) for r in closed]
+        return all(ns and r.rows[0][1] <= 0.2 * ns for r, ns in zip(closed, peer_ns, strict=True))  # type: ignore[operator]
+
+    limit = [r.rows[0][1] / r.limit_ns for r in runs]  # type: ignore[operator]
+    binding = [(r.ns("generated C from Python") or 0) - r.rows[0][1] for r in runs]  # type: ignore[operator]
+    whole = next(c for c in cars if not c.split_above)
+    cart = by["two_wheeled_cart"].generation_s
+    return [
+        ["closed chains (box / three arms): C at <= 0.2x Pinocchio C++ constraintDynamics",
+         ratios("pinocchio::"), met(closed_ok("pinocchio::"))],
+        ["closed chains (box / three arms): C at <= 0.2x MuJoCo mj_forward",
+         ratios("MuJoCo"), met(closed_ok("MuJoCo"))],
+        ["generated code within 2x of its op-count limit",
+         " / ".join(f"{v:.2f}x" for v in limit), met(max(limit) <= 2)],
+        ["Python binding overhead <= 1 us (FastFunction.call - C loop)",
+         " / ".join(f"{v / 1000:.2f} us" for v in binding), met(max(binding) <= 1000)],
+        ["cart generation < 5 s", f"{cart:.2f} s", met(cart < 5)],
+        ["vehicle generation < 60 s", f"{whole.generation_s:.2f} s", met(whole.generation_s < 60)],
+        ["vehicle compile (gcc -O2) < 60 s",
+         " / ".join(f"{c.compile_s['-O2']:.1f} s" + (" split" if c.split_above else "")
+                    for c in cars), met(whole.compile_s["-O2"] < 60)],
+    ]  # fmt: skip
+
+
+def render(fields: dict[str, object]) -> str:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(Path(__file__).resolve().parent),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+    return env.get_template("report.md.j2").render(**fields)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions and sizes")
+    parser.add_argument("--out", type=Path, default=DOC, help="the Markdown file to write")
+    args = parser.parse_args()
+    say = lambda msg: print(f"[bench] {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    info = machine()
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        throughput = peers.scalar_throughput(tmp)
+        say(f"scalar throughput {throughput / 1e9:.2f} Gop/s; building the Pinocchio C++ loop")
+        pin_exe = peers.build_pinocchio_loop(tmp)
+        runs = []
+        for name in peers.SYSTEMS:
+            say(f"peers: {name}")
+            runs.append(peers.run_system(name, tmp, throughput, args.quick, pin_exe))
+            say(peers.report(runs[-1]))
+    cars = []
+    for split in (0, MAX_PIECE_INSTRUCTIONS):
+        say(f"vehicle{f', split above {split}' if split else ''}")
+        cars.append(vehicle.measure(split, numeric=not split))
+        say(vehicle.report(cars[-1]))
+    sizes = [4, 8, 16] if args.quick else [4, 8, 12, 16, 24, 30]
+    families = scaling.measure(sizes, MAX_PIECE_INSTRUCTIONS, progress=say)
+    plot = args.out.with_name(PLOT.name) if args.out != DOC else PLOT
+    scaling.plot(families, plot)
+    text = render(
+        {
+            "machine": info,
+            "quick": args.quick,
+            "throughput": throughput / 1e9,
+            "pin_built": pin_exe is not None,
+            "systems": runs,
+            "peer_table": peer_table(runs),
+            "targets": targets(runs, cars),
+            "cars": cars,
+            "split": MAX_PIECE_INSTRUCTIONS,
+            "families": families,
+            "scaling_tables": scaling.markdown(families),
+            "plot": plot.name,
+        }
+    )
+    args.out.write_text(text, encoding="utf-8")
+    say(f"wrote {args.out} and {plot}")
+
+
+if __name__ == "__main__":
+    main()
