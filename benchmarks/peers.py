@@ -325,9 +325,9 @@ class SystemRun:
     mujoco_error: float | None
     """|qacc_MuJoCo - qdd| / |qdd| at the benchmark state (None: no MuJoCo model)."""
 
-    def ns(self, label_start: str) -> float | None:
-        """The median of the first row whose label starts with ``label_start``."""
-        return next(ns for label, ns in self.rows if label.startswith(label_start))
+    def ns(self, part: str) -> float | None:
+        """The median of the first row whose label contains ``part``."""
+        return next(ns for label, ns in self.rows if part in label)
 
 
 def run_system(
