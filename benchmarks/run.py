@@ -49,6 +49,9 @@ def machine() -> dict[str, str]:
     gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, cwd=ROOT).stdout.strip()  # fmt: skip
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, cwd=ROOT).stdout.strip()  # fmt: skip
+    commit = f"{commit} with uncommitted changes" if commit and dirty else commit
     versions = []
     for name in PACKAGES:
         try:

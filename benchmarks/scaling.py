@@ -4,14 +4,15 @@
 
 Two families with a size knob N: an N-link spatial chain (a tree), and two cooperating
 N-link arms rigidly holding one load (a closed chain with 6 closure rows; N >= 4 so that
-it can move). For each N: the CasADi operation count of ``fd``, the generation time
-(building every function of the model), the gcc -O1 compile time of ``fd`` alone, and the
-median time of one ``fd`` call in a C loop (-O2) and in the CasADi virtual machine; the
-compile and C-loop times again with the model generated with ``split_above`` (pieces of at
-most that many operations, soagen.split). The exponents are least-squares slopes of
-log(value) against log(N), over all sizes and between the two largest (the asymptotic
-one: small models have a negative intercept, the first links being cheap); the operations
-added per unit of N show whether the growth is affine. The target is linear growth.
+it can move). For each N: the CasADi operation count of ``fd``; the generation time
+(building every function of the model, the lowest of three); the gcc -O1 compile time of
+``fd`` alone; the median time of one ``fd`` call in a C loop (-O2; timing.c_loop_ns) and
+in the CasADi virtual machine; the compile and C-loop times again with the model
+generated with ``split_above`` (pieces of about that many operations, soagen.split). The
+exponents are least-squares slopes of log(value) against log(N), over all sizes and
+between the two largest (the asymptotic one: small models have a negative intercept, the
+first links being cheap); the operations added per unit of N show whether the growth is
+affine. The target is linear growth.
 """
 
 from __future__ import annotations
@@ -140,9 +141,11 @@ def measure(sizes: list[int], split_above: int, progress=print) -> list[Family]:
         family = Family(label, sizes)
         for n in sizes:
             topology = parse_topology(make(n), f"{label} {n}")
-            t0 = time.perf_counter()
-            fd = build_model(topology).functions["fd"]
-            gen = time.perf_counter() - t0
+            gen = float("inf")
+            for _ in range(3):  # the lowest of three: the machine sometimes slows a whole run
+                t0 = time.perf_counter()
+                fd = build_model(topology).functions["fd"]
+                gen = min(gen, time.perf_counter() - t0)
             pieces = build_model(topology, split_above=split_above).functions["fd"]
             with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
                 cc, c_ns = c_timing(fd, Path(a))

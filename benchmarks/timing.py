@@ -27,11 +27,15 @@ def c_loop_ns(
     flags: list[str],
     repeats: int = 5000,
     model_object: Path | None = None,
+    runs: int = 3,
 ) -> float:
     """Median ns per call of ``function`` in a C timing loop (templates/bench_loop.c.j2).
 
     Compiled with ``flags`` from ``folder/stem.c`` and its header, or linked to
-    ``model_object`` (that C already compiled, when compiling it again takes long).
+    ``model_object`` (that C already compiled, when compiling it again takes long). The
+    loop prints 21 batch means of ``repeats`` calls; their median is taken in each of
+    ``runs`` runs of the program, and the lowest of those is returned: on this shared
+    machine a whole run is sometimes slowed 2-3x, which one median does not reject.
     """
     inputs = [function.nnz_in(i) for i in range(function.n_in())]
     loop = render_template("bench_loop.c.j2", header=f"{stem}.h", function=function.name(),
@@ -41,8 +45,11 @@ def c_loop_ns(
     model = model_object or folder / f"{stem}.c"
     subprocess.run(["gcc", "-std=c99", *flags, f"-I{folder}", str(src), str(model), "-o",
                     str(exe), "-lm"], check=True)  # fmt: skip
-    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-    return statistics.median(float(v) for v in out.split())
+    medians = []
+    for _ in range(runs):
+        out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+        medians.append(statistics.median(float(v) for v in out.split()))
+    return min(medians)
 
 
 def generation_cost(topology_file: Path, out: Path, split_above: int = 0) -> tuple[float, float]:

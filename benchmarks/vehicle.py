@@ -3,13 +3,15 @@
     python3 benchmarks/vehicle.py [--split-above OPS]   # about 3 minutes (gcc dominates)
 
 Measured in one run on this machine: ``soagen generate`` time and peak memory (a fresh
-process), gcc -O1 / -O2 compile time of the model's C, the operation counts of ``fd``
-and ``ode``, and one evaluation of the state-space right-hand side x_dot = ode(x, u, p)
-(x = [q; qd], 80 entries; eq. 43 over all joints) at a consistent state at 10 m/s:
+process), gcc -O1 / -O2 / -O3 -march=native compile time of the model's C, the operation
+counts of ``fd`` and ``ode``, and one evaluation of the state-space right-hand side
+x_dot = ode(x, u, p) (x = [q; qd], 80 entries; eq. 43 over all joints) at a consistent
+state at 10 m/s:
 
-* the generated C in a C loop (gcc -O2), the reference of every ratio;
-* the same C from Python (soagen.runtime.FastFunction, buffers bound once);
-* the CasADi Function in CasADi's virtual machine (one call from Python);
+* the generated C in a C loop (gcc -O2, the reference of every ratio; -O3 -march=native);
+* the same C from Python (soagen.runtime.FastFunction, buffers bound once; its batched
+  entry point, per state) and through ``casadi.external``;
+* the CasADi Function in CasADi's virtual machine (one call from Python; ``map(100)``);
 * soagen's independent numerical solution (numpy KKT: soagen.numeric_closure forward
   dynamics and the tree's contact rates).
 
@@ -26,6 +28,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -41,12 +44,12 @@ from soagen.topology import load_topology
 TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
 
 
-def compile_object(folder: Path, stem: str, flag: str) -> tuple[Path, float]:
-    """The model's C compiled to an object file with ``flag``: (path, seconds)."""
-    obj = folder / f"{stem}{flag.replace('-', '_')}.o"
+def compile_object(folder: Path, stem: str, flags: str) -> tuple[Path, float]:
+    """The model's C compiled to an object file with ``flags``: (path, seconds)."""
+    obj = folder / f"{stem}{flags.replace('-', '_').replace(' ', '').replace('=', '_')}.o"
     t0 = time.perf_counter()
-    subprocess.run(["gcc", "-std=c99", flag, "-fPIC", "-c", str(folder / f"{stem}.c"), "-o",
-                    str(obj)], check=True)  # fmt: skip
+    subprocess.run(["gcc", "-std=c99", *flags.split(), "-fPIC", "-c", str(folder / f"{stem}.c"),
+                    "-o", str(obj)], check=True)  # fmt: skip
     return obj, time.perf_counter() - t0
 
 
@@ -96,9 +99,12 @@ def measure(split_above: int = 0, numeric: bool = True) -> VehicleRun:
         stem, F, p = model.info["name"], model.functions, model.parameter_defaults
         _, o1 = compile_object(folder, stem, "-O1")
         obj, o2 = compile_object(folder, stem, "-O2")
+        native, o3 = compile_object(folder, stem, "-O3 -march=native")
         x, u = rolling_state(model, load_topology(TOPOLOGY), 10.0)
         ode = F["ode"]
         c_ns = c_loop_ns(folder, stem, ode, ["-O2"], repeats=2000, model_object=obj)
+        c_native = c_loop_ns(folder, stem, ode, ["-O3", "-march=native"], repeats=2000,
+                             model_object=native)  # fmt: skip
         lib = folder / "libfast.so"
         batch = folder / "batch.c"
         batch.write_text(render_template("c_runtime/batch.c.j2"), encoding="utf-8")
@@ -116,15 +122,29 @@ def measure(split_above: int = 0, numeric: bool = True) -> VehicleRun:
             len(x),
             gen_s,
             gen_mib,
-            {"-O1": o1, "-O2": o2},
+            {"-O1": o1, "-O2": o2, "-O3 -march=native": o3},
             (folder / f"{stem}.c").stat().st_size,
             {k: operation_count(F[k]) for k in ("fd", "ode")},
         )
+        n_batch = 1000
+        X = np.tile(x, (n_batch, 1))
+        t0 = time.perf_counter_ns()
+        fast.batch(X, u, np.asarray(p))
+        batch_ns = (time.perf_counter_ns() - t0) / n_batch
+        external = ca.external(ode.name(), str(lib))
+        mapped, Xm = ode.map(100), np.tile(x[:, None], (1, 100))
         run.rows = [
             ("generated C, C loop, gcc -O2", c_ns),
+            ("generated C, C loop, gcc -O3 -march=native", c_native),
             ("generated C from Python (FastFunction.call)", python_ns(fast.call, 2000)),
-            ("CasADi virtual machine (Function call)", python_ns(lambda: ode(x, u, p), 200)),
-        ]
+            ("generated C batched, per state (FastFunction.batch)", batch_ns),
+            ("generated C via casadi.external, from Python",
+             python_ns(lambda: external(x, u, p), 200)),
+            ("CasADi virtual machine, single call (numpy in)",
+             python_ns(lambda: ode(x, u, p), 200)),
+            ("CasADi virtual machine, map(100), per state",
+             python_ns(lambda: mapped(Xm, u, p), 3, batches=5) / 100),
+        ]  # fmt: skip
         if numeric:
             topology = load_topology(TOPOLOGY)
             closed = ClosedChainNumeric(topology)
@@ -146,8 +166,9 @@ def report(run: VehicleRun) -> str:
         f"{d['joints']} joint DOF + {d['pseudo']} pseudo, {d['independent']} independent; "
         f"state x has {run.n_x} entries",
         f"  generation {run.generation_s:.2f} s, peak {run.generation_mib:.0f} MiB; C "
-        f"({run.c_bytes / 1e6:.1f} MB) compile -O1 {run.compile_s['-O1']:.1f} s, "
-        f"-O2 {run.compile_s['-O2']:.1f} s; ops fd {run.ops['fd']}, ode {run.ops['ode']}",
+        f"({run.c_bytes / 1e6:.1f} MB) compile "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in run.compile_s.items())
+        + f"; ops fd {run.ops['fd']}, ode {run.ops['ode']}",
         "| ode(x, u, p), one evaluation | median | ratio to generated C |",
         "|---|---|---|",
     ]

@@ -1,15 +1,18 @@
 """Split a large SX function into a chain of smaller ones, for the C compiler's sake.
 
 gcc's register allocation grows faster than linearly with the size of one straight-line
-function (about N^2: 45 s at -O1 for one 80 000-operation function), so the generated C of
-a large model compiles slowly even though each operation is needed once. The remedy does
-not change the arithmetic: the function's instruction list is cut into consecutive pieces
+function (one 78 000-operation function took 31 s at -O1 and 62 s at -O2 here), so the C
+of a large model compiles slowly even though each operation is needed once. The remedy
+does not change the arithmetic: the function's instruction list is cut into consecutive pieces
 of at most ``max_instructions`` operations; each piece becomes an SX function of the values
 it uses from the inputs and from earlier pieces, and returns the values later pieces or the
 outputs use. An MX function of the original name, inputs and outputs calls the pieces in
 order, so the code generator emits one C function per piece.
 
 Constants are re-created in every piece that uses them instead of being passed along.
+The values crossing a cut are stored and read back (each read behind CasADi's null test
+of its input), which costs call time: at that size the pieces of 12 000 compiled in 19 s
+at -O1 and 32 s at -O2, and the call took 1.5x as long (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 
 MAX_PIECE_INSTRUCTIONS = 12000
-"""The largest piece of a generated SX function: gcc -O2 compiles it in about 2 s."""
+"""The piece size the benchmarks use (``soagen generate --split-above``)."""
 
 
 @dataclass
@@ -123,6 +126,8 @@ def split_function(f: ca.Function, max_instructions: int = MAX_PIECE_INSTRUCTION
     small enough, not an SX function, or uses an operation the replay does not know
     (a call of another function).
     """
+    if max_instructions < 1:
+        raise ValueError(f"pieces need at least one operation, not {max_instructions}")
     if not f.is_a("SXFunction") or f.n_instructions() <= max_instructions:
         return f
     program = _program(f)
