@@ -344,12 +344,13 @@ def run_system(
     s = benchmark_state(topology, closed)
     reps = 200 if quick else 2000
     rows: list[tuple[str, float | None]] = []
-    c_o2 = c_loop_ns(folder, model.info["name"], fd, ["-O2"])
+    at = [s.q, s.qd, s.tau, p]
+    c_o2 = c_loop_ns(folder, model.info["name"], fd, ["-O2"], values=at)
     rows.append(("generated C, C loop, gcc -O2", c_o2))
     rows.append(
         (
             "generated C, C loop, gcc -O3 -march=native",
-            c_loop_ns(folder, model.info["name"], fd, ["-O3", "-march=native"]),
+            c_loop_ns(folder, model.info["name"], fd, ["-O3", "-march=native"], values=at),
         )
     )
     lib = compile_fast_library(folder, folder / "libfast.so")

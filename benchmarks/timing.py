@@ -9,7 +9,7 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -28,6 +28,7 @@ def c_loop_ns(
     repeats: int = 5000,
     model_object: Path | None = None,
     runs: int = 3,
+    values: Sequence[Sequence[float]] | None = None,
 ) -> float:
     """Median ns per call of ``function`` in a C timing loop (templates/bench_loop.c.j2).
 
@@ -36,10 +37,13 @@ def c_loop_ns(
     loop prints 21 batch means of ``repeats`` calls; their median is taken in each of
     ``runs`` runs of the program, and the lowest of those is returned: on this shared
     machine a whole run is sometimes slowed 2-3x, which one median does not reject.
+    ``values`` are the inputs to call it at (the state the peers are timed at: the time
+    of transcendental functions depends on their arguments); None: 0.1 + 0.01 i.
     """
     inputs = [function.nnz_in(i) for i in range(function.n_in())]
+    literals = [[repr(float(v)) for v in vs] for vs in values] if values is not None else []
     loop = render_template("bench_loop.c.j2", header=f"{stem}.h", function=function.name(),
-                           inputs=inputs, repeats=repeats)  # fmt: skip
+                           inputs=inputs, repeats=repeats, values=literals)  # fmt: skip
     src, exe = folder / "bench.c", folder / "bench"
     src.write_text(loop)
     model = model_object or folder / f"{stem}.c"

@@ -102,9 +102,10 @@ def measure(split_above: int = 0, numeric: bool = True) -> VehicleRun:
         native, o3 = compile_object(folder, stem, "-O3 -march=native")
         x, u = rolling_state(model, load_topology(TOPOLOGY), 10.0)
         ode = F["ode"]
-        c_ns = c_loop_ns(folder, stem, ode, ["-O2"], repeats=2000, model_object=obj)
+        at = [x, u, p]
+        c_ns = c_loop_ns(folder, stem, ode, ["-O2"], repeats=2000, model_object=obj, values=at)
         c_native = c_loop_ns(folder, stem, ode, ["-O3", "-march=native"], repeats=2000,
-                             model_object=native)  # fmt: skip
+                             model_object=native, values=at)  # fmt: skip
         lib = folder / "libfast.so"
         batch = folder / "batch.c"
         batch.write_text(render_template("c_runtime/batch.c.j2"), encoding="utf-8")

@@ -49,8 +49,9 @@ def test_bad_scenarios_are_one_line_errors(tmp_path: Path, capsys) -> None:  # t
     for text, message in [
         ("inputs: {tau_nope: 1}", "unknown input 'tau_nope'"),
         ("initial: {q: {elbow: 1}}", "unknown coordinate 'elbow'"),
-        ("inputs: {tau_link1: 'x*2'}", "uses unknown names"),
-        ("stop: 'link1 - zz'", "uses unknown names"),
+        ("inputs: {tau_link1: 'x*2'}", "input 'tau_link1' uses unknown names"),
+        ("stop: 'link1 - zz'", "the stop condition uses unknown names ['zz']"),
+        ("stop: true", "the stop condition is a boolean"),
         ("outputs: {a: 'nope + 1'}", "uses unknown columns"),
         ("outputs: {E_kin: '1'}", "is already a column"),
         ("plots: [[nope]]", "names unknown column"),

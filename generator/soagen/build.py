@@ -377,7 +377,7 @@ class BuiltModel:
     indeterminate: tuple[str, ...] = ()
     """Support-force entries a self-stress leaves indeterminate (NaN in the functions)."""
     split_above: int = 0
-    """Largest SX function before it was cut into pieces (0: none was)."""
+    """The piece size larger SX functions were cut into (0: none were cut)."""
 
 
 def casadi_functions(
@@ -393,8 +393,9 @@ def build_model(
     """Build every function of :data:`FUNCTION_SPECS` that applies, with CasADi SX.
 
     ``split_above`` > 0 cuts each SX function of more operations into a chain of pieces
-    of at most that many (:func:`soagen.split.split_function`): the same arithmetic, in C
-    functions that gcc compiles in linear time, at some call overhead.
+    of at most that many (:func:`soagen.split.split_function`): the same arithmetic in
+    smaller C functions, which gcc compiles faster once a function is several pieces
+    long, at some call overhead.
     """
     model = symbolic_model(topology, CasadiSX())
     exprs = tree_expressions(model, progress)

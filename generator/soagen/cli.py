@@ -246,7 +246,7 @@ def parser() -> argparse.ArgumentParser:
         default=0,
         metavar="OPS",
         help="write functions of more than OPS operations as C pieces of at most OPS "
-        "(gcc compiles large models 2-3x faster, calls cost ~30%% more; 0: never)",
+        "(the largest models compile up to 2x faster, calls cost 15-50%% more; 0: never)",
     )
     g.set_defaults(run=cmd_generate)
     i = sub.add_parser("info", help="print a table of arms, joints and DOF")

@@ -73,35 +73,31 @@ class Scenario:
     """(text, condition of t and the state): the run ends where it is first positive."""
 
 
-def _input_function(name: str, spec: Any, file: str, state: frozenset[str]) -> InputFunction:
+def _input_function(label: str, spec: Any, file: str, state: frozenset[str]) -> InputFunction:
+    """A function of (t, x) from a scenario value; ``label`` names it in errors."""
     if isinstance(spec, bool):
-        raise ScenarioError(f"{file}: input {name!r} is a boolean (give a number or expression)")
+        raise ScenarioError(f"{file}: {label} is a boolean (give a number or expression)")
     if isinstance(spec, int | float):
         return lambda _t, _x, v=float(spec): v
     if isinstance(spec, str):
         try:
             expr = parse_expression(spec)
         except ExpressionError as exc:
-            raise ScenarioError(
-                f"{file}: input {name!r}: {exc} (write an expression of t)"
-            ) from exc
+            raise ScenarioError(f"{file}: {label}: {exc} (write an expression of t)") from exc
         unknown = sorted(expr.names - {"t"} - state)
         if unknown:
             raise ScenarioError(
-                f"{file}: input {name!r} uses unknown names {unknown} "
+                f"{file}: {label} uses unknown names {unknown} "
                 "(scenario expressions know t, the coordinates names.q and rates names.qd)"
             )
         return lambda t, x: float(expr.evaluate({**x, "t": t}, MATH_FUNCTIONS))
     if isinstance(spec, dict) and set(spec) == {"table"}:
         table = np.asarray(spec["table"], dtype=float)
         if table.ndim != 2 or table.shape[1] != 2 or np.any(np.diff(table[:, 0]) <= 0):
-            raise ScenarioError(
-                f"{file}: input {name!r}: table must be rows [t, value] with increasing t"
-            )
+            raise ScenarioError(f"{file}: {label}: table must be rows [t, value] with increasing t")
         return lambda t, _x: float(np.interp(t, table[:, 0], table[:, 1]))
     raise ScenarioError(
-        f"{file}: input {name!r} must be a number, an expression of t, or "
-        "{table: [[t, value], ...]}"
+        f"{file}: {label} must be a number, an expression of t, or {{table: [[t, value], ...]}}"
     )
 
 
@@ -170,12 +166,15 @@ def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
         parameters={k: float(v) for k, v in (data.get("parameters") or {}).items()},
         q0={k: float(v) for k, v in (initial.get("q") or {}).items()},
         qd0={k: float(v) for k, v in (initial.get("qd") or {}).items()},
-        inputs={k: _input_function(k, v, file, state) for k, v in inputs.items()},
+        inputs={k: _input_function(f"input {k!r}", v, file, state) for k, v in inputs.items()},
         outputs=outputs,
         plots=plots,
         stop=None
         if data.get("stop") is None
-        else (str(data["stop"]), _input_function("stop", str(data["stop"]), file, state)),
+        else (
+            str(data["stop"]),
+            _input_function("the stop condition", data["stop"], file, state),
+        ),
     )
 
 

@@ -12,7 +12,7 @@ order, so the code generator emits one C function per piece.
 Constants are re-created in every piece that uses them instead of being passed along.
 The values crossing a cut are stored and read back (each read behind CasADi's null test
 of its input), which costs call time: at that size the pieces of 12 000 compiled in 19 s
-at -O1 and 32 s at -O2, and the call took 1.5x as long (docs/benchmarks.md).
+at -O1 and 32 s at -O2, and the call took 1.3-1.5x as long (docs/benchmarks.md).
 """
 
 from __future__ import annotations
