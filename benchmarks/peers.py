@@ -182,8 +182,11 @@ def pinocchio_cpp_ns(topology: Topology, s: State, exe: Path, tmp: Path) -> floa
     lines.append("S " + " ".join(f"{v:.17g}" for v in [*s.q, *s.qd, *tau]))
     path = tmp / f"{topology.name}.pinmodel"
     path.write_text("\n".join(lines) + "\n")
-    out = subprocess.run([str(exe), str(path)], capture_output=True, text=True, check=True)
-    return float(out.stdout.split()[0])
+    medians = []  # the lowest of three runs' medians, as timing.c_loop_ns for soagen's C
+    for _ in range(3):
+        out = subprocess.run([str(exe), str(path)], capture_output=True, text=True, check=True)
+        medians.append(float(out.stdout.split()[0]))
+    return min(medians)
 
 
 WELD_SOFTNESS = 'solref="0.002 1" solimp="0.9999 0.9999 0.001"'
@@ -360,14 +363,8 @@ def run_system(
     rows.append(("generated C from Python (FastFunction.call)", python_ns(fast.call, 20 * reps)))
     n_batch = 10000
     states = np.tile(s.q, (n_batch, 1))
-    t0 = time.perf_counter_ns()
-    fast.batch(states, s.qd, s.tau, np.asarray(p))
-    rows.append(
-        (
-            "generated C batched, per state (FastFunction.batch)",
-            (time.perf_counter_ns() - t0) / n_batch,
-        )
-    )
+    batch_ns = python_ns(lambda: fast.batch(states, s.qd, s.tau, np.asarray(p)), 1, batches=5)
+    rows.append(("generated C batched, per state (FastFunction.batch)", batch_ns / n_batch))
     external = ca.external(fd.name(), str(lib))
     rows.append(
         (

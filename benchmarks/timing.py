@@ -70,13 +70,20 @@ def generation_cost(topology_file: Path, out: Path, split_above: int = 0) -> tup
     return float(res[0]), float(res[1]) / 1024
 
 
-def python_ns(call: Callable[[], object], repeats: int, batches: int = 15) -> float:
-    """Median ns per call over ``batches`` batches of ``repeats`` calls (after one warm-up)."""
+def python_ns(call: Callable[[], object], repeats: int, batches: int = 15, runs: int = 3) -> float:
+    """Ns per call: the lowest of ``runs`` medians over ``batches`` batches of ``repeats``.
+
+    After one warm-up call; the lowest of several medians, as for the C loops
+    (:func:`c_loop_ns`), so that every implementation is measured by the same rule.
+    """
     call()
-    times = []
-    for _ in range(batches):
-        t0 = time.perf_counter_ns()
-        for _ in range(repeats):
-            call()
-        times.append((time.perf_counter_ns() - t0) / repeats)
-    return statistics.median(times)
+    medians = []
+    for _ in range(runs):
+        times = []
+        for _ in range(batches):
+            t0 = time.perf_counter_ns()
+            for _ in range(repeats):
+                call()
+            times.append((time.perf_counter_ns() - t0) / repeats)
+        medians.append(statistics.median(times))
+    return min(medians)

@@ -129,9 +129,7 @@ def measure(split_above: int = 0, numeric: bool = True) -> VehicleRun:
         )
         n_batch = 1000
         X = np.tile(x, (n_batch, 1))
-        t0 = time.perf_counter_ns()
-        fast.batch(X, u, np.asarray(p))
-        batch_ns = (time.perf_counter_ns() - t0) / n_batch
+        batch_ns = python_ns(lambda: fast.batch(X, u, np.asarray(p)), 1, batches=5) / n_batch
         external = ca.external(ode.name(), str(lib))
         mapped, Xm = ode.map(100), np.tile(x[:, None], (1, 100))
         run.rows = [
