@@ -1,13 +1,15 @@
 """The whole benchmark suite in one run; writes docs/benchmarks.md and its plot.
 
-    python3 -m pip install -e ".[test,bench]" && python3 benchmarks/run.py   # about 35 min
+    python3 -m pip install -e ".[test,bench]" && python3 benchmarks/run.py   # about 25 min
 
 Runs benchmarks/peers.py (the four systems against their peers), benchmarks/vehicle.py
 (the four-wheel vehicle, one C function per generated function and split into pieces) and
 benchmarks/scaling.py (the size families), then renders benchmarks/report.md.j2 with the
 figures, the machine, the versions and the date into docs/benchmarks.md, and the scaling
-panels into docs/benchmarks_scaling.png. ``--quick`` (fewer repetitions and sizes) is for
-trying the suite, not for the document.
+panels into docs/benchmarks_scaling.png; the raw figures go to docs/benchmarks.json, from
+which ``--render`` writes the document again without measuring (after editing the
+template). ``--quick`` (fewer repetitions and sizes) is for trying the suite, not for the
+document.
 """
 
 from __future__ import annotations
@@ -15,12 +17,14 @@ from __future__ import annotations
 import argparse
 import datetime
 import importlib.metadata
+import json
 import os
 import platform
 import re
 import subprocess
 import sys
 import tempfile
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import jinja2
@@ -137,9 +141,9 @@ def targets(runs: list[peers.SystemRun], cars: list[vehicle.VehicleRun]) -> list
          ratios("pinocchio::"), met(closed_ok("pinocchio::"))],
         ["closed chains (box / three arms): C at <= 0.2x MuJoCo mj_forward",
          ratios("MuJoCo"), met(closed_ok("MuJoCo"))],
-        ["generated code within 2x of its op-count limit",
+        ["generated code within 2x of its op-count limit (arm / box / three arms / cart)",
          " / ".join(f"{v:.2f}x" for v in limit), met(max(limit) <= 2)],
-        ["Python binding overhead <= 1 us (FastFunction.call - C loop)",
+        ["Python binding overhead <= 1 us (FastFunction.call - C loop; same order)",
          " / ".join(f"{v / 1000:.2f} us" for v in binding), met(max(binding) <= 1000)],
         ["cart generation < 5 s", f"{cart:.2f} s", met(cart < 5)],
         ["vehicle generation < 60 s", f"{whole.generation_s:.2f} s", met(whole.generation_s < 60)],
@@ -150,20 +154,46 @@ def targets(runs: list[peers.SystemRun], cars: list[vehicle.VehicleRun]) -> list
 
 
 def render(fields: dict[str, object]) -> str:
+    """benchmarks/report.md.j2 with ``fields`` (and the ``ratio`` formatter)."""
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(Path(__file__).resolve().parent),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,
     )
+    env.filters["ratio"] = ratio
     return env.get_template("report.md.j2").render(**fields)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions and sizes")
-    parser.add_argument("--out", type=Path, default=DOC, help="the Markdown file to write")
-    args = parser.parse_args()
+@dataclass
+class Measurements:
+    """Everything one run measured: what docs/benchmarks.json holds."""
+
+    machine: dict[str, str]
+    quick: bool
+    throughput: float
+    """Scalar operations per second of this CPU (Gop/s)."""
+    pin_built: bool
+    systems: list[peers.SystemRun]
+    cars: list[vehicle.VehicleRun]
+    families: list[scaling.Family]
+
+    def save(self, path: Path) -> None:
+        path.write_text(json.dumps(asdict(self), indent=1) + "\n", encoding="utf-8")
+
+    @classmethod
+    def load(cls, path: Path) -> Measurements:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        for key, kind in (("systems", peers.SystemRun), ("cars", vehicle.VehicleRun),
+                          ("families", scaling.Family)):  # fmt: skip
+            data[key] = [kind(**item) for item in data[key]]
+        for item in [*data["systems"], *data["cars"]]:
+            item.rows = [tuple(row) for row in item.rows]
+        return cls(**data)
+
+
+def measure(quick: bool) -> Measurements:
+    """Run peers, the vehicle (whole and split) and the scaling families, with progress."""
     say = lambda msg: print(f"[bench] {msg}", file=sys.stderr, flush=True)  # noqa: E731
     info = machine()
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -174,35 +204,51 @@ def main() -> None:
         runs = []
         for name in peers.SYSTEMS:
             say(f"peers: {name}")
-            runs.append(peers.run_system(name, tmp, throughput, args.quick, pin_exe))
+            runs.append(peers.run_system(name, tmp, throughput, quick, pin_exe))
             say(peers.report(runs[-1]))
     cars = []
     for split in (0, MAX_PIECE_INSTRUCTIONS):
         say(f"vehicle{f', split above {split}' if split else ''}")
         cars.append(vehicle.measure(split, numeric=not split))
         say(vehicle.report(cars[-1]))
-    sizes = [4, 8, 16] if args.quick else [4, 8, 12, 16, 24, 30]
+    sizes = [4, 8, 16] if quick else [4, 8, 12, 16, 24, 30]
     families = scaling.measure(sizes, MAX_PIECE_INSTRUCTIONS, progress=say)
-    plot = args.out.with_name(PLOT.name) if args.out != DOC else PLOT
-    scaling.plot(families, plot)
-    text = render(
-        {
-            "machine": info,
-            "quick": args.quick,
-            "throughput": throughput / 1e9,
-            "pin_built": pin_exe is not None,
-            "systems": runs,
-            "peer_table": peer_table(runs),
-            "targets": targets(runs, cars),
-            "cars": cars,
-            "split": MAX_PIECE_INSTRUCTIONS,
-            "families": families,
-            "scaling_tables": scaling.markdown(families),
-            "plot": plot.name,
-        }
+    return Measurements(info, quick, throughput / 1e9, pin_exe is not None, runs, cars, families)
+
+
+def write_report(m: Measurements, out: Path) -> Path:
+    """Render the measurements into ``out`` and the scaling plot beside it; the plot's path."""
+    plot = out.with_name(PLOT.name)
+    scaling.plot(m.families, plot)
+    fields = {
+        **{k: getattr(m, k) for k in ("machine", "quick", "throughput", "pin_built")},
+        "cars": m.cars,
+        "families": m.families,
+        "systems": m.systems,
+        "peer_table": peer_table(m.systems),
+        "targets": targets(m.systems, m.cars),
+        "split": MAX_PIECE_INSTRUCTIONS,
+        "scaling_tables": scaling.markdown(m.families),
+        "plot": plot.name,
+    }
+    out.write_text(render(fields), encoding="utf-8")
+    return plot
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions and sizes")
+    parser.add_argument("--out", type=Path, default=DOC, help="the Markdown file to write")
+    parser.add_argument(
+        "--render", action="store_true", help="measure nothing: render the saved figures again"
     )
-    args.out.write_text(text, encoding="utf-8")
-    say(f"wrote {args.out} and {plot}")
+    args = parser.parse_args()
+    data = args.out.with_suffix(".json")
+    measurements = Measurements.load(data) if args.render else measure(args.quick)
+    if not args.render:
+        measurements.save(data)
+    plot = write_report(measurements, args.out)
+    print(f"[bench] wrote {args.out}, {data} and {plot}", file=sys.stderr)
 
 
 if __name__ == "__main__":

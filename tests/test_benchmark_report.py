@@ -100,3 +100,18 @@ def test_the_report_renders_every_section(tmp_path: Path) -> None:
     assert "took 1.5 s to derive" in text
     assert "| 8 | 8 | 210 |" in text  # the scaling table, ops as integers
     assert "Exponents (two largest): fd ops 1.07" in text
+
+
+def test_saved_figures_render_the_same_report(tmp_path: Path) -> None:
+    """--render rebuilds the document from docs/benchmarks.json without measuring."""
+    family = scaling.Family("two N-link arms holding a load", [4, 8], dof=[8, 16])
+    for key in scaling.COLUMNS:
+        family.values[key] = [700.0, 1800.0]
+    m = run.Measurements(run.machine(), False, 7.5, True, _runs(5000.0),
+                         [_vehicle(0), _vehicle(12000)], [family])  # fmt: skip
+    first = run.write_report(m, tmp_path / "benchmarks.md")
+    text = (tmp_path / "benchmarks.md").read_text(encoding="utf-8")
+    m.save(tmp_path / "benchmarks.json")
+    run.write_report(run.Measurements.load(tmp_path / "benchmarks.json"), tmp_path / "again.md")
+    assert (tmp_path / "again.md").read_text(encoding="utf-8") == text
+    assert first.name == "benchmarks_scaling.png" and first.exists()
