@@ -43,10 +43,16 @@ extern "C" {
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_ldl CASADI_PREFIX(ldl)
+#define casadi_ldl_solve CASADI_PREFIX(ldl_solve)
+#define casadi_ldl_trs CASADI_PREFIX(ldl_trs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -85,6 +91,67 @@ void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
   }
 }
 
+void casadi_ldl(const casadi_int* sp_a, const casadi_real* a,
+                const casadi_int* sp_lt, casadi_real* lt, casadi_real* d, const casadi_int* p, casadi_real* w) {
+  const casadi_int *lt_colind, *lt_row, *a_colind, *a_row;
+  casadi_int n, r, c, c1, k, k2;
+  n=sp_lt[1];
+  lt_colind=sp_lt+2; lt_row=sp_lt+2+n+1;
+  a_colind=sp_a+2; a_row=sp_a+2+n+1;
+  for (r=0; r<n; ++r) w[r] = 0;
+  for (c=0; c<n; ++c) {
+    c1 = p[c];
+    for (k=a_colind[c1]; k<a_colind[c1+1]; ++k) w[a_row[k]] = a[k];
+    for (k=lt_colind[c]; k<lt_colind[c+1]; ++k) lt[k] = w[p[lt_row[k]]];
+    d[c] = w[p[c]];
+    for (k=a_colind[c1]; k<a_colind[c1+1]; ++k) w[a_row[k]] = 0;
+  }
+  for (c=0; c<n; ++c) {
+    for (k=lt_colind[c]; k<lt_colind[c+1]; ++k) {
+      r = lt_row[k];
+      for (k2=lt_colind[r]; k2<lt_colind[r+1]; ++k2) {
+        lt[k] -= lt[k2] * w[lt_row[k2]];
+      }
+      w[r] = lt[k];
+      lt[k] /= d[r];
+      d[c] -= w[r]*lt[k];
+    }
+    for (k=lt_colind[c]; k<lt_colind[c+1]; ++k) w[lt_row[k]] = 0;
+  }
+}
+void casadi_ldl_trs(const casadi_int* sp_r, const casadi_real* nz_r, casadi_real* x, casadi_int tr) {
+  casadi_int ncol, c, k;
+  const casadi_int *colind, *row;
+  ncol=sp_r[1];
+  colind=sp_r+2; row=sp_r+2+ncol+1;
+  if (tr) {
+    for (c=0; c<ncol; ++c) {
+      for (k=colind[c]; k<colind[c+1]; ++k) {
+        x[c] -= nz_r[k]*x[row[k]];
+      }
+    }
+  } else {
+    for (c=ncol-1; c>=0; --c) {
+      for (k=colind[c+1]-1; k>=colind[c]; --k) {
+        x[row[k]] -= nz_r[k]*x[c];
+      }
+    }
+  }
+}
+void casadi_ldl_solve(casadi_real* x, casadi_int nrhs, const casadi_int* sp_lt, const casadi_real* lt,
+                      const casadi_real* d, const casadi_int* p, casadi_real* w) {
+  casadi_int i, k;
+  casadi_int n = sp_lt[1];
+  for (k=0; k<nrhs; ++k) {
+    for (i=0; i<n; ++i) w[i] = x[p[i]];
+    casadi_ldl_trs(sp_lt, lt, w, 1);
+    for (i=0; i<n; ++i) w[i] /= d[i];
+    casadi_ldl_trs(sp_lt, lt, w, 0);
+    for (i=0; i<n; ++i) x[p[i]] = w[i];
+    x += n;
+  }
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void double_pendulum_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -99,13 +166,18 @@ static const casadi_int casadi_s1[3] = {1, 1, 1};
 static const casadi_int casadi_s2[3] = {5, 1, 1};
 static const casadi_int casadi_s3[3] = {2, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
-static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[3] = {6, 2, 1};
-static const casadi_int casadi_s7[3] = {3, 2, 1};
-static const casadi_int casadi_s8[3] = {3, 6, 1};
-static const casadi_int casadi_s9[3] = {3, 1, 1};
-static const casadi_int casadi_s10[3] = {3, 3, 1};
-static const casadi_int casadi_s11[3] = {3, 0, 1};
+static const casadi_int casadi_s5[9] = 
+  {2, 2, 0, 2, 4, 0, 1, 0,
+  1};
+static const casadi_int casadi_s6[6] = {2, 2, 0, 0, 1, 0};
+static const casadi_int casadi_s7[2] = {0, 1};
+static const casadi_int casadi_s8[3] = {2, 2, 1};
+static const casadi_int casadi_s9[3] = {6, 2, 1};
+static const casadi_int casadi_s10[3] = {3, 2, 1};
+static const casadi_int casadi_s11[3] = {3, 6, 1};
+static const casadi_int casadi_s12[3] = {3, 1, 1};
+static const casadi_int casadi_s13[3] = {3, 3, 1};
+static const casadi_int casadi_s14[3] = {3, 0, 1};
 
 /* double_pendulum_position_rates:(q[2],qd[2],p[5])->(q_dot[2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -841,114 +913,194 @@ CASADI_SYMBOL_EXPORT int double_pendulum_base_wrenches_work_bytes(casadi_int *sz
   return 0;
 }
 
+/* double_pendulum_joint_forces:(q[2],qd[2],tau,p[5])->(T[2]) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2;
+  a0=arg[2]? arg[2][0] : 0;
+  a1=arg[3]? arg[3][4] : 0;
+  a2=arg[0]? arg[0][0] : 0;
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+/* double_pendulum_bias:(q[2],qd[2],p[5])->(C[2]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[2]? arg[2][1] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=sin(a01);
+  a03=arg[2]? arg[2][3] : 0;
+  a04=2.;
+  a04=(a03/a04);
+  a04=(a02*a04);
+  a00=(a00*a04);
+  a04=arg[2]? arg[2][0] : 0;
+  a00=(a00*a04);
+  a05=arg[2]? arg[2][2] : 0;
+  a06=-1.4999999999999999e-01;
+  a01=cos(a01);
+  a07=arg[0]? arg[0][1] : 0;
+  a08=cos(a07);
+  a09=(a01*a08);
+  a07=sin(a07);
+  a10=(a02*a07);
+  a09=(a09-a10);
+  a09=(a06*a09);
+  a10=(a05*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a12=(a02*a03);
+  a13=(a11*a12);
+  a13=(a11*a13);
+  a10=(a10*a13);
+  a07=(a01*a07);
+  a02=(a02*a08);
+  a07=(a07+a02);
+  a06=(a06*a07);
+  a07=(a05*a06);
+  a01=(a01*a03);
+  a03=(a11*a01);
+  a03=(a11*a03);
+  a04=(a04+a03);
+  a07=(a07*a04);
+  a10=(a10-a07);
+  a04=(a05*a04);
+  a07=arg[1]? arg[1][1] : 0;
+  a11=(a11+a07);
+  a09=(a11*a09);
+  a09=(a11*a09);
+  a09=(a05*a09);
+  a04=(a04-a09);
+  a12=(a12*a04);
+  a13=(a05*a13);
+  a06=(a11*a06);
+  a11=(a11*a06);
+  a05=(a05*a11);
+  a13=(a13-a05);
+  a01=(a01*a13);
+  a12=(a12-a01);
+  a12=(a10+a12);
+  a00=(a00+a12);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a10;
+  return 0;
+}
+
+/* double_pendulum_mass_matrix:(q[2],p[5])->(M[2x2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][1] : 0;
+  a1=arg[1]? arg[1][3] : 0;
+  a2=casadi_sq(a1);
+  a2=(a0*a2);
+  a3=12.;
+  a2=(a2/a3);
+  a3=arg[0]? arg[0][0] : 0;
+  a4=sin(a3);
+  a5=2.;
+  a5=(a1/a5);
+  a6=(a4*a5);
+  a6=casadi_sq(a6);
+  a3=cos(a3);
+  a5=(a3*a5);
+  a5=casadi_sq(a5);
+  a6=(a6+a5);
+  a0=(a0*a6);
+  a2=(a2+a0);
+  a0=arg[1]? arg[1][2] : 0;
+  a6=-1.4999999999999999e-01;
+  a5=arg[0]? arg[0][1] : 0;
+  a7=sin(a5);
+  a8=(a3*a7);
+  a5=cos(a5);
+  a9=(a4*a5);
+  a8=(a8+a9);
+  a8=(a6*a8);
+  a9=casadi_sq(a8);
+  a5=(a3*a5);
+  a7=(a4*a7);
+  a5=(a5-a7);
+  a6=(a6*a5);
+  a5=casadi_sq(a6);
+  a9=(a9+a5);
+  a9=(a0*a9);
+  a3=(a3*a1);
+  a5=(a0*a6);
+  a5=(a3*a5);
+  a4=(a4*a1);
+  a1=(a0*a8);
+  a1=(a4*a1);
+  a5=(a5+a1);
+  a1=(a9-a5);
+  a1=(a1-a5);
+  a5=(a3*a0);
+  a5=(a3*a5);
+  a7=(a4*a0);
+  a7=(a4*a7);
+  a5=(a5+a7);
+  a1=(a1+a5);
+  a2=(a2+a1);
+  if (res[0]!=0) res[0][0]=a2;
+  a6=(a0*a6);
+  a3=(a3*a6);
+  a0=(a0*a8);
+  a4=(a4*a0);
+  a3=(a3+a4);
+  a3=(a9-a3);
+  if (res[0]!=0) res[0][1]=a3;
+  if (res[0]!=0) res[0][2]=a3;
+  if (res[0]!=0) res[0][3]=a9;
+  return 0;
+}
+
 /* double_pendulum_fd_composite:(q[2],qd[2],tau,p[5])->(qdd[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[3]? arg[3][4] : 0;
-  a02=arg[0]? arg[0][0] : 0;
-  a01=(a01*a02);
-  a00=(a00-a01);
-  a01=arg[3]? arg[3][1] : 0;
-  a03=sin(a02);
-  a04=arg[3]? arg[3][3] : 0;
-  a05=2.;
-  a05=(a04/a05);
-  a06=(a03*a05);
-  a07=(a01*a06);
-  a08=arg[3]? arg[3][0] : 0;
-  a07=(a07*a08);
-  a09=arg[3]? arg[3][2] : 0;
-  a10=-1.4999999999999999e-01;
-  a02=cos(a02);
-  a11=arg[0]? arg[0][1] : 0;
-  a12=cos(a11);
-  a13=(a02*a12);
-  a11=sin(a11);
-  a14=(a03*a11);
-  a13=(a13-a14);
-  a13=(a10*a13);
-  a14=(a09*a13);
-  a15=arg[1]? arg[1][0] : 0;
-  a16=(a03*a04);
-  a17=(a15*a16);
-  a17=(a15*a17);
-  a18=(a14*a17);
-  a11=(a02*a11);
-  a03=(a03*a12);
-  a11=(a11+a03);
-  a10=(a10*a11);
-  a11=(a09*a10);
-  a03=(a02*a04);
-  a12=(a15*a03);
-  a12=(a15*a12);
-  a08=(a08+a12);
-  a12=(a11*a08);
-  a18=(a18-a12);
-  a08=(a09*a08);
-  a12=arg[1]? arg[1][1] : 0;
-  a15=(a15+a12);
-  a12=(a15*a13);
-  a12=(a15*a12);
-  a12=(a09*a12);
-  a08=(a08-a12);
-  a08=(a16*a08);
-  a17=(a09*a17);
-  a12=(a15*a10);
-  a15=(a15*a12);
-  a15=(a09*a15);
-  a17=(a17-a15);
-  a17=(a03*a17);
-  a08=(a08-a17);
-  a08=(a18+a08);
-  a07=(a07+a08);
-  a00=(a00-a07);
-  a07=casadi_sq(a10);
-  a08=casadi_sq(a13);
-  a07=(a07+a08);
-  a07=(a09*a07);
-  a13=(a09*a13);
-  a13=(a03*a13);
-  a10=(a09*a10);
-  a10=(a16*a10);
-  a13=(a13+a10);
-  a13=(a07-a13);
-  a04=casadi_sq(a04);
-  a04=(a01*a04);
-  a10=12.;
-  a04=(a04/a10);
-  a06=casadi_sq(a06);
-  a02=(a02*a05);
-  a02=casadi_sq(a02);
-  a06=(a06+a02);
-  a01=(a01*a06);
-  a04=(a04+a01);
-  a14=(a03*a14);
-  a11=(a16*a11);
-  a14=(a14+a11);
-  a11=(a07-a14);
-  a11=(a11-a14);
-  a14=(a03*a09);
-  a03=(a03*a14);
-  a09=(a16*a09);
-  a16=(a16*a09);
-  a03=(a03+a16);
-  a11=(a11+a03);
-  a04=(a04+a11);
-  a11=(a13/a04);
-  a03=(a11*a13);
-  a07=(a07-a03);
-  a13=(a13/a07);
-  a11=(a11*a00);
-  a18=(a18+a11);
-  a13=(a13*a18);
-  a00=(a00+a13);
-  a00=(a00/a04);
-  if (res[0]!=0) res[0][0]=a00;
-  a18=(a18/a07);
-  a18=(-a18);
-  if (res[0]!=0) res[0][1]=a18;
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, *w0=w+14, *w1=w+16, w2, *w3=w+18, *w4=w+23, *w5=w+25, *w6=w+27;
+  const casadi_real **arg1=arg+4, *cs, *ss;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 2, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 2, w1);
+  /* #2: @2 = input[2][0] */
+  w2 = arg[2] ? arg[2][0] : 0;
+  /* #3: @3 = input[3][0] */
+  casadi_copy(arg[3], 5, w3);
+  /* #4: @4 = double_pendulum_joint_forces(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=(&w2);
+  arg1[3]=w3;
+  res1[0]=w4;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #5: @5 = double_pendulum_bias(@0, @1, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=w3;
+  res1[0]=w5;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
+  /* #6: @4 = (@4-@5) */
+  for (i=0, rr=w4, cs=w5; i<2; ++i) (*rr++) -= (*cs++);
+  /* #7: @6 = double_pendulum_mass_matrix(@0, @3) */
+  arg1[0]=w0;
+  arg1[1]=w3;
+  res1[0]=w6;
+  if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
+  /* #8: @4 = (@6\@4) */
+  rr = w4;
+  ss = w6;
+  {
+    /* FIXME(@jaeandersson): Memory allocation can be avoided */
+    casadi_real lt[1], d[2], w[2];
+    casadi_ldl(casadi_s5, ss, casadi_s6, lt, d, casadi_s7, w);
+    casadi_ldl_solve(rr, 1, casadi_s6, lt, d, casadi_s7, w);
+  }
+  /* #9: output[0][0] = @4 */
+  casadi_copy(w4, 2, res[0]);
   return 0;
 }
 
@@ -1014,23 +1166,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_fd_composite_sparsity_out
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 31;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_fd_composite_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 31*sizeof(casadi_real);
   return 0;
 }
 
 /* double_pendulum_id:(q[2],qd[2],qdd[2],p[5])->(T[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=arg[3]? arg[3][1] : 0;
@@ -1124,7 +1276,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_id_checkout(void) {
@@ -1200,75 +1352,8 @@ CASADI_SYMBOL_EXPORT int double_pendulum_id_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* double_pendulum_mass_matrix:(q[2],p[5])->(M[2x2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=arg[1]? arg[1][1] : 0;
-  a1=arg[1]? arg[1][3] : 0;
-  a2=casadi_sq(a1);
-  a2=(a0*a2);
-  a3=12.;
-  a2=(a2/a3);
-  a3=arg[0]? arg[0][0] : 0;
-  a4=sin(a3);
-  a5=2.;
-  a5=(a1/a5);
-  a6=(a4*a5);
-  a6=casadi_sq(a6);
-  a3=cos(a3);
-  a5=(a3*a5);
-  a5=casadi_sq(a5);
-  a6=(a6+a5);
-  a0=(a0*a6);
-  a2=(a2+a0);
-  a0=arg[1]? arg[1][2] : 0;
-  a6=-1.4999999999999999e-01;
-  a5=arg[0]? arg[0][1] : 0;
-  a7=sin(a5);
-  a8=(a3*a7);
-  a5=cos(a5);
-  a9=(a4*a5);
-  a8=(a8+a9);
-  a8=(a6*a8);
-  a9=casadi_sq(a8);
-  a5=(a3*a5);
-  a7=(a4*a7);
-  a5=(a5-a7);
-  a6=(a6*a5);
-  a5=casadi_sq(a6);
-  a9=(a9+a5);
-  a9=(a0*a9);
-  a3=(a3*a1);
-  a5=(a0*a6);
-  a5=(a3*a5);
-  a4=(a4*a1);
-  a1=(a0*a8);
-  a1=(a4*a1);
-  a5=(a5+a1);
-  a1=(a9-a5);
-  a1=(a1-a5);
-  a5=(a3*a0);
-  a5=(a3*a5);
-  a7=(a4*a0);
-  a7=(a4*a7);
-  a5=(a5+a7);
-  a1=(a1+a5);
-  a2=(a2+a1);
-  if (res[0]!=0) res[0][0]=a2;
-  a6=(a0*a6);
-  a3=(a3*a6);
-  a0=(a0*a8);
-  a4=(a4*a0);
-  a3=(a3+a4);
-  a3=(a9-a3);
-  if (res[0]!=0) res[0][1]=a3;
-  if (res[0]!=0) res[0][2]=a3;
-  if (res[0]!=0) res[0][3]=a9;
-  return 0;
-}
-
 CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix_checkout(void) {
@@ -1319,7 +1404,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_mass_matrix_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1340,71 +1425,8 @@ CASADI_SYMBOL_EXPORT int double_pendulum_mass_matrix_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* double_pendulum_bias:(q[2],qd[2],p[5])->(C[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13;
-  a00=arg[2]? arg[2][1] : 0;
-  a01=arg[0]? arg[0][0] : 0;
-  a02=sin(a01);
-  a03=arg[2]? arg[2][3] : 0;
-  a04=2.;
-  a04=(a03/a04);
-  a04=(a02*a04);
-  a00=(a00*a04);
-  a04=arg[2]? arg[2][0] : 0;
-  a00=(a00*a04);
-  a05=arg[2]? arg[2][2] : 0;
-  a06=-1.4999999999999999e-01;
-  a01=cos(a01);
-  a07=arg[0]? arg[0][1] : 0;
-  a08=cos(a07);
-  a09=(a01*a08);
-  a07=sin(a07);
-  a10=(a02*a07);
-  a09=(a09-a10);
-  a09=(a06*a09);
-  a10=(a05*a09);
-  a11=arg[1]? arg[1][0] : 0;
-  a12=(a02*a03);
-  a13=(a11*a12);
-  a13=(a11*a13);
-  a10=(a10*a13);
-  a07=(a01*a07);
-  a02=(a02*a08);
-  a07=(a07+a02);
-  a06=(a06*a07);
-  a07=(a05*a06);
-  a01=(a01*a03);
-  a03=(a11*a01);
-  a03=(a11*a03);
-  a04=(a04+a03);
-  a07=(a07*a04);
-  a10=(a10-a07);
-  a04=(a05*a04);
-  a07=arg[1]? arg[1][1] : 0;
-  a11=(a11+a07);
-  a09=(a11*a09);
-  a09=(a11*a09);
-  a09=(a05*a09);
-  a04=(a04-a09);
-  a12=(a12*a04);
-  a13=(a05*a13);
-  a06=(a11*a06);
-  a11=(a11*a06);
-  a05=(a05*a11);
-  a13=(a13-a05);
-  a01=(a01*a13);
-  a12=(a12-a01);
-  a12=(a10+a12);
-  a00=(a00+a12);
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a10;
-  return 0;
-}
-
 CASADI_SYMBOL_EXPORT int double_pendulum_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_bias_checkout(void) {
@@ -1478,22 +1500,8 @@ CASADI_SYMBOL_EXPORT int double_pendulum_bias_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* double_pendulum_joint_forces:(q[2],qd[2],tau,p[5])->(T[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2;
-  a0=arg[2]? arg[2][0] : 0;
-  a1=arg[3]? arg[3][4] : 0;
-  a2=arg[0]? arg[0][0] : 0;
-  a1=(a1*a2);
-  a0=(a0-a1);
-  if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
-  if (res[0]!=0) res[0][1]=a0;
-  return 0;
-}
-
 CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int double_pendulum_joint_forces_checkout(void) {
@@ -1663,7 +1671,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_jacobian_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_jacobian_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1833,13 +1841,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_kinematics_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* double_pendulum_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s8;
-    case 2: return casadi_s9;
-    case 3: return casadi_s10;
+    case 0: return casadi_s10;
+    case 1: return casadi_s11;
+    case 2: return casadi_s12;
+    case 3: return casadi_s13;
     case 4: return casadi_s4;
-    case 5: return casadi_s11;
-    case 6: return casadi_s11;
+    case 5: return casadi_s14;
+    case 6: return casadi_s14;
     default: return 0;
   }
 }

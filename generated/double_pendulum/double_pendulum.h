@@ -121,10 +121,10 @@ const casadi_int* double_pendulum_fd_composite_sparsity_in(casadi_int i);
 const casadi_int* double_pendulum_fd_composite_sparsity_out(casadi_int i);
 int double_pendulum_fd_composite_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int double_pendulum_fd_composite_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define double_pendulum_fd_composite_SZ_ARG 4
-#define double_pendulum_fd_composite_SZ_RES 1
+#define double_pendulum_fd_composite_SZ_ARG 8
+#define double_pendulum_fd_composite_SZ_RES 2
 #define double_pendulum_fd_composite_SZ_IW 0
-#define double_pendulum_fd_composite_SZ_W 0
+#define double_pendulum_fd_composite_SZ_W 31
 int double_pendulum_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int double_pendulum_id_checkout(void);
 void double_pendulum_id_release(int mem);

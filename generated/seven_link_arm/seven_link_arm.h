@@ -121,10 +121,10 @@ const casadi_int* seven_link_arm_fd_composite_sparsity_in(casadi_int i);
 const casadi_int* seven_link_arm_fd_composite_sparsity_out(casadi_int i);
 int seven_link_arm_fd_composite_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int seven_link_arm_fd_composite_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define seven_link_arm_fd_composite_SZ_ARG 4
-#define seven_link_arm_fd_composite_SZ_RES 1
+#define seven_link_arm_fd_composite_SZ_ARG 8
+#define seven_link_arm_fd_composite_SZ_RES 2
 #define seven_link_arm_fd_composite_SZ_IW 0
-#define seven_link_arm_fd_composite_SZ_W 0
+#define seven_link_arm_fd_composite_SZ_W 266
 int seven_link_arm_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int seven_link_arm_id_checkout(void);
 void seven_link_arm_id_release(int mem);

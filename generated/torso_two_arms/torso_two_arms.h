@@ -121,10 +121,10 @@ const casadi_int* torso_two_arms_fd_composite_sparsity_in(casadi_int i);
 const casadi_int* torso_two_arms_fd_composite_sparsity_out(casadi_int i);
 int torso_two_arms_fd_composite_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int torso_two_arms_fd_composite_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define torso_two_arms_fd_composite_SZ_ARG 4
-#define torso_two_arms_fd_composite_SZ_RES 1
+#define torso_two_arms_fd_composite_SZ_ARG 8
+#define torso_two_arms_fd_composite_SZ_RES 2
 #define torso_two_arms_fd_composite_SZ_IW 0
-#define torso_two_arms_fd_composite_SZ_W 0
+#define torso_two_arms_fd_composite_SZ_W 233
 int torso_two_arms_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int torso_two_arms_id_checkout(void);
 void torso_two_arms_id_release(int mem);

@@ -309,9 +309,12 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
     FunctionSpec(
         "fd_composite",
         ("q", "qd", "tau", "p"),
-        (("qdd", "qdd_composite"),),
-        "forward dynamics, qdd = M^-1 (T - C) (paper 000 eq. 6)",
+        (("qdd", "qdd"),),
+        "forward dynamics, qdd = M^-1 (T - C) (paper 000 eq. 6): calls mass_matrix, bias "
+        "and joint_forces and solves M qdd = T - C by LDL^T, one independent subtree at a "
+        "time (the dense M^-1 would be an expression of N^3 operations)",
         models="tree",
+        via="mass_matrix",
     ),
     FunctionSpec(
         "id",
@@ -419,9 +422,6 @@ def build_model(
         report, assemble = _closed_chain_expressions(model, exprs, progress)
         partition = _independent_coordinates(model, exprs, report, assemble)
     else:
-        exprs["qdd_composite"] = td.forward_dynamics_composite(
-            model.alg, model.tree, exprs["T_tree"], exprs["M_tree"], exprs["C_tree"]
-        )
         _reaction_forces(model, exprs, exprs["qdd_tree"])
     specs = [spec for spec in FUNCTION_SPECS if spec.applies(topology)]
     built: dict[str, ca.Function] = {}
@@ -429,7 +429,8 @@ def build_model(
         if progress:
             progress(f"function {spec.name}")
         if spec.via:
-            built[spec.name] = _calling_function(topology, spec, built, partition)
+            blocks = td.components(model.tree)
+            built[spec.name] = _calling_function(topology, spec, built, partition, blocks)
             continue
         outputs = spec.outputs
         if spec.name == "reactions":
@@ -467,12 +468,14 @@ def _calling_function(
     spec: FunctionSpec,
     built: dict[str, ca.Function],
     partition: Partition | None,
+    blocks: list[list[int]],
 ) -> ca.Function:
     """A function that calls ``spec.via`` (and small helpers) instead of copying it.
 
     ode: x = [q; qd] -> [position_rates(q, qd); fd(q, qd, u)]; ode_ind: qd = N qd_ind
     with N = velocity_map(q) (paper 001 (17)), then the same with qdd[ind] (42)-(43);
-    reaction functions: the named outputs of ``reactions``.
+    fd_composite: (6) on each of the independent subtrees' DOF ``blocks``; reaction
+    functions: the named outputs of ``reactions``.
     """
     callee, n_q = built[spec.via], len(topology.position_names)
     name = f"{topology.name}_{spec.name}"
@@ -490,6 +493,13 @@ def _calling_function(
         return ca.Function(name, [x, u, p], [xdot], list(spec.inputs), list(spec.output_names))
     q = ca.MX.sym("q", n_q)
     qd = ca.MX.sym("qd", len(topology.state_dofs))
+    if spec.name == "fd_composite":
+        M = callee(q, p)
+        rhs = built["joint_forces"](q, qd, u, p) - built["bias"](q, qd, p)
+        qdd = ca.MX.zeros(qd.shape[0], 1)
+        for dofs in blocks:  # (6) qdd = M^-1 (T - C), subtree by subtree
+            qdd[dofs] = ca.solve(M[dofs, dofs], rhs[dofs], "ldl")
+        return ca.Function(name, [q, qd, u, p], [qdd], list(spec.inputs), ["qdd"])
     values = callee.call({"q": q, "qd": qd, "tau": u, "p": p})
     if spec.name == "outputs":
         y = derived_outputs(topology, q, qd, p, values.get("F_contact"))

@@ -27,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, column, pick, scalar
+from soagen.algebra import Algebra, Mat, Sym, column, scalar
 from soagen.expressions import value_and_gradient
 from soagen.joints import joint_kind
 from soagen.spatial import (
@@ -480,20 +480,6 @@ def components(tree: TreeOperators) -> list[list[int]]:
     for i, op in enumerate(tree.links):
         groups.setdefault(root_of[i], []).extend(range(op.dofs.start, op.dofs.stop))
     return [dofs for dofs in groups.values() if dofs]
-
-
-def forward_dynamics_composite(alg: Algebra, tree: TreeOperators, T: Mat, Mm: Mat, C: Mat) -> Mat:
-    """Qdd = M^-1 (T - C) (6), solving each independent subtree's block of M on its own.
-
-    ``Mm`` and ``C`` are :func:`mass_matrix` and :func:`bias_forces` of ``tree``.
-    """
-    rhs = T - C
-    qdd = alg.zeros(tree.nv, 1)
-    for dofs in components(tree):
-        block = alg.solve(pick(alg, Mm, dofs, dofs), pick(alg, rhs, dofs))
-        for r, d in enumerate(dofs):
-            qdd[d, 0] = block[r, 0]
-    return qdd
 
 
 @dataclass
