@@ -45,7 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from timing import c_loop_ns, generation_cost, python_ns  # noqa: E402
+from timing import c_loop_ns, compile_object, generation_cost, python_ns  # noqa: E402
 
 from soagen.build import operation_count  # noqa: E402
 from soagen.numeric import NumericModel  # noqa: E402
@@ -87,13 +87,6 @@ def scalar_throughput(tmp: Path) -> float:
     runs = [float(subprocess.run([str(exe)], capture_output=True, text=True, check=True)
                   .stdout.split()[0]) for _ in range(3)]  # fmt: skip
     return max(runs)
-
-
-def compile_seconds(folder: Path, name: str, flag: str) -> float:
-    t0 = time.perf_counter()
-    subprocess.run(["gcc", flag, "-fPIC", "-c", str(folder / f"{name}.c"), "-o",
-                    str(folder / "o.o")], check=True)  # fmt: skip
-    return time.perf_counter() - t0
 
 
 @dataclass
@@ -433,7 +426,7 @@ def run_system(
     gen_s, gen_mib = generation_cost(topology_file, tmp / f"{name}_gen" / "gen")
     info = model.info
     compile_s = {
-        flag: compile_seconds(folder, info["name"], flag) for flag in ("-O1", "-O2", "-O3")
+        flag: compile_object(folder, info["name"], flag)[1] for flag in ("-O1", "-O2", "-O3")
     }
     return SystemRun(
         name,

@@ -1,6 +1,6 @@
 """Timing helpers of the benchmark scripts: medians in ns per call.
 
-A generated function in a C loop, and a Python callable.
+A generated function in a C loop, a Python callable, gcc on a model's C, and generation.
 """
 
 from __future__ import annotations
@@ -54,6 +54,15 @@ def c_loop_ns(
         out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
         medians.append(statistics.median(float(v) for v in out.split()))
     return min(medians)
+
+
+def compile_object(folder: Path, stem: str, flags: str) -> tuple[Path, float]:
+    """The model's C compiled to an object file with ``flags``: (path, seconds)."""
+    obj = folder / f"{stem}{flags.replace('-', '_').replace(' ', '').replace('=', '_')}.o"
+    t0 = time.perf_counter()
+    subprocess.run(["gcc", "-std=c99", *flags.split(), "-fPIC", "-c", str(folder / f"{stem}.c"),
+                    "-o", str(obj)], check=True)  # fmt: skip
+    return obj, time.perf_counter() - t0
 
 
 def generation_cost(topology_file: Path, out: Path, split_above: int = 0) -> tuple[float, float]:

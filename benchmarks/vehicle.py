@@ -24,7 +24,6 @@ import argparse
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing import ROOT, c_loop_ns, generation_cost, python_ns
+from timing import ROOT, c_loop_ns, compile_object, generation_cost, python_ns
 
 from soagen.build import operation_count
 from soagen.emit import render_template
@@ -42,15 +41,6 @@ from soagen.runtime import ClosureProjection, FastFunction, load_model
 from soagen.topology import load_topology
 
 TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
-
-
-def compile_object(folder: Path, stem: str, flags: str) -> tuple[Path, float]:
-    """The model's C compiled to an object file with ``flags``: (path, seconds)."""
-    obj = folder / f"{stem}{flags.replace('-', '_').replace(' ', '').replace('=', '_')}.o"
-    t0 = time.perf_counter()
-    subprocess.run(["gcc", "-std=c99", *flags.split(), "-fPIC", "-c", str(folder / f"{stem}.c"),
-                    "-o", str(obj)], check=True)  # fmt: skip
-    return obj, time.perf_counter() - t0
 
 
 def rolling_state(model, topology, speed: float) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]

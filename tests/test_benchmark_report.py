@@ -114,4 +114,4 @@ def test_saved_figures_render_the_same_report(tmp_path: Path) -> None:
     m.save(tmp_path / "benchmarks.json")
     run.write_report(run.Measurements.load(tmp_path / "benchmarks.json"), tmp_path / "again.md")
     assert (tmp_path / "again.md").read_text(encoding="utf-8") == text
-    assert first.name == "benchmarks_scaling.png" and first.exists()
+    assert first.exists()

@@ -425,11 +425,11 @@ def build_model(
         _reaction_forces(model, exprs, exprs["qdd_tree"])
     specs = [spec for spec in FUNCTION_SPECS if spec.applies(topology)]
     built: dict[str, ca.Function] = {}
+    blocks = td.components(model.tree)
     for spec in _callees_first(specs):
         if progress:
             progress(f"function {spec.name}")
         if spec.via:
-            blocks = td.components(model.tree)
             built[spec.name] = _calling_function(topology, spec, built, partition, blocks)
             continue
         outputs = spec.outputs
