@@ -1,16 +1,58 @@
-"""The ``soagen`` command: a thin layer over the pipeline. Bad input exits with status 2."""
+"""The ``soagen`` command: a thin layer over the pipeline. Bad input exits with status 2.
+
+Every failure a user can cause is one line on stderr: bad input exits 2, Ctrl-C 130,
+SIGTERM 143 (SIGHUP 129), each after the temporary folders are removed; a closed pipe
+(``soagen schema | head``) ends quietly with 141.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 
+from soagen import __version__
 from soagen.schema import SCHEMA
 from soagen.topology import Topology, TopologyError, load_topology
+
+
+class Terminated(BaseException):
+    """Raised by the SIGTERM/SIGHUP handler, so that cleanup (``finally``) runs."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+_received: list[int] = []
+"""Signals received during this command (CasADi can swallow the exception they raise)."""
+
+
+def _on_signal(signum: int, _frame: FrameType | None) -> None:
+    _received.append(signum)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise Terminated(signum)
+
+
+@contextmanager
+def _signals_raise() -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP :class:`Terminated`, meanwhile."""
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {n: signal.signal(getattr(signal, n), _on_signal) for n in names}
+    _received.clear()
+    try:
+        yield
+    finally:
+        for n, handler in previous.items():
+            signal.signal(getattr(signal, n), handler)
 
 
 def _progress(start: float):  # type: ignore[no-untyped-def]
@@ -35,8 +77,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
         progress=say,
         target=args.target,
         split_above=args.split_above,
+        force=args.force,
     )
-    info = json.loads((out / "model.json").read_text(encoding="utf-8"))
+    info = json.loads((out.resolve() / "model.json").read_text(encoding="utf-8"))
     dof = info["dof"]
     print(
         f"wrote {out}/ ({info['name']}: {dof['joints']} joint DOF, {dof['independent']} "
@@ -69,8 +112,8 @@ def info_table(topology: Topology) -> str:
     lines.insert(1, "  ".join("-" * w for w in widths))
     summary = (
         f"{topology.name}: {len(topology.arms)} arm(s), {len(topology.loads)} load(s), "
-        f"{topology.nv} joint DOF"
-        + (f" ({len(topology.pseudo_dofs)} pseudo)" if topology.pseudo_dofs else "")
+        f"{len(topology.state_dofs)} joint DOF"
+        + (f" (+{len(topology.pseudo_dofs)} pseudo)" if topology.pseudo_dofs else "")
         + (
             f", {len(topology.contact_names) // 2} rolling contact(s)"
             if topology.contact_names
@@ -187,7 +230,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from soagen.scenario import ScenarioError, describe, load_scenario, run, write_outputs
 
     out = Path(args.out)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(prefix="soagen-simulate-") as tmp:
         generate(args.topology, Path(tmp) / "model")
         model = load_model(Path(tmp) / "model")
         try:
@@ -223,6 +266,7 @@ def parser() -> argparse.ArgumentParser:
         description="Symbolic Spatial Operator Algebra dynamics: topology file -> "
         "CasADi Functions and C code.",
     )
+    ap.add_argument("--version", action="version", version=f"soagen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     g = sub.add_parser("generate", help="generate a model folder from a topology file")
     g.add_argument("topology", help="topology YAML file (see docs/topology.md)")
@@ -234,6 +278,11 @@ def parser() -> argparse.ArgumentParser:
         help="sympy also writes the simplified equations as LaTeX and text",
     )
     g.add_argument("--quiet", action="store_true", help="no progress messages")
+    g.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the previous model in --out (never a folder soagen did not write)",
+    )
     g.add_argument(
         "--target",
         choices=("model", "c-runtime"),
@@ -270,20 +319,55 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null: the reader is gone, and flushing at exit must not fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (e.g. captured by a test)
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``soagen`` console script."""
+    from soagen.emit import OutputError
+
     args = parser().parse_args(argv)
     try:
-        return int(args.run(args))
+        with _signals_raise():
+            status = int(args.run(args))
+            sys.stdout.flush()  # a closed pipe shows here, not at exit
+            if _received:  # an interrupt that CasADi caught and dropped
+                raise KeyboardInterrupt
+            return status
     except TopologyError as exc:
         print(f"soagen: {exc}", file=sys.stderr)
         return 2
+    except OutputError as exc:
+        print(f"soagen: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        _quiet_stdout()
+        return 128 + 13
     except OSError as exc:
         print(
             f"soagen: {exc.filename or ''}: {exc.strerror or exc} (check the path and permissions)",
             file=sys.stderr,
         )
         return 2
+    except KeyboardInterrupt:
+        print(f"soagen {args.command}: interrupted; nothing half-written left", file=sys.stderr)
+        return 130
+    except Terminated as exc:
+        print(
+            f"soagen {args.command}: stopped by {exc}; nothing half-written left", file=sys.stderr
+        )
+        return 128 + exc.signum
+    except Exception:
+        if _received:  # CasADi turned the interrupt into another error (e.g. a None result)
+            print(f"soagen {args.command}: interrupted; nothing half-written left", file=sys.stderr)
+            return 128 + _received[0]
+        raise
 
 
 if __name__ == "__main__":

@@ -9,11 +9,15 @@ byte-deterministic: sorted keys, no timestamps, no absolute paths.
 
 from __future__ import annotations
 
+import contextlib
+import importlib.resources
 import json
 import os
 import shutil
+import signal
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +29,31 @@ from soagen.analysis import RankReport
 from soagen.build import FUNCTION_SPECS, BuiltModel, operation_count
 from soagen.topology import Topology
 
-TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "templates"
+
+def template_root() -> Traversable:
+    """The templates: package data ``soagen.templates`` (a wheel), or the checkout's templates/.
+
+    pyproject.toml maps the top-level ``templates/`` folder to the package
+    ``soagen.templates``, so a wheel carries them; an editable install (a path to
+    ``generator/``) and a plain checkout find the folder beside ``generator/``.
+    """
+    try:
+        return importlib.resources.files("soagen.templates")
+    except ModuleNotFoundError:
+        return importlib.resources.files("soagen").joinpath("..", "..", "templates")
+
+
+def _load_template(name: str) -> str:
+    try:
+        return template_root().joinpath(*name.split("/")).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise jinja2.TemplateNotFound(name) from None
 
 
 def render_template(name: str, **fields: Any) -> str:
     """Render templates/``name``; a field the template uses but is not given is an error."""
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(TEMPLATE_DIR),
+        loader=jinja2.FunctionLoader(_load_template),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,
@@ -63,6 +85,7 @@ def closure_description(report: RankReport | None) -> dict[str, Any] | None:
         "independent_rows": list(report.rows),
         "redundant_rows": list(report.redundant),
         "self_stress_directions": [list(v) for v in report.self_stress],
+        "self_stress_pose": list(report.stress_pose),
         "singular_values": list(report.singular_values),
     }
 
@@ -81,7 +104,7 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
         else {
             "independent": [names[k] for k in built.partition.independent],
             "dependent": [names[k] for k in built.partition.dependent],
-            "condition_of_E_dep": float(f"{built.partition.condition:.6g}"),
+            "condition_of_E_dep": float(f"{built.partition.condition:.4g}"),
         },
         "name": topology.name,
         "backend": backend,
@@ -106,10 +129,10 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
             "p": [p.name for p in topology.parameters],
             "x": [*topology.position_names, *(f"{n}_d" for n in names)],
         },
-        "parameters": {
-            p.name: {"default": p.default, "unit": p.unit, "description": p.description}
+        "parameters": [  # in the order of p (a list: model.json's mappings are sorted)
+            {"name": p.name, "default": p.default, "unit": p.unit, "description": p.description}
             for p in topology.parameters
-        },
+        ],
         "sizes": {
             "q": len(topology.position_names),
             "qd": len(names),
@@ -142,14 +165,20 @@ def write_model_files(
     extra: Mapping[str, str] | None = None,
     backend: str = "casadi",
     target: str = "model",
+    progress: Callable[[str], None] | None = None,
 ) -> None:
-    """Write every file of the model into the (new, empty) ``folder``."""
+    """Write every file of the model into the (new, empty) ``folder``.
+
+    ``progress`` is told of each function as it is saved and added to the C code.
+    """
+    say = progress or (lambda _msg: None)
     functions = built.functions
-    for name, f in functions.items():
-        f.save(str(folder / f"{topology.name}_{name}.casadi"))
     cg = ca.CodeGenerator(f"{topology.name}.c", {"with_header": True})
-    for f in functions.values():
+    for name, f in functions.items():
+        say(f"write {name} (.casadi, C)")
+        f.save(str(folder / f"{topology.name}_{name}.casadi"))
         cg.add(f)
+    say(f"write {topology.name}.c and {topology.name}.h")
     cg.generate(str(folder) + os.sep)
     description = model_description(topology, built, backend)
     _write_text(folder / "model.json", json.dumps(description, indent=2, sort_keys=True) + "\n")
@@ -187,23 +216,134 @@ def _write_text(path: Path, text: str) -> None:
         fh.write(text)
 
 
-def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None]) -> None:
+class OutputError(Exception):
+    """An output folder soagen must not write to: one line, with the fix."""
+
+
+MODEL_FILES = frozenset({"model.json", "README.md", "Makefile", "simulate.c", "simulate"})
+"""Fixed names of the files soagen writes (or the C runtime's Makefile builds) in a model folder."""
+
+_MODEL_SUFFIXES = (".casadi", ".c", ".h", ".tex", ".txt", ".so", ".o")
+
+
+def model_folder_name(folder: Path) -> str | None:
+    """The model name if ``folder`` holds a soagen model (model.json's signature), else None.
+
+    The signature: model.json is a JSON object with ``soagen_version``, ``casadi_version``,
+    ``name`` and ``functions``, as :func:`model_description` writes it.
+    """
+    try:
+        info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    keys = ("soagen_version", "casadi_version", "name", "functions")
+    if not isinstance(info, dict) or not all(k in info for k in keys):
+        return None
+    return str(info["name"]) if isinstance(info["name"], str) else None
+
+
+def foreign_files(folder: Path, name: str) -> list[str]:
+    """Entries of a model folder that soagen did not write (sorted): user files, folders."""
+    stems = (name, f"lib{name}")
+    out = []
+    for entry in sorted(folder.iterdir()):
+        ours = entry.name in MODEL_FILES or (
+            entry.name.startswith(stems) and entry.name.endswith(_MODEL_SUFFIXES)
+        )
+        if not ours or entry.is_symlink() or not entry.is_file():
+            out.append(entry.name)
+    return out
+
+
+def check_output_dir(out_dir: Path, force: bool = False) -> Path:
+    """The folder to write a model into (symbolic links resolved), or :class:`OutputError`.
+
+    Accepted: a path that does not exist, an empty folder, and, with ``force``, a folder
+    holding a previous soagen model and nothing else. Refused: a file, a broken link, a
+    folder with anything soagen did not write. Nothing is changed here.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.is_symlink() and not out_dir.exists():
+        raise OutputError(
+            f"{out_dir}: is a broken symbolic link (remove it or choose another --out)"
+        )
+    target = out_dir.resolve()
+    shown = str(out_dir) if target == out_dir.absolute() else f"{out_dir} (-> {target})"
+    if not target.exists():
+        return target
+    if not target.is_dir():
+        raise OutputError(f"{shown}: is a file, not a folder (choose another --out)")
+    if not any(target.iterdir()):
+        return target
+    name = model_folder_name(target)
+    if name is None:
+        raise OutputError(
+            f"{shown}: folder is not empty and holds no soagen model (no model.json written "
+            "by soagen); nothing was changed (choose a new or empty folder for --out)"
+        )
+    foreign = foreign_files(target, name)
+    if foreign:
+        listed = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise OutputError(
+            f"{shown}: holds a soagen model and files soagen did not write ({listed}); "
+            "nothing was changed (move them out or choose another --out)"
+        )
+    if not force:
+        raise OutputError(
+            f"{shown}: holds a previous soagen model ({name}); nothing was changed "
+            "(give --force to replace it)"
+        )
+    return target
+
+
+_SIGNALS = tuple(getattr(signal, s) for s in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, s))
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP until the block ends (a swap of folders, a cleanup).
+
+    A signal arriving meanwhile is delivered (and its handler raises) after the block.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None], force: bool = True) -> None:
     """Call ``fill(tmp)`` on a fresh folder beside ``out_dir``, then move it into place.
 
-    If ``fill`` raises, ``out_dir`` is left as it was and the temporary folder removed.
+    ``out_dir`` is first checked by :func:`check_output_dir` (a symbolic link is followed
+    and its target replaced). If ``fill`` raises (signals included: a handler that raises),
+    ``out_dir`` is left as it was and the temporary folder removed. The swap itself and
+    the removals run with signals held, so no signal leaves a half-moved folder behind.
     """
-    out_dir = out_dir.resolve()
+    out_dir = check_output_dir(out_dir, force)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-tmp-", dir=out_dir.parent))
     try:
         fill(tmp)
-        old = None
-        if out_dir.exists():
-            old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
-            os.replace(out_dir, old)
-        os.replace(tmp, out_dir)
-        if old is not None:
-            shutil.rmtree(old)
+        with signals_deferred():
+            check_output_dir(out_dir, force)  # unchanged since the start?
+            old = None
+            if out_dir.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-old-", dir=out_dir.parent))
+                os.replace(out_dir, old / "model")
+            try:
+                os.replace(tmp, out_dir)
+            except BaseException:
+                if old is not None:
+                    os.replace(old / "model", out_dir)
+                    old.rmdir()
+                raise
+            if old is not None:
+                shutil.rmtree(old)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        with signals_deferred():
+            shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -2,14 +2,39 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 
 from soagen.analysis import ClosureError
 from soagen.build import BuiltModel, build_model
-from soagen.emit import replace_dir_atomically, write_model_files
+from soagen.emit import check_output_dir, replace_dir_atomically, write_model_files
 from soagen.equations import MAX_SYMPY_DOF, eom_files
 from soagen.topology import Topology, TopologyError, load_topology
+
+MAX_MODEL_NAME = 100
+"""Longest model name: it starts every file name (``<name>_<function>.casadi``), and file
+systems allow 255 bytes."""
+
+
+def check_model_name(topology: Topology) -> None:
+    """A model name too long for its file names is the topology's one-line error."""
+    if len(topology.name) <= MAX_MODEL_NAME:
+        return
+    line = None
+    try:
+        text = Path(topology.source).read_text(encoding="utf-8")
+        line = next(
+            (i for i, t in enumerate(text.splitlines(), 1) if re.match(r"name\s*:", t)), None
+        )
+    except OSError:
+        pass
+    raise TopologyError(
+        topology.source,
+        line,
+        f"model name of {len(topology.name)} characters is too long for its file names",
+        f"shorten it to at most {MAX_MODEL_NAME} characters",
+    )
 
 
 def build_checked(
@@ -29,13 +54,18 @@ def generate(
     progress: Callable[[str], None] | None = None,
     target: str = "model",
     split_above: int = 0,
+    force: bool = True,
 ) -> Topology:
     """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically).
 
     ``split_above`` > 0: functions of more operations go into C as pieces of at most that
     many (faster compilation of large models, slower calls: docs/benchmarks.md).
+    ``out_dir`` must be new, empty, or (with ``force``) a previous model folder
+    (:func:`soagen.emit.check_output_dir`): checked before any work, and again at the end.
     """
     topology = load_topology(topology_file)
+    check_model_name(topology)
+    check_output_dir(Path(out_dir), force)
     if backend == "sympy" and topology.closed:
         raise TopologyError(
             str(topology_file),
@@ -56,6 +86,8 @@ def generate(
     if progress:
         progress(f"writing {out_dir}")
     replace_dir_atomically(
-        Path(out_dir), lambda tmp: write_model_files(tmp, topology, built, extra, backend, target)
+        Path(out_dir),
+        lambda tmp: write_model_files(tmp, topology, built, extra, backend, target, progress),
+        force,
     )
     return topology
