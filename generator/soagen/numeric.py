@@ -423,6 +423,8 @@ class NumericModel:
                 self.bodies.append(self._make_body(link, parent, a, base_r, base_p, env, k))
             tip_r, tip_p = _placement(arm.tip, env)
             self.tips.append(_Tip(len(self.bodies) - 1, tip_r, tip_p))
+        self.first_bodies: tuple[int, ...] = tuple(first_body[a] for a in range(len(topology.arms)))
+        """Per arm: the index of its first body (the link its base joint moves)."""
         self.wheels: tuple[int, ...] = tuple(
             i for i, b in enumerate(self.bodies) if b.kind == "rolling"
         )
@@ -1095,6 +1097,39 @@ class NumericModel:
             f_tip = self._tip_forces(q_, tip_wrenches)
             f_ext = [a + b for a, b in zip(f_ext, f_tip, strict=True)]
         return self._contact_rows(q_, self._rnea_wrenches(q_, qd_, qdd_, f_ext)[1])
+
+    def base_wrenches_for_motion(
+        self,
+        q: object,
+        qd: object,
+        qdd: object,
+        tau: object,
+        tip_wrenches: object | None = None,
+    ) -> np.ndarray:
+        """Per arm ``(6, n_arms)``: the wrench its base passes to its first link.
+
+        ``[torque; force]`` (N m, N) about the first link's origin, world axes, by the
+        Newton-Euler pass of :meth:`contact_forces_for_motion` (same arguments).
+        """
+        q_, qd_, qdd_ = self._positions(q), self._vector(qd, "qd"), self._vector(qdd, "qdd")
+        f_ext = self._element_body_forces(q_, qd_, self._inputs(tau))
+        if tip_wrenches is not None:
+            f_tip = self._tip_forces(q_, tip_wrenches)
+            f_ext = [a + b for a, b in zip(f_ext, f_tip, strict=True)]
+        return self._base_rows(q_, self._rnea_wrenches(q_, qd_, qdd_, f_ext)[1])
+
+    def _base_rows(self, q: np.ndarray, forces: list[np.ndarray]) -> np.ndarray:
+        """``(6, n_arms)``: the first bodies' joint wrenches ``forces`` in world axes."""
+        poses = self.body_poses(q)
+        out = np.zeros((6, len(self.first_bodies)))
+        for a, i in enumerate(self.first_bodies):
+            r = poses[i][0]
+            out[:3, a], out[3:, a] = r @ forces[i][:3], r @ forces[i][3:]
+        return out
+
+    def base_wrenches(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """:meth:`base_wrenches_for_motion` for the motion :meth:`forward_dynamics` gives."""
+        return self.base_wrenches_for_motion(q, qd, self.forward_dynamics(q, qd, tau), tau)
 
     def contact_forces(self, q: object, qd: object, tau: object) -> np.ndarray:
         """Ground force on every wheel ``(3, n_wheels)`` (N) of the tree, arm order.

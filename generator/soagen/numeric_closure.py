@@ -246,6 +246,10 @@ def _floats(values: Sequence[Scalar], env: Mapping[str, float]) -> np.ndarray:
     return np.array([evaluate_float(v, env) for v in values], dtype=float)
 
 
+class AssemblyError(RuntimeError):
+    """No start assembled the closure (see :meth:`ClosedChainNumeric.assemble`)."""
+
+
 class ClosedChainNumeric:
     """Numerical dynamics of a :class:`Topology` whose loads close kinematic loops.
 
@@ -553,6 +557,30 @@ class ClosedChainNumeric:
         qdd, _, wrenches = self._kkt(q_, qd_, tau)  # consistent with the tree's elements
         return self.tree.contact_forces_for_motion(q_, qd_, qdd, tau, self._tip_wrenches(wrenches))
 
+    def base_wrenches(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """Per arm ``(6, n_arms)``: the wrench its base passes to its first link.
+
+        As :meth:`NumericModel.base_wrenches_for_motion`, for the KKT motion and the
+        minimum-norm grasp wrenches (entries a self-stress changes, see
+        :meth:`base_wrench_self_stresses`, take the minimum-norm value).
+        """
+        q_, qd_ = self._positions(q), self._split(qd, "qd")
+        qdd, _, wrenches = self._kkt(q_, qd_, tau)
+        return self.tree.base_wrenches_for_motion(q_, qd_, qdd, tau, self._tip_wrenches(wrenches))
+
+    def base_wrench_self_stresses(self, q: object) -> np.ndarray:
+        """How each unit self-stress changes :meth:`base_wrenches`: ``(n_self, 6, n_arms)``."""
+        q_ = self._positions(q)
+        basis = self.self_stresses(q_)
+        zero = np.zeros(self.nv)
+        out = np.zeros((basis.shape[1] if basis.size else 0, 6, len(self.tree.tips)))
+        for k in range(out.shape[0]):
+            tips = self._tip_wrenches(basis[:, k].reshape(-1, 6))
+            f_ext = self.tree._tip_forces(q_, tips)
+            forces = self.tree._rnea_wrenches(q_, zero, zero, f_ext, inertial=False)[1]
+            out[k] = self.tree._base_rows(q_, forces)
+        return out
+
     def contact_force_self_stresses(self, q: object) -> np.ndarray:
         """How each self-stress changes the contact forces: ``(n_self, 3, n_wheels)`` (N).
 
@@ -728,35 +756,93 @@ class ClosedChainNumeric:
         return out
 
     def project_consistent(
-        self, q0: object, qd0: object | None = None, tol: float = 1e-13, max_iter: int = 50
+        self,
+        q0: object,
+        qd0: object | None = None,
+        tol: float = 1e-13,
+        max_iter: int = 50,
+        restarts: int = 12,
     ) -> tuple[np.ndarray, np.ndarray]:
         """A consistent state near ``(q0, qd0)``.
 
-        ``q``: Newton iterations with minimum-norm steps (pseudo-inverse of the exact
-        :meth:`closure_jacobian` at ``rcond``) until ``max |closure_residual| <= tol``;
-        ``qd``: the orthogonal projection of ``qd0`` (zero if None) onto ``null(A)``,
-        :meth:`velocity_constraint`. Raises ``RuntimeError`` if Newton does not converge.
-        ``q0`` has all ``nq`` entries: the steps move the rolling contacts' (x, y) as well
-        as the joints; ``qd0`` the ``nv`` joint rates.
+        ``q``: :meth:`assemble` (damped Gauss-Newton from ``q0``, then from seeded
+        perturbations of it) until ``max |closure_residual| <= tol``; ``qd``: the
+        orthogonal projection of ``qd0`` (zero if None) onto ``null(A)``,
+        :meth:`velocity_constraint`. Raises :class:`AssemblyError` (a ``RuntimeError``)
+        if no start assembles. ``q0`` has all ``nq`` entries: the steps move the rolling
+        contacts' (x, y) as well as the joints; ``qd0`` the ``nv`` joint rates.
         """
-        q = self._positions(q0, "q0").copy()
+        q = self.assemble(q0, tol, max_iter, restarts)
         qd = np.zeros(self.nv) if qd0 is None else self._split(qd0, "qd0").copy()
-        for _ in range(max_iter):
-            res, d_res = self._closure(q, jacobian=True)
-            if res.size == 0 or float(np.max(np.abs(res))) <= tol:
-                break
-            q = q - self._pinv(d_res) @ res
-        else:
-            res = self.closure_residual(q)
-            if res.size and float(np.max(np.abs(res))) > tol:
-                raise RuntimeError(
-                    f"closure Newton did not reach {tol:g} in {max_iter} iterations "
-                    f"(residual {np.max(np.abs(res)):.3g}); start closer to a closed pose"
-                )
         a_mat = self.velocity_constraint(q)
         if a_mat.size:
             qd = qd - self._pinv(a_mat) @ (a_mat @ qd)
         return q, qd
+
+    def assemble(
+        self, q0: object, tol: float = 1e-13, max_iter: int = 50, restarts: int = 12
+    ) -> np.ndarray:
+        """Joint positions near ``q0`` with ``max |closure_residual| <= tol``.
+
+        Globalised Gauss-Newton: the minimum-norm step (pseudo-inverse of the exact
+        :meth:`closure_jacobian` at ``rcond``) with a backtracking line search on
+        ``|r|^2``; where no step length decreases it, a Levenberg-Marquardt step with a
+        growing damping. Near a closed pose the full step is taken, so convergence is
+        quadratic (overconstrained, rank-deficient loops such as a Bricard linkage
+        included). If ``q0`` does not assemble in ``max_iter`` iterations, up to
+        ``restarts`` further starts ``q0 + delta`` are tried (seeded, ``delta`` growing
+        from 0.05 to 0.6 per coordinate); if none does, :class:`AssemblyError`.
+        """
+        start = self._positions(q0, "q0").copy()
+        best = (math.inf, start)
+        rng = np.random.default_rng(0)
+        for attempt in range(restarts + 1):
+            scale = 0.05 + 0.55 * (attempt - 1) / max(1, restarts - 1) if attempt else 0.0
+            q = start + scale * rng.uniform(-1.0, 1.0, start.size)
+            q, worst = self._damped_newton(q, tol, max_iter)
+            if worst <= tol:
+                return q
+            best = min(best, (worst, q), key=lambda b: b[0])
+        raise AssemblyError(
+            f"the closure could not be assembled near the given pose: damped Newton from "
+            f"{restarts + 1} starts left a residual of {best[0]:.3g} (tolerance {tol:g})"
+        )
+
+    def _damped_newton(self, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float]:
+        """(q, max |residual|) after at most ``max_iter`` globalised Gauss-Newton steps."""
+        res, d_res = self._closure(q, jacobian=True)
+        if res.size == 0:
+            return q, 0.0
+        mu = 0.0
+        for _ in range(max_iter):
+            worst = float(np.max(np.abs(res)))
+            if not math.isfinite(worst) or worst <= tol:
+                return q, worst
+            cost = float(res @ res)
+            step = -self._pinv(d_res) @ res
+            taken = False
+            for length in 0.5 ** np.arange(11):
+                trial = q + length * step
+                r_trial = self.closure_residual(trial)
+                if float(r_trial @ r_trial) < (1.0 - 1e-4 * length) * cost:
+                    q, taken = trial, True
+                    break
+            if not taken:  # Levenberg-Marquardt: shorter steps towards steepest descent
+                jtj, g = d_res.T @ d_res, d_res.T @ res
+                mu = max(10.0 * mu, 1e-6 * float(np.trace(jtj)) / max(1, q.size))
+                for _ in range(12):
+                    trial = q - np.linalg.solve(jtj + mu * np.eye(q.size), g)
+                    r_trial = self.closure_residual(trial)
+                    if float(r_trial @ r_trial) < cost:
+                        q, taken = trial, True
+                        break
+                    mu *= 10.0
+                if not taken:  # a local minimum of |r|^2 that is not a closed pose
+                    return q, worst
+            else:
+                mu = 0.0
+            res, d_res = self._closure(q, jacobian=True)
+        return q, float(np.max(np.abs(res)))
 
     def _pinv(self, a: np.ndarray) -> np.ndarray:
         """Pseudo-inverse with the relative cut-off ``rcond``."""

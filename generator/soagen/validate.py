@@ -8,6 +8,7 @@ and along a simulated trajectory of the generated ``ode``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
@@ -17,7 +18,7 @@ import numpy as np
 from soagen.build import BuiltModel
 from soagen.expressions import evaluate_float
 from soagen.numeric import NumericModel
-from soagen.numeric_closure import ClosedChainNumeric
+from soagen.numeric_closure import AssemblyError, ClosedChainNumeric
 from soagen.runtime import ClosureProjection, rk4_step
 from soagen.topology import (
     Attachment,
@@ -35,27 +36,133 @@ State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 @dataclass
 class Comparison:
-    """Largest differences per output: absolute, and relative to the reference's size."""
+    """Largest differences per output: absolute, and relative to the reference's size.
+
+    NaN-safe: a non-finite value on either side, a shape mismatch or a wrong set of
+    indeterminate entries makes the output's differences infinite (a failure at any
+    tolerance) and records why in ``problems``. Entries named indeterminate on purpose
+    (``add``'s ``indeterminate`` mask) must be NaN in the generated model and are not
+    compared; every other entry must be finite on both sides.
+    """
 
     rows: dict[str, tuple[float, float]] = field(default_factory=dict)
+    problems: dict[str, str] = field(default_factory=dict)
+    """The first reason an output failed outright (non-finite, shape, indeterminacy)."""
+    self_stressed: dict[str, np.ndarray] = field(default_factory=dict)
+    """Per output, the entries the reference found moved by a self-stress at some state."""
 
-    def add(self, name: str, actual: np.ndarray, expected: np.ndarray) -> None:
-        actual, expected = np.asarray(actual, float), np.asarray(expected, float)
-        diff = float(np.abs(actual - expected).max()) if expected.size else 0.0
-        rel = diff / max(1.0, float(np.abs(expected).max()) if expected.size else 1.0)
+    def _record(self, name: str, diff: float, rel: float) -> None:
+        diff = math.inf if math.isnan(diff) else diff
+        rel = math.inf if math.isnan(rel) else rel
         old = self.rows.get(name, (0.0, 0.0))
         self.rows[name] = (max(old[0], diff), max(old[1], rel))
 
+    def fail(self, name: str, reason: str) -> None:
+        """Mark ``name`` failed (infinite difference) for ``reason``."""
+        self._record(name, math.inf, math.inf)
+        self.problems.setdefault(name, reason)
+
+    def add(
+        self,
+        name: str,
+        actual: np.ndarray,
+        expected: np.ndarray,
+        indeterminate: np.ndarray | None = None,
+    ) -> None:
+        """Compare ``actual`` (generated) with ``expected`` (reference), entry by entry.
+
+        ``indeterminate`` (boolean, ``actual``'s shape): the entries the model names
+        indeterminate; exactly those must be NaN in ``actual``.
+        """
+        actual, expected = np.asarray(actual, float), np.asarray(expected, float)
+        if actual.shape != expected.shape:
+            self.fail(name, f"shape {actual.shape} != reference {expected.shape}")
+            return
+        mask = np.zeros(actual.shape, bool) if indeterminate is None else indeterminate
+        if not np.isnan(actual[mask]).all():
+            self.fail(name, "an entry named indeterminate is not NaN in the model")
+            return
+        actual, expected = actual[~mask], expected[~mask]
+        if not np.isfinite(actual).all():
+            self.fail(name, "non-finite value in the generated model")
+            return
+        if not np.isfinite(expected).all():
+            self.fail(name, "non-finite value in the reference")
+            return
+        diff = float(np.abs(actual - expected).max()) if expected.size else 0.0
+        rel = diff / max(1.0, float(np.abs(expected).max()) if expected.size else 1.0)
+        self._record(name, diff, rel)
+
+    def note_self_stressed(
+        self, name: str, moved: np.ndarray, indeterminate: np.ndarray | None
+    ) -> None:
+        """Entries the reference finds changed by a self-stress at one state (``moved``).
+
+        Each must be named indeterminate by the model (else the model prints one value of
+        a force that has none); :meth:`check_indeterminate` later checks the converse.
+        """
+        mask = np.zeros(moved.shape, bool) if indeterminate is None else indeterminate
+        if (moved & ~mask).any():
+            self.fail(name, "an entry a self-stress changes is not named indeterminate")
+        seen = self.self_stressed.get(name, np.zeros(moved.shape, bool))
+        self.self_stressed[name] = seen | moved
+
+    def check_indeterminate(self, name: str, indeterminate: np.ndarray) -> None:
+        """Every entry the model names indeterminate was moved by a self-stress somewhere."""
+        seen = self.self_stressed.get(name, np.zeros(indeterminate.shape, bool))
+        if (indeterminate & ~seen).any():
+            self.fail(name, "an entry named indeterminate is determinate in the reference")
+
     def worst(self) -> float:
+        """The largest relative difference (inf if an output failed outright)."""
         return max((rel for _, rel in self.rows.values()), default=0.0)
+
+    def failed(self, tol: float) -> bool:
+        """Whether any output exceeds ``tol`` (or failed outright)."""
+        return not all(rel <= tol for _, rel in self.rows.values())
 
     def table(self, tol: float) -> str:
         """Text table: output, max abs difference, max relative difference, verdict."""
         lines = [f"{'output':28s} {'max |diff|':>12s} {'max rel':>10s}  (tol {tol:.0e})"]
         for name, (diff, rel) in self.rows.items():
             verdict = "ok" if rel <= tol else "FAIL"
-            lines.append(f"{name:28s} {diff:12.3e} {rel:10.2e}  {verdict}")
+            why = f" ({self.problems[name]})" if name in self.problems else ""
+            lines.append(f"{name:28s} {diff:12.3e} {rel:10.2e}  {verdict}{why}")
         return "\n".join(lines)
+
+
+def indeterminate_masks(built: BuiltModel, topology: Topology) -> dict[str, np.ndarray]:
+    """The entries ``built.indeterminate`` names, as masks of the reaction outputs.
+
+    Keys ``base_wrenches`` (6 x arms), ``contact_forces`` (3 x wheels),
+    ``grasp_wrenches`` (6 x grasps) and ``pseudo_torques`` (pseudo joints), in the
+    functions' shapes. A name of none of them is a ValueError (it would be checked
+    nowhere).
+    """
+    named = set(built.indeterminate)
+    arms = [arm.name for arm in topology.arms]
+    wheels = [arm.name for arm in topology.arms if arm.rolling]
+    grasps = [f"{load.name}.{g.arm}" for load in topology.loads for g in load.grasps]
+    wrench = ("tx", "ty", "tz", "fx", "fy", "fz")
+    contact = ("longitudinal", "lateral", "normal")
+    pseudo = [topology.dof_names[k] for k in topology.pseudo_dofs]
+    labels = {
+        "base_wrenches": [[f"F_base.{a}.{c}" for a in arms] for c in wrench],
+        "contact_forces": [[f"F_contact.{w}.{c}" for w in wheels] for c in contact],
+        "grasp_wrenches": [[f"F_grasp.{g}.{c}" for g in grasps] for c in wrench],
+        "pseudo_torques": [f"T_pseudo.{d}" for d in pseudo],
+    }
+    masks = {
+        key: np.isin(np.array(names, dtype=object), list(named)).astype(bool)
+        for key, names in labels.items()
+    }
+    masks["contact_forces"] = masks["contact_forces"].reshape(3, len(wheels))
+    masks["grasp_wrenches"] = masks["grasp_wrenches"].reshape(6, len(grasps))
+    known = {str(n) for names in labels.values() for n in np.ravel(np.array(names, object))}
+    unknown = named - known
+    if unknown:
+        raise ValueError(f"indeterminate entries validate cannot check: {sorted(unknown)}")
+    return masks
 
 
 def loads_welded_to_carriers(topology: Topology) -> Topology:
@@ -179,6 +286,18 @@ def _grasp_joint_forces(topology: Topology, J: np.ndarray, wrenches: np.ndarray)
     return sum(J[6 * a : 6 * a + 6].T @ wrenches[i] for i, a in enumerate(grasp_arm))
 
 
+def _moved(effects: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Entries a self-stress changes: ``effects`` (n_self, *shape) above round-off."""
+    if not effects.size:
+        return np.zeros(shape, bool)
+    scale = max(1.0, float(np.abs(effects).max()))
+    return np.abs(effects).max(axis=0) > SELF_STRESS_TOL * scale
+
+
+SELF_STRESS_TOL = 1e-9
+"""Relative size above which a self-stress's effect on a reaction entry counts."""
+
+
 def compare_state(
     built: BuiltModel,
     topology: Topology,
@@ -187,9 +306,14 @@ def compare_state(
     closed: ClosedChainNumeric | None,
     out: Comparison,
     prefix: str = "",
+    masks: dict[str, np.ndarray] | None = None,
 ) -> None:
-    """Add the differences of every compared output at one state."""
+    """Add the differences of every compared output at one state.
+
+    ``masks``: :func:`indeterminate_masks` (computed here if None).
+    """
     F, p = built.functions, [par.default for par in topology.parameters]
+    masks = indeterminate_masks(built, topology) if masks is None else masks
     q, qd, tau = state
     out.add(prefix + "M (tree)", F["mass_matrix"](q, p).full(), tree.mass_matrix(q))
     out.add(prefix + "C (tree)", F["bias"](q, qd, p).full().ravel(), tree.bias_forces(q, qd))
@@ -201,20 +325,32 @@ def compare_state(
         out.add(prefix + "contact-point rates", contact_rates, tree.contact_rates(q, qd))
         forces = F["contact_forces"](q, qd, tau, p)[0].full()
         reference = (closed or tree).contact_forces(q, qd, tau)
-        determinate = ~np.isnan(forces)  # NaN: a self-stress leaves it indeterminate
-        out.add(prefix + "contact forces", forces[determinate], reference[determinate])
+        mask = masks["contact_forces"]
+        out.add(prefix + "contact forces", forces, reference, mask)
+        if closed is not None:
+            moved = _moved(closed.contact_force_self_stresses(q), mask.shape)
+            out.note_self_stressed("contact forces", moved, mask)
+    mask = masks["base_wrenches"]
+    base = F["base_wrenches"](q, qd, tau, p).full()
+    out.add(prefix + "base wrenches", base, (closed or tree).base_wrenches(q, qd, tau), mask)
+    if closed is not None:
+        moved = _moved(closed.base_wrench_self_stresses(q), mask.shape)
+        out.note_self_stressed("base wrenches", moved, mask)
     if closed is None:
         out.add(prefix + "qdd", qdd, tree.forward_dynamics(q, qd, tau))
         return
     qdd_ref, _, welded = closed.forward_dynamics_welded(q, qd, tau)
     out.add(prefix + "qdd", qdd, qdd_ref)
     wrenches = F["grasp_wrenches"](q, qd, tau, p).full().T
-    J = closed.tree.tip_jacobian(q)
-    out.add(prefix + "J^T F (grasp forces)", _grasp_joint_forces(topology, J, wrenches),
-            _grasp_joint_forces(topology, J, welded))  # fmt: skip
-    report = built.closure
-    if report is not None and not report.redundant:
-        out.add(prefix + "grasp wrenches", wrenches, welded)
+    mask = masks["grasp_wrenches"]
+    if not mask.any():  # with indeterminate entries the qdd and wrench rows check them
+        J = closed.tree.tip_jacobian(q)
+        out.add(prefix + "J^T F (grasp forces)", _grasp_joint_forces(topology, J, wrenches),
+                _grasp_joint_forces(topology, J, welded))  # fmt: skip
+    out.add(prefix + "grasp wrenches", wrenches.T, welded.T, mask)
+    stresses = closed.self_stresses(q)
+    effects = stresses.T.reshape(-1, *mask.shape[::-1]).transpose(0, 2, 1)
+    out.note_self_stressed("grasp wrenches", _moved(effects, mask.shape), mask)
     out.add(
         prefix + "closure residual",
         F["closure"](q, p)[0].full().ravel(),
@@ -225,13 +361,23 @@ def compare_state(
 def validate(
     topology: Topology, built: BuiltModel, states: int = 20, duration: float = 0.5, seed: int = 0
 ) -> Comparison:
-    """Differences between the generated model and the numerical solution."""
+    """Differences between the generated model and the numerical solution.
+
+    A reference that cannot assemble the closure from any start is a failed
+    ``assembly`` row (not an exception).
+    """
     tree = NumericModel(loads_welded_to_carriers(topology))
     closed = ClosedChainNumeric(topology) if topology.loads else None
+    masks = indeterminate_masks(built, topology)
     out = Comparison()
-    for state in _random_states(topology, closed, states, seed):
-        compare_state(built, topology, state, tree, closed, out)
-    q0, qd0, tau = next(_random_states(topology, closed, 1, seed + 1))
+    try:
+        random_states = list(_random_states(topology, closed, states, seed))
+        q0, qd0, tau = next(_random_states(topology, closed, 1, seed + 1))
+    except AssemblyError as exc:
+        out.fail("assembly", str(exc))
+        return out
+    for state in random_states:
+        compare_state(built, topology, state, tree, closed, out, masks=masks)
     p = [par.default for par in topology.parameters]
     n = len(q0)
     for x in _rk4_trajectory(
@@ -243,5 +389,15 @@ def validate(
         steps=int(duration * 2000),
         project=ClosureProjection(built.functions["closure"], p) if closed else None,
     )[:: max(1, int(duration * 200))]:
-        compare_state(built, topology, (x[:n], x[n:], tau), tree, closed, out, "trajectory: ")
+        if not np.isfinite(x).all():
+            out.fail("trajectory", "the generated ode gave a non-finite state")
+            break
+        compare_state(
+            built, topology, (x[:n], x[n:], tau), tree, closed, out, "trajectory: ", masks
+        )
+    if closed is not None:
+        checked = ["base_wrenches", "grasp_wrenches"]
+        checked += ["contact_forces"] if topology.contact_names else []
+        for key in checked:
+            out.check_indeterminate(key.replace("_", " "), masks[key])
     return out
