@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -204,10 +205,25 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _validate_argument_error(args: argparse.Namespace) -> str | None:
+    """The first of validate's --states, --duration, --tol out of range (one line), or None."""
+    if args.states < 1:
+        return f"--states {args.states}: give at least 1 random state"
+    if not (math.isfinite(args.duration) and args.duration >= 0):
+        return f"--duration {args.duration:g}: give a finite trajectory length >= 0 s"
+    if not (math.isfinite(args.tol) and args.tol > 0):
+        return f"--tol {args.tol:g}: give a finite tolerance > 0"
+    return None
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     from soagen.pipeline import build_checked
     from soagen.validate import validate
 
+    problem = _validate_argument_error(args)
+    if problem:
+        print(f"soagen validate: {problem}", file=sys.stderr)
+        return 2
     topology = load_topology(args.topology)
     built = build_checked(topology)
     result = validate(topology, built, states=args.states, duration=args.duration)
@@ -217,9 +233,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
         f"states and a {args.duration} s trajectory"
     )
     print(result.table(args.tol))
-    worst = result.worst()
-    print(f"largest relative difference {worst:.2e}: {'PASS' if worst <= args.tol else 'FAIL'}")
-    return 0 if worst <= args.tol else 1
+    worst, failed = result.worst(), result.failed(args.tol)
+    print(f"largest relative difference {worst:.2e}: {'FAIL' if failed else 'PASS'}")
+    return 1 if failed else 0
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
