@@ -13,8 +13,9 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
@@ -35,20 +36,69 @@ class Terminated(BaseException):
 _received: list[int] = []
 """Signals received during this command (CasADi can swallow the exception they raise)."""
 
+GRACE_SECONDS = 0.75
+"""After a signal, the time the command has to unwind (its ``finally`` blocks remove its
+temporary folders) before a watchdog removes them itself and exits: CasADi's wrappers
+can catch the exception a handler raises inside a call and drop it."""
+
+_report_lock = threading.Lock()
+_reported: list[str] = []
+
+
+def _report_once(line: str) -> None:
+    """Print the command's one-line end report, once (main thread or watchdog)."""
+    with _report_lock:
+        if not _reported:
+            _reported.append(line)
+            print(line, file=sys.stderr, flush=True)
+
+
+def _stop_line(command: str, signum: int) -> str:
+    if signum == signal.SIGINT:
+        return f"soagen {command}: interrupted; nothing half-written left"
+    return f"soagen {command}: stopped by {signal.Signals(signum).name}; nothing half-written left"
+
+
+def _watchdog(command: str, signum: int) -> None:
+    from soagen.emit import remove_temporaries
+
+    remove_temporaries()
+    _report_once(_stop_line(command, signum))
+    os._exit(128 + signum)
+
+
+_timers: list[threading.Timer] = []
+
 
 def _on_signal(signum: int, _frame: FrameType | None) -> None:
     _received.append(signum)
+    if not _timers:
+        timer = threading.Timer(GRACE_SECONDS, _watchdog, (_command[0], signum))
+        timer.daemon = True
+        _timers.append(timer)
+        timer.start()
     if signum == signal.SIGINT:
         raise KeyboardInterrupt
     raise Terminated(signum)
 
 
+_command = ["soagen"]
+
+
 @contextmanager
-def _signals_raise() -> Iterator[None]:
-    """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP :class:`Terminated`, meanwhile."""
+def _signals_raise(command: str) -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP :class:`Terminated`, meanwhile.
+
+    Installed only in the main thread (the only one Python delivers signals to).
+    """
+    _received.clear()
+    _reported.clear()
+    _command[0] = command
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
     previous = {n: signal.signal(getattr(signal, n), _on_signal) for n in names}
-    _received.clear()
     try:
         yield
     finally:
@@ -56,9 +106,29 @@ def _signals_raise() -> Iterator[None]:
             signal.signal(getattr(signal, n), handler)
 
 
-def _progress(start: float):  # type: ignore[no-untyped-def]
+def _cancel_watchdog() -> None:
+    while _timers:
+        _timers.pop().cancel()
+
+
+def _checkpoint() -> None:
+    """Raise again a signal's exception that a CasADi call caught and dropped."""
+    if _received:
+        if _received[0] == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(_received[0])
+
+
+def _progress(start: float | None) -> Callable[[str], None]:
+    """A progress reporter: timed lines on stderr (none for ``None``), and a checkpoint.
+
+    A signal dropped inside a CasADi call stops the command at the next stage.
+    """
+
     def say(message: str) -> None:
-        print(f"[{time.perf_counter() - start:7.2f} s] {message}", file=sys.stderr, flush=True)
+        _checkpoint()
+        if start is not None:
+            print(f"[{time.perf_counter() - start:7.2f} s] {message}", file=sys.stderr, flush=True)
 
     return say
 
@@ -68,7 +138,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else None
     start = time.perf_counter()
-    say = _progress(start) if not args.quiet else None
+    say = _progress(None if args.quiet else start)
     if out is None:
         out = Path("generated") / load_topology(args.topology).name
     generate(
@@ -241,13 +311,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     import tempfile
 
+    from soagen.emit import temporary_folder
     from soagen.pipeline import generate
     from soagen.runtime import load_model
     from soagen.scenario import ScenarioError, describe, load_scenario, run, write_outputs
 
     out = Path(args.out)
-    with tempfile.TemporaryDirectory(prefix="soagen-simulate-") as tmp:
-        generate(args.topology, Path(tmp) / "model")
+    with (
+        tempfile.TemporaryDirectory(prefix="soagen-simulate-") as tmp,
+        temporary_folder(Path(tmp)),
+    ):
+        generate(args.topology, Path(tmp) / "model", progress=_progress(None))
         model = load_model(Path(tmp) / "model")
         try:
             scenario = load_scenario(args.scenario, model)
@@ -350,11 +424,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = parser().parse_args(argv)
     try:
-        with _signals_raise():
+        with _signals_raise(args.command):
             status = int(args.run(args))
             sys.stdout.flush()  # a closed pipe shows here, not at exit
-            if _received:  # an interrupt that CasADi caught and dropped
-                raise KeyboardInterrupt
+            _checkpoint()  # an interrupt that CasADi caught and dropped
             return status
     except TopologyError as exc:
         print(f"soagen: {exc}", file=sys.stderr)
@@ -372,16 +445,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     except KeyboardInterrupt:
-        print(f"soagen {args.command}: interrupted; nothing half-written left", file=sys.stderr)
+        _cancel_watchdog()
+        _report_once(_stop_line(args.command, signal.SIGINT))
         return 130
     except Terminated as exc:
-        print(
-            f"soagen {args.command}: stopped by {exc}; nothing half-written left", file=sys.stderr
-        )
+        _cancel_watchdog()
+        _report_once(_stop_line(args.command, exc.signum))
         return 128 + exc.signum
     except Exception:
         if _received:  # CasADi turned the interrupt into another error (e.g. a None result)
-            print(f"soagen {args.command}: interrupted; nothing half-written left", file=sys.stderr)
+            _cancel_watchdog()
+            _report_once(_stop_line(args.command, _received[0]))
             return 128 + _received[0]
         raise
 

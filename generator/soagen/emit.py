@@ -16,6 +16,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Mapping
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -299,6 +300,33 @@ def check_output_dir(out_dir: Path, force: bool = False) -> Path:
 _SIGNALS = tuple(getattr(signal, s) for s in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, s))
 
 
+_TEMPORARY: set[Path] = set()
+"""Temporary folders of this process that a stop must remove (:func:`remove_temporaries`)."""
+
+FOLDER_LOCK = threading.RLock()
+"""Held while folders are swapped or removed: a last-resort exit waits for it."""
+
+
+@contextlib.contextmanager
+def temporary_folder(path: Path) -> Iterator[Path]:
+    """Register ``path`` for :func:`remove_temporaries` while the block runs."""
+    with FOLDER_LOCK:
+        _TEMPORARY.add(path)
+    try:
+        yield path
+    finally:
+        with FOLDER_LOCK:
+            _TEMPORARY.discard(path)
+
+
+def remove_temporaries() -> None:
+    """Remove every registered temporary folder (before a forced exit on a signal)."""
+    with FOLDER_LOCK:
+        for path in sorted(_TEMPORARY):
+            shutil.rmtree(path, ignore_errors=True)
+        _TEMPORARY.clear()
+
+
 @contextlib.contextmanager
 def signals_deferred() -> Iterator[None]:
     """Hold SIGINT, SIGTERM and SIGHUP until the block ends (a swap of folders, a cleanup).
@@ -325,12 +353,14 @@ def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None], force: b
     """
     out_dir = check_output_dir(out_dir, force)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-tmp-", dir=out_dir.parent))
+    with signals_deferred(), FOLDER_LOCK:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-tmp-", dir=out_dir.parent))
+        _TEMPORARY.add(tmp)
+    old: Path | None = None
     try:
         fill(tmp)
-        with signals_deferred():
+        with signals_deferred(), FOLDER_LOCK:
             check_output_dir(out_dir, force)  # unchanged since the start?
-            old = None
             if out_dir.exists():
                 old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-old-", dir=out_dir.parent))
                 os.replace(out_dir, old / "model")
@@ -342,8 +372,14 @@ def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None], force: b
                     old.rmdir()
                 raise
             if old is not None:
+                _TEMPORARY.add(old)
                 shutil.rmtree(old)
     except BaseException:
-        with signals_deferred():
+        with signals_deferred(), FOLDER_LOCK:
             shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        with FOLDER_LOCK:
+            _TEMPORARY.discard(tmp)
+            if old is not None:
+                _TEMPORARY.discard(old)
