@@ -797,7 +797,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=(a45+a77);
   a77=(-a45);
   if (res[0]!=0) res[0][4]=a77;
-  a77=0.;
+  a77=casadi_nan;
   if (res[1]!=0) res[1][0]=a77;
   if (res[1]!=0) res[1][1]=a77;
   a75=(a68-a14);
@@ -819,7 +819,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][9]=a72;
   if (res[1]!=0) res[1][10]=a69;
   if (res[1]!=0) res[1][11]=a77;
-  a77=casadi_nan;
   if (res[3]!=0) res[3][0]=a77;
   if (res[3]!=0) res[3][1]=a77;
   a33=(a33*a00);

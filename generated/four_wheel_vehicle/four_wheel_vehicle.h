@@ -34,7 +34,7 @@ int four_wheel_vehicle_ode_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define four_wheel_vehicle_ode_SZ_ARG 11
 #define four_wheel_vehicle_ode_SZ_RES 8
 #define four_wheel_vehicle_ode_SZ_IW 0
-#define four_wheel_vehicle_ode_SZ_W 2130
+#define four_wheel_vehicle_ode_SZ_W 2081
 int four_wheel_vehicle_position_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_position_rates_checkout(void);
 void four_wheel_vehicle_position_rates_release(int mem);
@@ -88,7 +88,7 @@ int four_wheel_vehicle_fd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define four_wheel_vehicle_fd_SZ_ARG 8
 #define four_wheel_vehicle_fd_SZ_RES 7
 #define four_wheel_vehicle_fd_SZ_IW 0
-#define four_wheel_vehicle_fd_SZ_W 1934
+#define four_wheel_vehicle_fd_SZ_W 1885
 int four_wheel_vehicle_fd_free(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_fd_free_checkout(void);
 void four_wheel_vehicle_fd_free_release(int mem);
@@ -124,7 +124,7 @@ int four_wheel_vehicle_grasp_wrenches_work_bytes(casadi_int *sz_arg, casadi_int*
 #define four_wheel_vehicle_grasp_wrenches_SZ_ARG 8
 #define four_wheel_vehicle_grasp_wrenches_SZ_RES 7
 #define four_wheel_vehicle_grasp_wrenches_SZ_IW 0
-#define four_wheel_vehicle_grasp_wrenches_SZ_W 1934
+#define four_wheel_vehicle_grasp_wrenches_SZ_W 1885
 int four_wheel_vehicle_pseudo_torques(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_pseudo_torques_checkout(void);
 void four_wheel_vehicle_pseudo_torques_release(int mem);
@@ -142,7 +142,7 @@ int four_wheel_vehicle_pseudo_torques_work_bytes(casadi_int *sz_arg, casadi_int*
 #define four_wheel_vehicle_pseudo_torques_SZ_ARG 8
 #define four_wheel_vehicle_pseudo_torques_SZ_RES 7
 #define four_wheel_vehicle_pseudo_torques_SZ_IW 0
-#define four_wheel_vehicle_pseudo_torques_SZ_W 1906
+#define four_wheel_vehicle_pseudo_torques_SZ_W 1857
 int four_wheel_vehicle_ode_ind(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_ode_ind_checkout(void);
 void four_wheel_vehicle_ode_ind_release(int mem);
@@ -160,7 +160,7 @@ int four_wheel_vehicle_ode_ind_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define four_wheel_vehicle_ode_ind_SZ_ARG 11
 #define four_wheel_vehicle_ode_ind_SZ_RES 8
 #define four_wheel_vehicle_ode_ind_SZ_IW 0
-#define four_wheel_vehicle_ode_ind_SZ_W 2706
+#define four_wheel_vehicle_ode_ind_SZ_W 2657
 int four_wheel_vehicle_velocity_map(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_velocity_map_checkout(void);
 void four_wheel_vehicle_velocity_map_release(int mem);
@@ -214,7 +214,7 @@ int four_wheel_vehicle_base_wrenches_work_bytes(casadi_int *sz_arg, casadi_int* 
 #define four_wheel_vehicle_base_wrenches_SZ_ARG 8
 #define four_wheel_vehicle_base_wrenches_SZ_RES 7
 #define four_wheel_vehicle_base_wrenches_SZ_IW 0
-#define four_wheel_vehicle_base_wrenches_SZ_W 1934
+#define four_wheel_vehicle_base_wrenches_SZ_W 1885
 int four_wheel_vehicle_contact_forces(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_contact_forces_checkout(void);
 void four_wheel_vehicle_contact_forces_release(int mem);
@@ -232,7 +232,7 @@ int four_wheel_vehicle_contact_forces_work_bytes(casadi_int *sz_arg, casadi_int*
 #define four_wheel_vehicle_contact_forces_SZ_ARG 8
 #define four_wheel_vehicle_contact_forces_SZ_RES 8
 #define four_wheel_vehicle_contact_forces_SZ_IW 0
-#define four_wheel_vehicle_contact_forces_SZ_W 1913
+#define four_wheel_vehicle_contact_forces_SZ_W 1864
 int four_wheel_vehicle_outputs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_outputs_checkout(void);
 void four_wheel_vehicle_outputs_release(int mem);
@@ -250,7 +250,7 @@ int four_wheel_vehicle_outputs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define four_wheel_vehicle_outputs_SZ_ARG 8
 #define four_wheel_vehicle_outputs_SZ_RES 7
 #define four_wheel_vehicle_outputs_SZ_IW 0
-#define four_wheel_vehicle_outputs_SZ_W 1910
+#define four_wheel_vehicle_outputs_SZ_W 1861
 int four_wheel_vehicle_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int four_wheel_vehicle_id_checkout(void);
 void four_wheel_vehicle_id_release(int mem);

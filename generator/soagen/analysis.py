@@ -24,6 +24,10 @@ RANK_TOL = 1e-9
 """Singular values below RANK_TOL (relative to the largest entry of G) count as zero."""
 WELL_POSED = 1e-5
 """Kept rows whose smallest singular value lies below this make the rank ambiguous."""
+TIE = 1e-7
+"""Greedy choices (rows, columns) whose norms agree to TIE (relative) are ties, broken by
+topology order: a symmetric mechanism meets exact ties, and round-off (the machine's BLAS,
+the assembled pose's last bits) must not decide between them."""
 
 
 class ClosureError(ValueError):
@@ -46,6 +50,9 @@ class RankReport:
     singular_values: tuple[float, ...]
     poses: tuple[np.ndarray, ...] = field(default=(), compare=False, repr=False)
     """The consistent configurations q the rank was found at (for later checks there)."""
+    stress_pose: tuple[float, ...] = ()
+    """The configuration q (rad, m; ``position_names`` order) the self-stress directions
+    were found at: the first of ``poses``, to REPORTED_DIGITS (empty without a self-stress)."""
 
 
 def assembler(residual: ca.Function, p: list[float]) -> Callable[[np.ndarray], np.ndarray]:
@@ -96,11 +103,17 @@ def independent_rows(G: np.ndarray, first: int = 0, tol: float = RANK_TOL) -> li
         else:
             remaining.pop(i)
     while remaining:
-        i = max(remaining, key=lambda k: np.linalg.norm(remaining[k]))
+        i = first_of_largest({k: float(np.linalg.norm(v)) for k, v in remaining.items()})
         if np.linalg.norm(remaining[i]) <= tol * scale:
             break
         take(i)
     return sorted(chosen)
+
+
+def first_of_largest(norms: dict[int, float]) -> int:
+    """The lowest index among the entries within TIE (relative) of the largest norm."""
+    top = max(norms.values())
+    return min(k for k, v in norms.items() if v >= top * (1.0 - TIE))
 
 
 def self_stress(G: np.ndarray, rows: list[int], r: int) -> np.ndarray:
@@ -116,12 +129,17 @@ def self_stress(G: np.ndarray, rows: list[int], r: int) -> np.ndarray:
     return out / np.linalg.norm(out)
 
 
-def _reported(value: float, scale: float = 1.0) -> float:
-    """``value`` to 6 significant digits, with roundoff (below 1e-9 of ``scale``) as 0.
+REPORTED_DIGITS = 9
+"""Significant digits of the poses and self-stress directions written to model.json:
+round-off between machines (~1e-15) flips the last one with odds of about 1e-6."""
+
+
+def _reported(value: float, scale: float = 1.0, digits: int = 6) -> float:
+    """``value`` to ``digits`` significant digits, with roundoff (below 1e-9 of ``scale``) as 0.
 
     Keeps model.json the same when only the last bits of the assembled poses change.
     """
-    return 0.0 if abs(value) < 1e-9 * scale else float(f"{value:.6g}")
+    return 0.0 if abs(value) < 1e-9 * scale else float(f"{value:.{digits}g}")
 
 
 def closure_rank(
@@ -187,7 +205,11 @@ def closure_rank(
     s = np.linalg.svd(samples[0], compute_uv=False)
     rank = len(rows)
     redundant = [i for i in range(len(labels)) if i not in rows]
-    stress = tuple(tuple(_reported(v) for v in self_stress(samples[0], rows, r)) for r in redundant)
+    stress = tuple(
+        tuple(_reported(v, digits=REPORTED_DIGITS) for v in self_stress(samples[0], rows, r))
+        for r in redundant
+    )
+    pose = tuple(_reported(v, digits=REPORTED_DIGITS) for v in poses[0]) if redundant else ()
     return RankReport(
         len(labels),
         rank,
@@ -196,6 +218,7 @@ def closure_rank(
         stress,
         tuple(_reported(v, float(s[0])) for v in s),
         tuple(poses),
+        pose,
     )
 
 
@@ -216,13 +239,15 @@ COND_LIMIT = 1e8
 
 
 def _column_pivots(G: np.ndarray, count: int) -> list[int]:
-    """``count`` columns of G chosen greedily by largest norm after projection (QR-CP)."""
+    """``count`` columns of G chosen greedily by largest norm after projection (QR-CP).
+
+    Ties within TIE go to the first column in topology order (:func:`first_of_largest`).
+    """
     A = G.astype(float).copy()
     chosen: list[int] = []
     for _ in range(count):
         norms = np.linalg.norm(A, axis=0)
-        norms[chosen] = -1.0
-        j = int(np.argmax(norms))
+        j = first_of_largest({k: float(v) for k, v in enumerate(norms) if k not in chosen})
         chosen.append(j)
         e = A[:, j] / np.linalg.norm(A[:, j])
         A = A - np.outer(e, e @ A)

@@ -240,7 +240,8 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         ("q", "qd", "tau", "p"),
         _same("F_grasp"),
         "wrench [torque; force] each grasping tip applies to its load, world axes, at the "
-        "tip point; one column per grasp in topology order; redundant rows carry none",
+        "tip point; one column per grasp in topology order; NaN where a self-stress leaves it "
+        "indeterminate (model.json: indeterminate)",
         models="closed",
         via="reactions",
     ),
@@ -554,16 +555,15 @@ def _reaction_forces(
     external = element_point_forces(alg, topology, tree, model.tau, model.env)
     lam = ca.SX.sym("lam", loops.lam.shape[0]) if loops else None
     F_t = None
-    if loops:  # the grasp wrenches: the particular solution, redundant rows carry none
-        lam_closure = loops.lam[loops.n_locks :, :]
-        exprs["F_grasp"] = grasp_wrenches(
-            alg, tree, model.env, loops.arm_index, qdd, lam_closure, external
+    outputs: dict[str, Mat] = {}
+    if loops:  # the particular solution (redundant rows carry none), masked below
+        lam_closure = lam[loops.n_locks :, :]
+        outputs["F_grasp"] = grasp_wrenches(
+            alg, tree, model.env, loops.arm_index, model.qdd_tree, lam_closure, external
         )
-        F_t = tip_constraint_wrenches(
-            alg, tree, model.env, loops.arm_index, lam[loops.n_locks :, :]
-        )
+        F_t = tip_constraint_wrenches(alg, tree, model.env, loops.arm_index, lam_closure)
     F_base = base_wrenches(alg, tree, model.qdd_tree, F_t, external)
-    outputs = {"F_base": alg.horzcat(F_base)}
+    outputs["F_base"] = alg.horzcat(F_base)
     if loops:
         outputs["T_pseudo"] = -lam[: loops.n_locks, :]
     if topology.contact_names:
@@ -595,12 +595,15 @@ def _reaction_forces(
 def _reaction_labels(topology: Topology, keys: list[str]) -> list[str]:
     """Names of the entries of vec(output) for the outputs ``keys``, in order."""
     wheels = [arm.name for arm in topology.arms if arm.rolling]
+    grasp_axes = ("tx", "ty", "tz", "fx", "fy", "fz")
     names = {
-        "F_base": [
-            f"F_base.{arm.name}.{c}"
-            for arm in topology.arms
-            for c in ("tx", "ty", "tz", "fx", "fy", "fz")
+        "F_grasp": [
+            f"F_grasp.{load.name}.{grasp.arm}.{c}"
+            for load in topology.loads
+            for grasp in load.grasps
+            for c in grasp_axes
         ],
+        "F_base": [f"F_base.{arm.name}.{c}" for arm in topology.arms for c in grasp_axes],
         "T_pseudo": [f"T_pseudo.{topology.dof_names[k]}" for k in topology.pseudo_dofs],
         "F_contact": [
             f"F_contact.{w}.{c}" for w in wheels for c in ("longitudinal", "lateral", "normal")

@@ -39,7 +39,7 @@ class GeneratedModel:
     @property
     def parameter_defaults(self) -> list[float]:
         """Default p, in the order of the ``p`` input."""
-        return [self.info["parameters"][n]["default"] for n in self.info["names"]["p"]]
+        return [par["default"] for par in self.info["parameters"]]
 
 
 def load_model(folder: str | Path) -> GeneratedModel:
