@@ -8,6 +8,8 @@ reached: ~1e-14 relative (tolerance 1e-11).
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -16,13 +18,24 @@ from soagen import tree as td
 from soagen.algebra import SymPy
 from soagen.build import symbolic_model
 from soagen.equations import equations_of_motion
-from soagen.topology import load_topology
+from soagen.topology import load_topology, parse_topology
 from tests.conftest import EXAMPLES
-from tests.random_topologies import random_state
+from tests.random_topologies import random_state, random_topology_yaml
 from tests.symbolic_cache import random_model
 
-SMALL_SEEDS = [s for s in range(60) if random_model(s)[0].nv <= 4][:6]
-"""Random topologies with at most 4 DOF (SymPy stays fast there)."""
+N_SMALL = 6
+
+
+@cache
+def small_seeds() -> list[int]:
+    """Seeds of random topologies with at most 4 DOF (SymPy stays fast there).
+
+    Found when first needed, not at import: collecting this file parses or builds nothing.
+    """
+    seeds = [
+        s for s in range(60) if parse_topology(random_topology_yaml(s), f"random_{s}.yaml").nv <= 4
+    ]
+    return seeds[:N_SMALL]
 
 
 def sympy_functions(topology, with_aba: bool = False):  # type: ignore[no-untyped-def]
@@ -42,11 +55,12 @@ def sympy_functions(topology, with_aba: bool = False):  # type: ignore[no-untype
 
 
 def test_there_are_small_topologies() -> None:
-    assert len(SMALL_SEEDS) == 6
+    assert len(small_seeds()) == N_SMALL
 
 
-@pytest.mark.parametrize("seed", SMALL_SEEDS)
-def test_sympy_build_matches_casadi_build(seed: int) -> None:
+@pytest.mark.parametrize("index", range(N_SMALL))
+def test_sympy_build_matches_casadi_build(index: int) -> None:
+    seed = small_seeds()[index]
     topology, F = random_model(seed)
     f = sympy_functions(topology)
     p = [par.default for par in topology.parameters]

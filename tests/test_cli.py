@@ -85,7 +85,7 @@ def test_validate_passes_on_a_closed_chain_and_fails_past_tolerance(capsys) -> N
     args = ["validate", str(EXAMPLES / "five_bar.yaml"), "--states", "3", "--duration", "0.1"]
     assert main(args) == 0
     out = capsys.readouterr().out
-    assert "qdd" in out and "grasp forces" in out and "PASS" in out
+    assert "qdd" in out and "grasp wrenches" in out and "base wrenches" in out and "PASS" in out
     assert main([*args, "--tol", "1e-30"]) == 1  # no real comparison is exact to 1e-30
     assert "FAIL" in capsys.readouterr().out
 

@@ -22,6 +22,7 @@ from soagen.runtime import GeneratedModel, load_model
 from soagen.scenario import input_values, load_scenario, run
 from soagen.topology import parse_topology
 from soagen.validate import Comparison, compare_state, loads_welded_to_carriers, validate
+from tests.checks import largest
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location(
@@ -132,7 +133,7 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
     assert np.abs(forces[:2]).max() < 1e-3 * front  # no tangential load at rest
     # the design: suspension arms horizontal at the static load
     names = model.info["names"]["q"]
-    assert max(abs(x[names.index(f"susp_{w}")]) for w in WHEELS) < 2e-3
+    assert largest(abs(x[names.index(f"susp_{w}")]) for w in WHEELS) < 2e-3
 
 
 def hand_frequencies() -> dict[str, float]:

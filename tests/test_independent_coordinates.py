@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ from soagen.numeric_closure import ClosedChainNumeric
 from soagen.pipeline import generate
 from soagen.runtime import GeneratedModel, load_model, simulate
 from soagen.topology import TopologyError, load_topology, parse_topology
+from tests.checks import energy_drift, largest
 from tests.conftest import EXAMPLES
 from tests.test_closed_chains import CLOSED, consistent_states, model
 
@@ -94,39 +94,36 @@ def test_singular_E_dep_names_the_joint_to_swap() -> None:
     assert "swing" in info.value.fix  # the suggested independent set contains it
 
 
-@cache
-def five_bar() -> GeneratedModel:
-    import tempfile
-
-    out = Path(tempfile.mkdtemp()) / "five_bar"
-    generate(EXAMPLES / "five_bar.yaml", out)
-    return load_model(out)
+def five_bar(folder: Path) -> GeneratedModel:
+    """The five-bar generated into ``folder`` (a test's tmp_path: removed by pytest)."""
+    generate(EXAMPLES / "five_bar.yaml", folder / "five_bar")
+    return load_model(folder / "five_bar")
 
 
-def test_simulation_passes_where_the_partition_degenerates() -> None:
+def test_simulation_passes_where_the_partition_degenerates(tmp_path: Path) -> None:
     """The partition-free runtime goes on where the exported partition degenerates.
 
     2 s of the five-bar falling through full turns: the exported partition's E_dep gets
     ~2000x worse conditioned (near-singular). Seen: relative energy drift 7e-11, Newton
     corrections <= 6e-12 rad per step.
     """
-    m = five_bar()
+    m = five_bar(tmp_path)
     topology = load_topology(EXAMPLES / "five_bar.yaml")
     q, qd = ClosedChainNumeric(topology).project_consistent(np.zeros(5), np.zeros(5))
     traj = simulate(m, np.concatenate([q, qd]), 2.0, rtol=1e-10, atol=1e-10)
     assert traj.t[-1] == pytest.approx(2.0)
     n, p = 5, m.parameter_defaults
     energy = [float(sum(m.functions["energy"](x[:n], x[n:], p))) for x in traj.x]
-    kinetic = max(float(m.functions["energy"](x[:n], x[n:], p)[0]) for x in traj.x)
-    assert max(abs(e - energy[0]) for e in energy) / (abs(energy[0]) + kinetic) < 1e-9
-    residual = max(np.abs(m.functions["closure"](x[:n], p)[0].full()).max() for x in traj.x)
+    kinetic = [float(m.functions["energy"](x[:n], x[n:], p)[0]) for x in traj.x]
+    assert energy_drift(energy, kinetic) < 1e-9
+    residual = largest(np.abs(m.functions["closure"](x[:n], p)[0].full()).max() for x in traj.x)
     assert residual < 1e-11
     names = m.info["names"]["q"]
     dep = [names.index(d) for d in m.info["partition"]["dependent"]]
     rows = m.info["closure"]["independent_rows"]
     conds = [np.linalg.cond(m.functions["closure"](x[:n], p)[1].full()[rows][:, dep])
              for x in traj.x]  # fmt: skip
-    assert max(conds) > 1000 * conds[0]
+    assert largest(conds) > 1000 * conds[0]
     assert np.ptp(traj.x[:, :n], axis=0).max() > 3.0  # the links really turn
 
 

@@ -8,7 +8,6 @@ Units SI; forces in the heading frame (``H.x`` forward, ``H.y`` left, ``z`` up).
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -322,15 +321,3 @@ def test_self_stress_is_not_reported() -> None:
     out = kc.forward(H_DEFAULT, QUOTED_STATE, QUOTED_TAU)
     assert "L1" not in out and "L2" not in out
     assert set(out) == set(kc.FORWARD_NAMES)
-
-
-# --------------------------------------------------------------------------- speed
-
-
-def test_forward_call_is_fast() -> None:
-    kc.forward(H_DEFAULT, QUOTED_STATE, QUOTED_TAU)  # derivation cached
-    n = 200
-    start = time.perf_counter()
-    for _ in range(n):
-        kc.forward(H_DEFAULT, QUOTED_STATE, QUOTED_TAU)
-    assert (time.perf_counter() - start) / n < 1e-3

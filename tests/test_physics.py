@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 
 from soagen.build import casadi_functions
 from soagen.topology import parse_topology
+from tests.checks import energy_drift
 from tests.random_topologies import random_state, random_topology_dict
 from tests.symbolic_cache import random_model
 
@@ -65,8 +66,7 @@ def test_energy_is_conserved_without_damping_and_input(seed: int) -> None:
     assert sol.success
     energies = [total_energy(F, x[:n], x[n:], p) for x in sol.y.T]
     kin = [float(F["energy"](x[:n], x[n:], p)[0]) for x in sol.y.T]
-    scale = abs(energies[0]) + max(kin)
-    drift = max(abs(e - energies[0]) for e in energies) / scale
+    drift = energy_drift(energies, kin)
     assert drift < 1e-9, f"relative energy drift {drift:.2e}"
 
 

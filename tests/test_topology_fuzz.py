@@ -318,10 +318,13 @@ def test_cli_generate_on_mutations(example: tuple[str, str]) -> None:
             assert [p.name for p in parent.iterdir()] == ["model"]
         else:
             assert status == 2, stderr.getvalue()
-            closure_failed = isinstance(expected, Topology) and "closure" in stderr.getvalue()
-            assert isinstance(expected, TopologyError) or closure_failed, stderr.getvalue()
             lines = stderr.getvalue().splitlines()
-            assert lines == [f"soagen: {expected}"], stderr.getvalue()
+            if isinstance(expected, TopologyError):  # the parser's own one-line error
+                assert lines == [f"soagen: {expected}"], stderr.getvalue()
+            else:  # parsed, then refused by the build (closure, mass matrix): same format
+                assert len(lines) == 1, stderr.getvalue()
+                assert re.match(rf"soagen: {re.escape(str(source))}(:\d+)?: .+ \(.+\)$",
+                                lines[0]), lines[0]  # fmt: skip
             assert "Traceback" not in stderr.getvalue()
             assert not out.exists()
             assert list(parent.iterdir()) == []  # no stray temporary folders

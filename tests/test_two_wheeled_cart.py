@@ -27,6 +27,7 @@ from soagen.pipeline import generate
 from soagen.runtime import load_model
 from soagen.scenario import load_scenario, run
 from soagen.topology import load_topology
+from tests.checks import rel_err, spread, worst, worst_rel
 from tests.conftest import EXAMPLES, GENERATED
 from tests.reference import kane_cart
 
@@ -41,10 +42,6 @@ def cart() -> BuiltModel:
 def random_physical_state(rng: np.random.Generator) -> dict[str, float]:
     values = rng.uniform(-1.5, 1.5, len(kane_cart.STATE_NAMES))
     return dict(zip(kane_cart.STATE_NAMES, values.tolist(), strict=True))
-
-
-def rel(a: float, b: float) -> float:
-    return abs(a - b) / max(1.0, abs(b))
 
 
 def test_dof_from_the_rank_analysis() -> None:
@@ -63,7 +60,7 @@ def test_dof_from_the_rank_analysis() -> None:
 def test_matches_kane_at_random_states(h: float) -> None:
     """Accelerations, contact forces and contact-point rates at 20 random states."""
     F, rng = cart().functions, np.random.default_rng(int(100 * h))
-    worst = 0.0
+    errors: list[float] = []
     for _ in range(20):
         s = random_physical_state(rng)
         tau = rng.uniform(-2, 2, 2)
@@ -89,9 +86,10 @@ def test_matches_kane_at_random_states(h: float) -> None:
             ((xdot[8] + xdot[10]) / 2, ref["x_d"]),  # axle midpoint = mean of contacts
             ((xdot[9] + xdot[11]) / 2, ref["y_d"]),
         ]
-        worst = max(worst, *(rel(a, b) for a, b in pairs))
+        errors.append(worst_rel(pairs))
         assert np.isnan(per_wheel[1]).all()  # the individual lateral forces: self-stress
-    assert worst < 1e-12  # seen 2.3e-14
+        assert np.isfinite(per_wheel[[0, 2]]).all() and np.isfinite(total).all()
+    assert worst(errors) < 1e-12  # seen 2.3e-14
 
 
 def test_normal_forces_at_rest_upright() -> None:
@@ -144,7 +142,7 @@ def test_scenario_trajectories_match_kane(name: str, h: float, pitch: float, tau
     t = traj.t[:: max(1, len(traj.t) // 40)]
     ref = kane_cart.simulate(h, _kane_initial(pitch), tau, float(t[-1]), t)
     kin = model.functions["kinematics"]
-    worst = 0.0
+    errors: list[float] = []
     for k, tk in enumerate(t):
         x = traj.x[np.searchsorted(traj.t, tk)]
         q, qd = x[:12], x[12:]
@@ -152,15 +150,15 @@ def test_scenario_trajectories_match_kane(name: str, h: float, pitch: float, tau
         ours = [p_body[0], p_body[1], q[0], q[2] - q[3], q[2], q[6], qd[2], qd[6]]
         theirs = [ref[n][k] for n in ("x", "y", "psi", "theta", "phi1", "phi2")]
         theirs += [ref["phi1_d"][k], ref["phi2_d"][k]]
-        worst = max(worst, *(rel(a, b) for a, b in zip(ours, theirs, strict=True)))
-    assert worst < 1e-8  # seen 2.6e-9 (A), 6.2e-10 (C) at runtime rtol 1e-10
+        errors.append(worst_rel(zip(ours, theirs, strict=True)))
+    assert worst(errors) < 1e-8  # seen 2.6e-9 (A), 6.2e-10 (C) at runtime rtol 1e-10
 
 
 def test_scenario_b_conserves_energy() -> None:
     model, result = _scenario_run("B")
     E = model.functions["energy"]
     energies = [float(sum(E(x[:12], x[12:], [0.2]))) for x in result.trajectory.x]
-    drift = (max(energies) - min(energies)) / abs(energies[0])
+    drift = spread(energies) / abs(energies[0])
     assert drift < 1e-10  # seen 2.9e-12 (runtime rtol 1e-11, closure projection each step)
     pitch = result.trajectory.x[:, 2] - result.trajectory.x[:, 3]
     assert pitch.max() > 5.5  # the body swings under the axle (known-traps.md)
@@ -175,11 +173,11 @@ def test_energy_rate_equals_input_power_along_scenario_a() -> None:
     x = ca.SX.sym("x", 20)
     E = ca.sum1(ca.vertcat(*F["energy"](x[:12], x[12:], [0.2])))
     rate = ca.Function("rate", [x], [ca.jacobian(E, x) @ F["ode"](x, [0.5, 0.2], [0.2])])
-    worst = 0.0
+    errors = []
     for xk in result.trajectory.x[::5]:
         power = 0.5 * xk[12 + 3] + 0.2 * xk[12 + 7]
-        worst = max(worst, abs(float(rate(xk)) - power) / max(1.0, abs(power)))
-    assert worst < 1e-12  # seen 3e-15
+        errors.append(rel_err(float(rate(xk)), power))
+    assert worst(errors) < 1e-12  # seen 3e-15
 
 
 def test_csv_has_every_named_output(tmp_path: Path) -> None:
