@@ -302,6 +302,11 @@ def check_mass_matrix(
     Checked at 3 random configurations; a (near) zero eigenvalue names the joint whose
     coordinate dominates its eigenvector (e.g. a point mass on a revolute axis).
     """
+    if not names:
+        raise ClosureError(
+            "the model has no degrees of freedom: every joint is fixed",
+            "make at least one joint revolute, prismatic or spherical",
+        )
     rng = np.random.default_rng(seed)
     for _ in range(3):
         w, v = np.linalg.eigh(M(rng.uniform(-1.0, 1.0, n_state), p).full())
