@@ -24,6 +24,7 @@ from soagen.build import BuiltModel, build_model
 from soagen.numeric import NumericModel
 from soagen.numeric_closure import ClosedChainNumeric
 from soagen.topology import Topology, load_topology
+from tests.checks import assert_close, energy_drift, largest
 from tests.conftest import EXAMPLES
 from tests.reference.pin_model import build_pin_closed_chain
 
@@ -53,8 +54,8 @@ def consistent_states(topology: Topology, seed: int, n: int = 4):  # type: ignor
 
 
 def rel_close(actual: np.ndarray, expected: np.ndarray, rtol: float, what: str) -> None:
-    scale = max(1.0, float(np.abs(expected).max()))
-    np.testing.assert_allclose(actual, expected, rtol=rtol, atol=rtol * scale, err_msg=what)
+    """|actual - expected| <= rtol max(1, |expected|); any non-finite entry fails."""
+    assert_close(actual, expected, rtol, what)
 
 
 @pytest.mark.parametrize("name", CLOSED)
@@ -164,9 +165,9 @@ def test_undamped_closed_chain_conserves_energy(name: str) -> None:
                     t_eval=np.linspace(0.0, 2.0, 21))  # fmt: skip
     assert sol.success
     energy = [float(sum(F["energy"](x[:n], x[n:], p))) for x in sol.y.T]
-    kinetic = max(float(F["energy"](x[:n], x[n:], p)[0]) for x in sol.y.T)
-    drift = max(abs(e - energy[0]) for e in energy) / (abs(energy[0]) + kinetic)
-    residual = max(np.abs(F["closure"](x[:n], p)[0].full()).max() for x in sol.y.T)
+    kinetic = [float(F["energy"](x[:n], x[n:], p)[0]) for x in sol.y.T]
+    drift = energy_drift(energy, kinetic)
+    residual = largest(np.abs(F["closure"](x[:n], p)[0].full()).max() for x in sol.y.T)
     assert drift < 1e-8, f"energy drift {drift:.1e}"
     assert residual < 1e-9, f"closure residual {residual:.1e}"
 
