@@ -45,20 +45,17 @@ def test_closed_chain_scenario_starts_consistent(tmp_path: Path, capsys) -> None
 
 
 def test_bad_scenarios_are_one_line_errors(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Through the CLI: exit 2 and one line ``file:line: key: problem (fix)``."""
     bad = tmp_path / "bad.yaml"
     for text, message in [
-        ("inputs: {tau_nope: 1}", "unknown input 'tau_nope'"),
-        ("initial: {q: {elbow: 1}}", "unknown coordinate 'elbow'"),
-        ("inputs: {tau_link1: 'x*2'}", "input 'tau_link1' uses unknown names"),
-        ("stop: 'link1 - zz'", "the stop condition uses unknown names ['zz']"),
-        ("stop: true", "the stop condition is a boolean"),
-        ("outputs: {a: 'nope + 1'}", "uses unknown columns"),
-        ("outputs: {E_kin: '1'}", "is already a column"),
-        ("plots: [[nope]]", "names unknown column"),
-        ("speed: 3", "unknown scenario keys ['speed']"),
+        ("inputs: {tau_nope: 1}", "bad.yaml:1: inputs.tau_nope: unknown input 'tau_nope'"),
+        ("speed: 3", "bad.yaml:1: speed: unknown scenario keys ['speed']"),
+        ("duration: 1\nrtol: 0\natol: 0", "bad.yaml:2: rtol: 0 is outside [1e-13, 0.01]"),
+        ("inputs: {tau_link1: '1/(t-t)'}", "'1/(t-t)' cannot be computed at t = 0 s"),
     ]:
         bad.write_text(text)
         code = main(["simulate", str(EXAMPLES / "seven_link_arm.yaml"), "--scenario", str(bad),
                      "--out", str(tmp_path / "o")])  # fmt: skip
         err = capsys.readouterr().err
         assert code == 2 and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()

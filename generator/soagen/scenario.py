@@ -33,16 +33,19 @@ projected onto G qd = 0); the report says how far the state had to move.
 from __future__ import annotations
 
 import csv
+import difflib
+import math
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from soagen.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression
-from soagen.runtime import GeneratedModel, Trajectory, simulate
+from soagen.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression, show
+from soagen.runtime import GeneratedModel, IntegrationStop, Limits, Trajectory, simulate
+from soagen.topology import Topology, TopologyError, check_parameter_values, load_yaml
 
 
 class ScenarioError(ValueError):
@@ -51,6 +54,14 @@ class ScenarioError(ValueError):
 
 InputFunction = Callable[[float, Mapping[str, float]], float]
 """An input's value at time t (s) and state (coordinate and rate names -> values)."""
+
+RTOL_RANGE = (1e-13, 1e-2)
+"""Accepted relative tolerances: below 1e-13 double precision cannot follow, above 1e-2
+the trajectory means little."""
+ATOL_RANGE = (1e-15, 1.0)
+"""Accepted absolute tolerances (in the state's units: rad, m, rad/s, m/s)."""
+MAX_INITIAL = 1e6
+"""Largest magnitude of an initial coordinate or rate (rad, m, rad/s, m/s)."""
 
 
 @dataclass(frozen=True)
@@ -71,33 +82,151 @@ class Scenario:
     """PNG panels: {"x": column or "t", "y": [columns]}; empty: the default four."""
     stop: tuple[str, InputFunction] | None = None
     """(text, condition of t and the state): the run ends where it is first positive."""
+    max_steps: int | None = None
+    """Most integrator steps (None: the runtime's default, see soagen.runtime.Limits)."""
+    time_limit: float | None = None
+    """Most wall-clock seconds for the integration (None: no limit)."""
+    file: str = "<scenario>"
+
+    def output_times(self) -> np.ndarray:
+        """0, output_step, 2 output_step, ... (s), and ``duration`` always the last row."""
+        n = math.floor(self.duration / self.output_step * (1 + 1e-12))
+        times = np.arange(n + 1, dtype=float) * self.output_step
+        if self.duration - times[-1] <= 1e-9 * self.output_step:
+            times[-1] = self.duration
+            return times
+        return np.append(times, self.duration)
 
 
-def _input_function(label: str, spec: Any, file: str, state: frozenset[str]) -> InputFunction:
-    """A function of (t, x) from a scenario value; ``label`` names it in errors."""
+class _Doc:
+    """Error reports located in a scenario file: ``file:line: problem (fix)``."""
+
+    def __init__(self, file: str, located: Any) -> None:
+        self.file, self.located = file, located
+
+    def error(self, path: tuple[Any, ...], problem: str, fix: str) -> ScenarioError:
+        line = self.located.line(path) if self.located is not None else None
+        where = f"{self.file}:{line}" if line else self.file
+        key = ".".join(str(k) for k in path)
+        return ScenarioError(_one_line(f"{where}: {key + ': ' if key else ''}{problem} ({fix})"))
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split("\n"))
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, int | float):
+        return f"the number {value!r}"
+    if isinstance(value, str):
+        return f"the string {show(value)}"
+    return "a list" if isinstance(value, list) else "a mapping" if isinstance(value, dict) else (
+        "nothing" if value is None else f"a {type(value).__name__}"
+    )  # fmt: skip
+
+
+def _number(doc: _Doc, path: tuple[Any, ...], value: Any, limit: float = 1e300) -> float:
+    """A finite float of magnitude <= limit from a YAML value, else a located error."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise doc.error(path, f"expected a number, got {_kind(value)}", "write a number")
+    try:
+        out = float(value)
+    except OverflowError:
+        out = math.inf
+    if not math.isfinite(out) or abs(out) > limit:
+        raise doc.error(path, f"{value!r} is not a finite number of magnitude <= {limit:g}",
+                        "write a finite number")  # fmt: skip
+    return out
+
+
+def _mapping(doc: _Doc, path: tuple[Any, ...], value: Any, what: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise doc.error(path, f"expected a mapping, got {_kind(value)}", f"write {what}")
+    return value
+
+
+def _evaluate(expr: Any, env: Mapping[str, float]) -> float:
+    """A scenario expression's real value; ValueError/ArithmeticError when it has none."""
+    try:
+        value = expr.evaluate(env, MATH_FUNCTIONS)
+    except TypeError as exc:
+        raise ValueError("the result is not a real number") from exc
+    if isinstance(value, complex):
+        raise ValueError("the result is not a real number")
+    return float(value)
+
+
+def _input_function(
+    doc: _Doc, path: tuple[Any, ...], spec: Any, state: frozenset[str]
+) -> InputFunction:
+    """A function of (t, x) from a scenario value; ``path`` locates it in errors.
+
+    While running, a value that cannot be computed (division by zero, a math domain
+    error, an overflow, NaN) raises :class:`soagen.runtime.IntegrationStop` naming the
+    file, the key and the time.
+    """
+    label = ".".join(map(str, path))
+    line = doc.located.line(path) if doc.located is not None else None
+    where = f"{doc.file}:{line}" if line else doc.file
+
+    def _failure(problem: str) -> IntegrationStop:
+        stop = IntegrationStop(
+            f"{where}: {label} = {problem} (fix the expression for every t and state of the run)"
+        )
+        stop.problem = problem  # type: ignore[attr-defined]
+        return stop
+
     if isinstance(spec, bool):
-        raise ScenarioError(f"{file}: {label} is a boolean (give a number or expression)")
+        raise doc.error(path, "is a boolean", "give a number or an expression of t")
     if isinstance(spec, int | float):
-        return lambda _t, _x, v=float(spec): v
+        v = _number(doc, path, spec)
+        return lambda _t, _x: v
     if isinstance(spec, str):
         try:
             expr = parse_expression(spec)
         except ExpressionError as exc:
-            raise ScenarioError(f"{file}: {label}: {exc} (write an expression of t)") from exc
+            raise doc.error(path, str(exc), "write an expression of t") from exc
         unknown = sorted(expr.names - {"t"} - state)
         if unknown:
-            raise ScenarioError(
-                f"{file}: {label} uses unknown names {unknown} "
-                "(scenario expressions know t, the coordinates names.q and rates names.qd)"
+            raise doc.error(
+                path,
+                f"uses unknown names {unknown}",
+                "scenario expressions know t, the coordinates names.q and rates names.qd",
             )
-        return lambda t, x: float(expr.evaluate({**x, "t": t}, MATH_FUNCTIONS))
-    if isinstance(spec, dict) and set(spec) == {"table"}:
-        table = np.asarray(spec["table"], dtype=float)
-        if table.ndim != 2 or table.shape[1] != 2 or np.any(np.diff(table[:, 0]) <= 0):
-            raise ScenarioError(f"{file}: {label}: table must be rows [t, value] with increasing t")
+
+        def value(t: float, x: Mapping[str, float]) -> float:
+            try:
+                out = _evaluate(expr, {**x, "t": t})
+            except (ArithmeticError, ValueError) as exc:
+                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise _failure(
+                    f"{show(spec)} cannot be computed at t = {t:.9g} s: {reason}"
+                ) from None
+            if not math.isfinite(out):
+                raise _failure(f"{show(spec)} is {out} at t = {t:.9g} s")
+            return out
+
+        return value
+    if isinstance(spec, dict) and set(spec) == {"table"} and isinstance(spec["table"], list):
+        rows = spec["table"]
+        if not rows or not all(isinstance(r, list) and len(r) == 2 for r in rows):
+            raise doc.error((*path, "table"), "must be rows [t, value]",
+                            "write table: [[0, 0], [1, 2], ...]")  # fmt: skip
+        table = np.array(
+            [[_number(doc, (*path, "table", i, j), v) for j, v in enumerate(r)]
+             for i, r in enumerate(rows)]
+        )  # fmt: skip
+        if np.any(np.diff(table[:, 0]) <= 0):
+            raise doc.error((*path, "table"), "the times must increase", "sort the rows by t")
         return lambda t, _x: float(np.interp(t, table[:, 0], table[:, 1]))
-    raise ScenarioError(
-        f"{file}: {label} must be a number, an expression of t, or {{table: [[t, value], ...]}}"
+    raise doc.error(
+        path,
+        f"got {_kind(spec)}",
+        "give a number, an expression of t, or {table: [[t, value], ...]}",
     )
 
 
@@ -106,126 +235,265 @@ def joint_names(model: GeneratedModel) -> list[str]:
     return [n.removesuffix("_d") for n in model.info["names"]["qd"]]
 
 
-def load_scenario(path: str | Path, model: GeneratedModel) -> Scenario:
-    """Read and check a scenario file against the model's names."""
+SCENARIO_KEYS = (
+    "description",
+    "duration",
+    "output_step",
+    "rtol",
+    "atol",
+    "max_steps",
+    "time_limit",
+    "parameters",
+    "initial",
+    "inputs",
+    "stop",
+    "outputs",
+    "plots",
+)
+"""Every key of a scenario file (docs/scenarios.md describes each)."""
+
+
+def _read(path: str | Path) -> tuple[Any, _Doc]:
+    """Plain data of a scenario file (YAML 1.2 numbers, lines tracked) and its reporter."""
     file = str(path)
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ScenarioError(f"{file}: cannot read the scenario: {exc}".splitlines()[0]) from exc
-    allowed = {
-        "duration",
-        "output_step",
-        "rtol",
-        "atol",
-        "parameters",
-        "initial",
-        "inputs",
-        "outputs",
-        "plots",
-        "stop",
-        "description",
-    }
-    if not isinstance(data, dict) or set(data) - allowed:
-        extra = sorted(set(data) - allowed) if isinstance(data, dict) else []
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(
-            f"{file}: unknown scenario keys {extra} (allowed: {', '.join(sorted(allowed))})"
+            _one_line(f"{file}: cannot read the scenario: {exc} (check the path)")
+        ) from None
+    if not text.strip():
+        return {}, _Doc(file, None)
+    try:
+        data, located = load_yaml(text, file)
+    except TopologyError as exc:  # YAML syntax, tags, nesting: the topology loader's words
+        raise ScenarioError(str(exc).replace("a topology file", "a scenario file")) from None
+    return data, _Doc(file, located)
+
+
+def load_scenario(
+    path: str | Path, model: GeneratedModel, topology: Topology | None = None
+) -> Scenario:
+    """Read and check a scenario file against the model's names.
+
+    Every value is checked before anything runs; a problem raises :class:`ScenarioError`
+    ``file:line: key: problem (fix)``. With ``topology`` (the model's source), parameter
+    overrides are rechecked by the topology's own rules (masses >= 0, inertias valid,
+    rates >= 0); without it, the mass matrix at the initial state must be positive
+    definite. Inputs and the stop condition are evaluated once at t = 0.
+    """
+    data, doc = _read(path)
+    file = doc.file
+    if not isinstance(data, dict):
+        raise doc.error((), f"the scenario is {_kind(data)}", "write a mapping of keys: values")
+    extra = [k for k in data if k not in SCENARIO_KEYS]
+    if extra:
+        close = difflib.get_close_matches(str(extra[0]), SCENARIO_KEYS, n=1)
+        raise doc.error(
+            (extra[0],),
+            f"unknown scenario keys {extra}",
+            (f"did you mean {close[0]!r}? " if close else "")
+            + f"allowed: {', '.join(sorted(SCENARIO_KEYS))}",
         )
     names = model.info["names"]
-    initial = data.get("initial") or {}
-    for key, known in (("q", names["q"]), ("qd", joint_names(model))):
-        for name in initial.get(key) or {}:
-            if name not in known:
-                raise ScenarioError(
-                    f"{file}: initial {key} names unknown coordinate {name!r} "
-                    f"(known: {', '.join(known)})"
-                )
-    inputs = data.get("inputs") or {}
-    for name in inputs:
-        if name not in names["tau"]:
-            raise ScenarioError(
-                f"{file}: unknown input {name!r} (inputs: {', '.join(names['tau']) or 'none'})"
-            )
-    for name in data.get("parameters") or {}:
-        if name not in names["p"]:
-            raise ScenarioError(
-                f"{file}: unknown parameter {name!r} (parameters: "
-                f"{', '.join(names['p']) or 'none'})"
-            )
-    state = frozenset(names["q"]) | frozenset(names["qd"])
-    outputs = _derived_outputs(data.get("outputs") or {}, output_columns(model), file)
-    plots = _plots(data.get("plots") or [], [*output_columns(model), *outputs], file)
-    duration = float(data.get("duration", 1.0))
+    # duration, output times, tolerances, limits
+    duration = _number(doc, ("duration",), data.get("duration", 1.0))
     if not duration > 0:
-        raise ScenarioError(f"{file}: duration must be > 0 s")
-    return Scenario(
+        raise doc.error(("duration",), f"must be > 0 s (got {duration:g})", "give a positive time")
+    output_step = _number(doc, ("output_step",), data.get("output_step", 0.01))
+    if not output_step > 0:
+        raise doc.error(("output_step",), f"must be > 0 s (got {output_step:g})",
+                        "give the time between CSV rows, e.g. 0.01")  # fmt: skip
+    if duration / output_step > 1e9:
+        raise doc.error(("output_step",), f"gives {duration / output_step:.3g} rows",
+                        "raise output_step (at most 1e9 rows)")  # fmt: skip
+    tolerances = {}
+    for key, (low, high) in (("rtol", RTOL_RANGE), ("atol", ATOL_RANGE)):
+        value = _number(doc, (key,), data.get(key, 1e-9))
+        if not low <= value <= high:
+            raise doc.error((key,), f"{value:g} is outside [{low:g}, {high:g}]",
+                            f"give {key} between {low:g} and {high:g}; the default is 1e-9")  # fmt: skip
+        tolerances[key] = value
+    max_steps = None
+    if data.get("max_steps") is not None:
+        value = data["max_steps"]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise doc.error(("max_steps",), f"got {_kind(value)}", "give a whole number >= 1")
+        max_steps = int(value)
+    time_limit = None
+    if data.get("time_limit") is not None:
+        time_limit = _number(doc, ("time_limit",), data["time_limit"])
+        if not time_limit > 0:
+            raise doc.error(("time_limit",), "must be > 0 s", "give the wall-clock seconds")
+    # parameters
+    parameters = {}
+    for name, value in _mapping(doc, ("parameters",), data.get("parameters"),
+                                "{name: value, ...}").items():  # fmt: skip
+        if name not in names["p"]:
+            raise doc.error(("parameters", name), f"unknown parameter {name!r}",
+                            f"parameters: {', '.join(names['p']) or 'none'}")  # fmt: skip
+        parameters[name] = _number(doc, ("parameters", name), value)
+    # initial state
+    initial = _mapping(doc, ("initial",), data.get("initial"), "{q: {name: value}, qd: {...}}")
+    for key in initial:
+        if key not in ("q", "qd"):
+            raise doc.error(("initial", key), f"unknown key {key!r}",
+                            "initial has q (positions) and qd (rates)")  # fmt: skip
+    start: dict[str, dict[str, float]] = {}
+    for key, known in (("q", names["q"]), ("qd", joint_names(model))):
+        values = _mapping(doc, ("initial", key), initial.get(key), "{name: value, ...}")
+        start[key] = {}
+        for name, value in values.items():
+            if name not in known:
+                raise doc.error(("initial", key, name), f"unknown coordinate {name!r}",
+                                f"known: {', '.join(known)}")  # fmt: skip
+            start[key][name] = _number(doc, ("initial", key, name), value, MAX_INITIAL)
+    # inputs, stop, outputs, plots
+    state = frozenset(names["q"]) | frozenset(names["qd"])
+    inputs = {}
+    for name, spec in _mapping(doc, ("inputs",), data.get("inputs"), "{input: value}").items():
+        if name not in names["tau"]:
+            raise doc.error(("inputs", name), f"unknown input {name!r}",
+                            f"inputs: {', '.join(names['tau']) or 'none'}")  # fmt: skip
+        inputs[name] = _input_function(doc, ("inputs", name), spec, state)
+    stop = None
+    if data.get("stop") is not None:
+        if not isinstance(data["stop"], str):
+            raise doc.error(("stop",), f"got {_kind(data['stop'])}",
+                            "write an expression of t and the state, e.g. 'link1 - 1'")  # fmt: skip
+        stop = (data["stop"], _input_function(doc, ("stop",), data["stop"], state))
+    columns = output_columns(model)
+    outputs = _derived_outputs(data.get("outputs") or {}, columns, doc)
+    plots = _plots(data.get("plots") or [], [*columns, *outputs], doc)
+    scenario = Scenario(
         duration=duration,
-        output_step=float(data.get("output_step", 0.01)),
-        rtol=float(data.get("rtol", 1e-9)),
-        atol=float(data.get("atol", 1e-9)),
-        parameters={k: float(v) for k, v in (data.get("parameters") or {}).items()},
-        q0={k: float(v) for k, v in (initial.get("q") or {}).items()},
-        qd0={k: float(v) for k, v in (initial.get("qd") or {}).items()},
-        inputs={k: _input_function(f"input {k!r}", v, file, state) for k, v in inputs.items()},
+        output_step=output_step,
+        rtol=tolerances["rtol"],
+        atol=tolerances["atol"],
+        parameters=parameters,
+        q0=start["q"],
+        qd0=start["qd"],
+        inputs=inputs,
         outputs=outputs,
         plots=plots,
-        stop=None
-        if data.get("stop") is None
-        else (
-            str(data["stop"]),
-            _input_function("the stop condition", data["stop"], file, state),
-        ),
+        stop=stop,
+        max_steps=max_steps,
+        time_limit=time_limit,
+        file=file,
     )
+    _check_start(scenario, model, doc, topology)
+    return scenario
 
 
-def _derived_outputs(spec: Any, columns: list[str], file: str) -> dict[str, Any]:
+def _check_start(
+    scenario: Scenario, model: GeneratedModel, doc: _Doc, topology: Topology | None
+) -> None:
+    """Parameters physical, inputs and stop computable at t = 0, mass matrix invertible."""
+    if topology is not None and scenario.parameters:
+        problem = check_parameter_values(topology, scenario.parameters)
+        if problem:
+            first = next(iter(scenario.parameters))
+            raise doc.error(("parameters", first) if len(scenario.parameters) == 1
+                            else ("parameters",), f"with these values {problem}",
+                            "give physical values")  # fmt: skip
+    p, x0 = _start(model, scenario)
+    at = state_values(model, x0)
+    for name, function in [*scenario.inputs.items(),
+                           *([("stop", scenario.stop[1])] if scenario.stop else [])]:  # fmt: skip
+        path = ("stop",) if name == "stop" else ("inputs", name)
+        try:
+            function(0.0, at)
+        except IntegrationStop as exc:
+            problem = getattr(exc, "problem", str(exc))
+            raise doc.error(
+                path, problem, "fix the expression for every t and state of the run"
+            ) from None
+    n = len(model.info["names"]["q"])
+    if "mass_matrix" in model.functions:
+        M = model.functions["mass_matrix"](x0[:n], p).full()
+        eig = np.linalg.eigvalsh((M + M.T) / 2) if np.all(np.isfinite(M)) else np.array([np.nan])
+        if not eig[0] > 1e-12 * abs(eig[-1]):
+            shown = (
+                "not finite" if np.isnan(eig[0]) else f"eigenvalues {eig[0]:.3g} .. {eig[-1]:.3g}"
+            )
+            changed = ", ".join(f"{k} = {v:g}" for k, v in scenario.parameters.items())
+            raise doc.error(
+                ("parameters",) if scenario.parameters else ("initial",),
+                f"the mass matrix at the initial state is singular or not positive definite "
+                f"({shown})" + (f" with {changed}" if changed else ""),
+                "give every mass, inertia and length a physical (positive) value",
+            )
+
+
+def _derived_outputs(spec: Any, columns: list[str], doc: _Doc) -> dict[str, Any]:
     """Parse the ``outputs`` mapping: each an expression of t and earlier columns."""
     if not isinstance(spec, dict):
-        raise ScenarioError(f"{file}: outputs must map names to expressions of the columns")
+        raise doc.error(("outputs",), f"got {_kind(spec)}",
+                        "map names to expressions of the columns")  # fmt: skip
     known, out = {"t", *columns}, {}
     for name, text in spec.items():
+        path = ("outputs", name)
         if name in known:
-            raise ScenarioError(f"{file}: output {name!r} is already a column (rename it)")
+            raise doc.error(path, f"output {name!r} is already a column", "rename it")
+        if isinstance(text, bool) or not isinstance(text, str | int | float):
+            raise doc.error(path, f"got {_kind(text)}", "write an expression of the columns")
         try:
             expr = parse_expression(str(text))
         except ExpressionError as exc:
-            raise ScenarioError(f"{file}: output {name!r}: {exc}") from exc
+            raise doc.error(path, str(exc), "write an expression of the columns") from exc
         unknown = sorted(expr.names - known)
         if unknown:
-            raise ScenarioError(
-                f"{file}: output {name!r} uses unknown columns {unknown} "
-                "(use t, the CSV's columns and outputs defined above it)"
+            raise doc.error(
+                path,
+                f"uses unknown columns {unknown}",
+                "use t, the CSV's columns and outputs defined above it",
             )
         out[str(name)] = expr
         known.add(str(name))
     return out
 
 
-def _plots(spec: Any, columns: list[str], file: str) -> list[dict[str, Any]]:
+def _plots(spec: Any, columns: list[str], doc: _Doc) -> list[dict[str, Any]]:
     """Parse ``plots``: a list of panels, each [columns] or {x: column, y: [columns]}."""
     panels = []
     for k, panel in enumerate(spec if isinstance(spec, list) else [None]):
+        path = ("plots", k) if isinstance(spec, list) else ("plots",)
         if isinstance(panel, list):
             panel = {"x": "t", "y": panel}
         if not isinstance(panel, dict) or set(panel) - {"x", "y"} or "y" not in panel:
-            raise ScenarioError(f"{file}: plots[{k}] must be [columns] or {{x: column, y: [...]}}")
+            raise doc.error(path, "must be [columns] or {x: column, y: [...]}",
+                            "write e.g. [E_total] or {x: load0_x, y: [load0_y]}")  # fmt: skip
         ys = panel["y"] if isinstance(panel["y"], list) else [panel["y"]]
         for name in [panel.get("x", "t"), *ys]:
-            if name != "t" and name not in columns:
-                raise ScenarioError(f"{file}: plots[{k}] names unknown column {name!r}")
+            if not isinstance(name, str) or (name != "t" and name not in columns):
+                raise doc.error(path, f"names unknown column {name!r}",
+                                "use t, a CSV column or an output")  # fmt: skip
         panels.append({"x": panel.get("x", "t"), "y": [str(y) for y in ys]})
     return panels
 
 
 @dataclass
 class Run:
-    """A finished simulation: the trajectory, its inputs and parameters, the start shift."""
+    """A simulation: the trajectory, its inputs and parameters, the start shift.
+
+    ``incomplete`` is None for a run that reached its end (or its stop condition), else
+    the one-line reason it ended early (the trajectory holds what was computed up to
+    then); ``interrupted`` is true when that reason is Ctrl-C.
+    """
 
     model: GeneratedModel
     scenario: Scenario
     trajectory: Trajectory
     p: list[float]
     moved_by: float
+
+    @property
+    def incomplete(self) -> str | None:
+        return self.trajectory.incomplete
+
+    @property
+    def interrupted(self) -> bool:
+        return self.trajectory.interrupted
 
 
 def state_values(model: GeneratedModel, x: np.ndarray) -> dict[str, float]:
@@ -241,13 +509,43 @@ def input_values(model: GeneratedModel, scenario: Scenario, t: float, x: np.ndar
                      for n in model.info["names"]["tau"]])  # fmt: skip
 
 
-def run(model: GeneratedModel, scenario: Scenario) -> Run:
-    """Make the initial state consistent, then integrate (soagen.runtime.simulate)."""
+def _start(model: GeneratedModel, scenario: Scenario) -> tuple[list[float], np.ndarray]:
+    """The parameter vector p and the initial state x0 = [q; qd] as the scenario gives them."""
     names = model.info["names"]
     p = [scenario.parameters.get(n, d) for n, d in zip(names["p"], model.parameter_defaults,
                                                        strict=True)]  # fmt: skip
     x0 = np.array([scenario.q0.get(n, 0.0) for n in names["q"]]
                   + [scenario.qd0.get(n, 0.0) for n in joint_names(model)])  # fmt: skip
+    return p, x0
+
+
+PROGRESS_AFTER = 3.0
+"""Runs longer than this (wall-clock s) report their progress on stderr."""
+
+
+def progress_printer(duration: float, every: float = 5.0) -> Callable[[float, int, float], None]:
+    """A ``progress(t, steps, wall)`` for :func:`simulate`: one stderr line every ``every`` s."""
+    last = [-math.inf]
+
+    def report(t: float, steps: int, wall: float) -> None:
+        if wall < PROGRESS_AFTER or wall - last[0] < every:
+            return
+        last[0] = wall
+        print(f"simulate: t = {t:.6g} / {duration:g} s ({100 * t / duration:.3g} %), "
+              f"{t / wall:.3g} s of model time per s, {steps} steps (Ctrl-C stops and "
+              "writes what was computed)", file=sys.stderr, flush=True)  # fmt: skip
+
+    return report
+
+
+def run(model: GeneratedModel, scenario: Scenario, progress: bool = True) -> Run:
+    """Make the initial state consistent, then integrate (soagen.runtime.simulate).
+
+    Never raises for what happens while integrating: an early end (a NaN, a limit, an
+    input that cannot be computed, Ctrl-C) is ``Run.incomplete`` with what was computed.
+    ``progress``: report on stderr for runs longer than :data:`PROGRESS_AFTER` s.
+    """
+    p, x0 = _start(model, scenario)
 
     def u(t: float, x: np.ndarray) -> np.ndarray:
         return input_values(model, scenario, t, x)
@@ -259,17 +557,12 @@ def run(model: GeneratedModel, scenario: Scenario) -> Run:
         def stop(t: float, x: np.ndarray) -> bool:
             return condition(t, state_values(model, x)) > 0
 
+    limits = Limits(max_steps=scenario.max_steps, wall_seconds=scenario.time_limit)
     traj = simulate(model, x0, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
-                    h_max=scenario.output_step, stop=stop)  # fmt: skip
+                    h_max=scenario.output_step, stop=stop, t_out=scenario.output_times(),
+                    limits=limits,
+                    progress=progress_printer(scenario.duration) if progress else None)  # fmt: skip
     return Run(model, scenario, traj, p, float(np.abs(traj.x[0] - x0).max()))
-
-
-def _resample(run_: Run) -> tuple[np.ndarray, np.ndarray]:
-    """States at the output times (linear interpolation of accepted steps, h <= output)."""
-    t_out = np.arange(0.0, run_.trajectory.t[-1] + 1e-12, run_.scenario.output_step)
-    traj = run_.trajectory
-    x = np.column_stack([np.interp(t_out, traj.t, traj.x[:, k]) for k in range(traj.x.shape[1])])
-    return t_out, x
 
 
 def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
@@ -336,40 +629,73 @@ def output_row(model: GeneratedModel, x: np.ndarray, u: list[float], p: list[flo
     return row
 
 
+def _derived(expr: Any, values: Mapping[str, float]) -> float:
+    """A derived column's value; NaN where it has none (e.g. a division by zero)."""
+    try:
+        return _evaluate(expr, values)
+    except (ArithmeticError, ValueError):
+        return math.nan
+
+
 def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there).
 
     Columns: t, q, qd, qdd, inputs, the world pose of every link and load (origin, ZYX
     angles), energies, grasp wrenches, pseudo-joint torques, contact forces, the model's
-    derived outputs, then the scenario's; NaN marks an indeterminate force.
+    derived outputs, then the scenario's; NaN marks an indeterminate force. Rows are the
+    scenario's output times (the integrator's continuous extension, the end of the run
+    always the last row), every number written round-trip exact (``repr``). A run that
+    ended early is written up to where it ended, the CSV's first line is
+    ``# incomplete: <reason>`` and the plot's title says so.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    t_out, xs = _resample(run_)
+    traj = run_.trajectory
     header = ["t", *output_columns(run_.model)]
     rows = []
-    for t, x in zip(t_out, xs, strict=True):
-        u = input_values(run_.model, run_.scenario, t, x).tolist()
-        rows.append([t, *output_row(run_.model, x, u, run_.p)])
-    table = np.array(rows)
+    for t, x in zip(traj.t_out, traj.x_out, strict=True):
+        try:
+            u = input_values(run_.model, run_.scenario, float(t), x).tolist()
+        except IntegrationStop:  # the input failing where the run ended
+            u = [math.nan] * len(run_.model.info["names"]["tau"])
+        rows.append([float(t), *output_row(run_.model, x, u, run_.p)])
+    table = np.array(rows, dtype=float).reshape(len(rows), len(header))
     angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}
     for k, name in enumerate(header):  # continuous Euler angles
-        if name in angles:
-            table[:, k] = np.unwrap(table[:, k])
+        if name in angles and len(table):
+            finite = np.isfinite(table[:, k])
+            table[finite, k] = np.unwrap(table[finite, k])
     derived = []
     for row in table:  # the scenario's columns, from the unwrapped ones
         values = dict(zip(header, row.tolist(), strict=True))
         for name, expr in run_.scenario.outputs.items():
-            values[name] = float(expr.evaluate(values, MATH_FUNCTIONS))
+            values[name] = _derived(expr, values)
         derived.append([values[name] for name in run_.scenario.outputs])
     header += list(run_.scenario.outputs)
     table = np.column_stack([table, np.array(derived).reshape(len(table), -1)])
     csv_path = out_dir / "trajectory.csv"
     with open(csv_path, "w", newline="", encoding="utf-8") as fh:
+        if run_.incomplete:
+            fh.write(f"# incomplete: {_one_line(run_.incomplete)}\n")
         writer = csv.writer(fh)
         writer.writerow(header)
-        writer.writerows([[f"{v:.12g}" for v in row] for row in table])
+        writer.writerows([[repr(v) for v in row.tolist()] for row in table])
     panels = run_.scenario.plots
-    return csv_path, _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels)
+    title = f"INCOMPLETE: {run_.incomplete}" if run_.incomplete else None
+    return csv_path, _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels,
+                           title)  # fmt: skip
+
+
+def read_trajectory(csv_path: str | Path) -> tuple[list[str], np.ndarray, str | None]:
+    """(header, rows, incomplete reason or None) of a ``trajectory.csv``."""
+    with open(csv_path, encoding="utf-8") as fh:
+        lines = fh.read().splitlines()
+    reason = None
+    if lines and lines[0].startswith("# incomplete: "):
+        reason = lines.pop(0).removeprefix("# incomplete: ")
+    header = lines[0].split(",") if lines else []
+    rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:] if line],
+                    dtype=float).reshape(-1, len(header))  # fmt: skip
+    return header, rows, reason
 
 
 def _plot(
@@ -378,6 +704,7 @@ def _plot(
     info: Mapping[str, Any],
     path: Path,
     chosen: list[dict[str, Any]] | None = None,
+    title: str | None = None,
 ) -> Path | None:
     """The ``chosen`` panels, or pose (loads, or q), speeds, forces and energy against t."""
     try:
@@ -423,6 +750,9 @@ def _plot(
         ax.legend(fontsize=6, ncol=4, loc="upper right")
     if against_t or layout[-1]["x"] == "t":
         axes[-1, 0].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title if len(title) <= 110 else title[:107] + "...", color="red",
+                     fontsize=8)  # fmt: skip
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -442,7 +772,9 @@ def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
         if "closure" in run_.model.functions
         else "tree: no closure to satisfy",
     ]
-    if run_.scenario.stop is not None and traj.t[-1] < run_.scenario.duration - 1e-12:
+    if run_.incomplete:
+        lines.append(f"INCOMPLETE: {run_.incomplete}")
+    elif traj.stopped and run_.scenario.stop is not None:
         lines.append(f"stopped at t = {traj.t[-1]:.4f} s: {run_.scenario.stop[0]} > 0")
     if paths.get("csv") is not None:
         derived = [*run_.model.info["names"].get("outputs", []), *run_.scenario.outputs]
@@ -473,9 +805,7 @@ def airborne_intervals(t: np.ndarray, normal: np.ndarray) -> list[tuple[float, f
 
 def events(csv_path: Path, derived: list[str]) -> list[str]:
     """Summary lines from a run's CSV: wheel lift-offs and the range of derived outputs."""
-    with open(csv_path, encoding="utf-8") as fh:
-        header = fh.readline().strip().split(",")
-    table = np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2)
+    header, table, _ = read_trajectory(csv_path)
     t, lines = table[:, 0], []
     for k, name in enumerate(header):
         if name.endswith("_normal"):

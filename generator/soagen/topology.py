@@ -86,21 +86,30 @@ _EXPECTED = {
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader that also reads ``1e-3`` and ``1.0e400`` as numbers.
+    """PyYAML's safe loader with YAML 1.2's floats: ``1e-3``, ``-.00227``, ``+.5``, ``1.``.
 
-    YAML 1.1 (PyYAML) needs a dot and a signed exponent (``1.0e-3``) for a float and
-    reads ``1e-3`` as a string; YAML 1.2 and JSON read it as a number, as users expect.
+    YAML 1.1 (PyYAML) needs a dot and a signed exponent (``1.0e-3``) for a float, reads
+    ``1e-3`` as a string and ``-.5`` too (its leading-dot form has no sign); YAML 1.2 and
+    JSON read them as numbers, as users expect. Shared by the scenario loader.
     """
 
 
-_Loader.yaml_implicit_resolvers = {
-    first: list(resolvers) for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
+YAML12_FLOAT = re.compile(
+    r"""^(?:[-+]?(?:[0-9][0-9_]*\.[0-9_]*|\.[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)?
+        |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+    re.VERBOSE,
 )
+"""YAML 1.2 core schema floats (with YAML 1.1's digit separators ``_`` kept)."""
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:float"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, list("-+0123456789."))
+for _first in list("-+0123456789."):  # floats before ints, as in PyYAML's own order
+    _Loader.yaml_implicit_resolvers[_first].sort(key=lambda r: r[0] != "tag:yaml.org,2002:float")
 
 
 def _one_line(text: str) -> str:
@@ -598,7 +607,12 @@ class _Located:
         return value
 
 
-def _load_yaml(text: str, file: str) -> tuple[Any, _Located]:
+def load_yaml(text: str, file: str) -> tuple[Any, _Located]:
+    """Plain data of YAML ``text`` (YAML 1.2 floats, limits, no tags) and its line index.
+
+    Raises :class:`TopologyError` ``file:line: problem (fix)`` for what cannot be read.
+    The scenario loader uses it too.
+    """
     located = _Located(file)
     try:
         depth = 0  # the composer recurses per level: refuse absurd nesting before composing
@@ -713,7 +727,11 @@ def _check_structure(data: Any, doc: _Located) -> None:
     errors = list(validator.iter_errors(data))
     if not errors:
         return
-    leaf = jsonschema.exceptions.best_match(errors)
+    lines = [doc.line(tuple(e.absolute_path)) or 0 for e in errors]
+    first = min(lines)  # the first problem in line order, explained as specifically as can be
+    leaf = jsonschema.exceptions.best_match(
+        [e for e, line in zip(errors, lines, strict=True) if line == first]
+    )
     while leaf.context:  # descend into oneOf to the most specific explanation
         same_place = [e for e in leaf.context if e.absolute_path == leaf.absolute_path]
         if leaf.validator == "oneOf" and all(e.validator == "type" for e in same_place):
@@ -1579,7 +1597,7 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
 
     Raises :class:`TopologyError` for every problem, never another exception.
     """
-    data, doc = _load_yaml(text, file)
+    data, doc = load_yaml(text, file)
     _check_structure(data, doc)
     _check_names(data, doc)
     parameters = _parameters(data, doc)
@@ -1613,6 +1631,33 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
     )
 
 
+def check_parameter_values(topology: Topology, values: Mapping[str, float]) -> str | None:
+    """Recheck ``topology`` with some parameters set to ``values``: None, or the problem.
+
+    The same rules as at loading (masses >= 0, inertias positive semidefinite and obeying
+    the triangle inequality, rates >= 0, finite values of physical size, every joint moving
+    some mass), e.g. for a scenario's parameter overrides. The problem is one line naming
+    the topology file's entry that breaks a rule.
+    """
+    bad = [name for name, v in values.items() if not math.isfinite(v)]
+    if bad:
+        return f"parameter {bad[0]!r} is not a finite number"
+    changed = replace(
+        topology,
+        parameters=tuple(
+            replace(p, default=float(values.get(p.name, p.default))) for p in topology.parameters
+        ),
+    )
+    doc = _Located(topology.source)
+    try:
+        _check_grasps(changed, doc)
+        _check_mass_properties(changed, doc)
+        _check_forces(changed, doc)
+    except TopologyError as exc:
+        return f"{exc.problem} in {exc.file} ({exc.fix})"
+    return None
+
+
 def load_topology(path: str | Path) -> Topology:
     """Read, parse and validate the topology file at ``path``."""
     path = Path(path)
@@ -1642,6 +1687,8 @@ __all__ = [
     "Rolling",
     "Topology",
     "TopologyError",
+    "check_parameter_values",
     "load_topology",
+    "load_yaml",
     "parse_topology",
 ]
