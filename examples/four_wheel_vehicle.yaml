@@ -172,5 +172,6 @@ loads:
       - {arm: tie_rod}
       - {arm: steering_arm_fr, type: ball}
 outputs:
-  # the load transfer ratio, the roll-over warning: +-1 when one side carries nothing
-  LTR: "(fl_normal + rl_normal - fr_normal - rr_normal) / (fl_normal + rl_normal + fr_normal + rr_normal)"
+  # the load transfer ratio, the roll-over warning: +-1 when one side carries nothing,
+  # undefined (nan) while the four tires together carry under 1 N (airborne)
+  LTR: "if_positive(fl_normal + rl_normal + fr_normal + rr_normal - 1, (fl_normal + rl_normal - fr_normal - rr_normal) / (fl_normal + rl_normal + fr_normal + rr_normal), nan)"

@@ -39,3 +39,19 @@ def test_contact_forces_are_only_known_on_rolling_bases() -> None:
     with pytest.raises(TopologyError) as info:
         parse_topology(PENDULUM.replace("l*sin(rod)", "arm_normal"), "p.yaml")
     assert "unknown name 'arm_normal'" in info.value.problem and info.value.line == 10
+
+
+def test_if_positive_and_nan_give_an_output_undefined_where_its_denominator_vanishes() -> None:
+    text = PENDULUM.replace(
+        'bob_speed: "l*sqrt(rod_d**2)"', 'inverse: "if_positive(rod, 1/rod, nan)"'
+    )
+    built = build_checked(parse_topology(text, "p.yaml"))
+    f = built.functions["outputs"]
+    y = [np.asarray(f([q], [0.0], [], [1.5])).ravel()[1] for q in (0.5, 0.0, -0.5)]
+    assert y[0] == 2.0 and np.isnan(y[1]) and np.isnan(y[2])
+
+
+def test_nan_is_no_parameter_value() -> None:
+    with pytest.raises(TopologyError) as info:
+        parse_topology(PENDULUM.replace("com: [0, 0, -1]", "com: [0, 0, nan]"), "p.yaml")
+    assert "evaluates to nan" in info.value.problem and info.value.line == 7

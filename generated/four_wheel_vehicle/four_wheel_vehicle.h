@@ -380,6 +380,47 @@ int four_wheel_vehicle_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 void four_wheel_vehicle_casadi_version(int* major, int* minor, int* patch);
 int four_wheel_vehicle_casadi_int_size(void);
 int four_wheel_vehicle_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define four_wheel_vehicle_ode_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_ode_SZ_W_ALLOC 2081
+#define four_wheel_vehicle_position_rates_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_position_rates_SZ_W_ALLOC 1
+#define four_wheel_vehicle_reactions_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_reactions_SZ_W_ALLOC 1
+#define four_wheel_vehicle_fd_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_fd_SZ_W_ALLOC 1885
+#define four_wheel_vehicle_fd_free_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_fd_free_SZ_W_ALLOC 1
+#define four_wheel_vehicle_grasp_wrenches_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_grasp_wrenches_SZ_W_ALLOC 1885
+#define four_wheel_vehicle_pseudo_torques_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_pseudo_torques_SZ_W_ALLOC 1857
+#define four_wheel_vehicle_ode_ind_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_ode_ind_SZ_W_ALLOC 2657
+#define four_wheel_vehicle_velocity_map_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_velocity_map_SZ_W_ALLOC 1
+#define four_wheel_vehicle_closure_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_closure_SZ_W_ALLOC 1
+#define four_wheel_vehicle_base_wrenches_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_base_wrenches_SZ_W_ALLOC 1885
+#define four_wheel_vehicle_contact_forces_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_contact_forces_SZ_W_ALLOC 1864
+#define four_wheel_vehicle_outputs_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_outputs_SZ_W_ALLOC 1861
+#define four_wheel_vehicle_id_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_id_SZ_W_ALLOC 1
+#define four_wheel_vehicle_mass_matrix_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_mass_matrix_SZ_W_ALLOC 1
+#define four_wheel_vehicle_bias_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_bias_SZ_W_ALLOC 1
+#define four_wheel_vehicle_joint_forces_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_joint_forces_SZ_W_ALLOC 1
+#define four_wheel_vehicle_jacobian_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_jacobian_SZ_W_ALLOC 1
+#define four_wheel_vehicle_kinematics_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_kinematics_SZ_W_ALLOC 1
+#define four_wheel_vehicle_energy_SZ_IW_ALLOC 1
+#define four_wheel_vehicle_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -114,7 +114,14 @@ class CasadiSX:
         return ca.SX(float(value))
 
     def functions(self) -> Mapping[str, Callable[..., Sym]]:
-        return {"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sqrt": ca.sqrt, "atan2": ca.atan2}
+        return {
+            "sin": ca.sin,
+            "cos": ca.cos,
+            "tan": ca.tan,
+            "sqrt": ca.sqrt,
+            "atan2": ca.atan2,
+            "if_positive": lambda x, a, b: ca.if_else(x > 0, a, b),
+        }
 
     def solve(self, A: Mat, b: Mat) -> Mat:
         if A.shape == (1, 1):
@@ -172,6 +179,7 @@ class SymPy:
             "tan": _numeric_if_constant(sp.tan),
             "sqrt": _numeric_if_constant(sp.sqrt),
             "atan2": _numeric_if_constant(sp.atan2),
+            "if_positive": lambda x, a, b: sp.Piecewise((a, x > 0), (b, True)),
             "pi": lambda: sp.pi,
         }
 

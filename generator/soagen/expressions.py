@@ -15,10 +15,20 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-FUNCTION_ARITY: dict[str, int] = {"sin": 1, "cos": 1, "tan": 1, "sqrt": 1, "atan2": 2}
-"""The functions an expression may call, with their number of arguments."""
+FUNCTION_ARITY: dict[str, int] = {
+    "sin": 1,
+    "cos": 1,
+    "tan": 1,
+    "sqrt": 1,
+    "atan2": 2,
+    "if_positive": 3,
+}
+"""The functions an expression may call, with their number of arguments.
+
+``if_positive(x, a, b)`` is a where x > 0, else b (e.g. a ratio that is undefined, ``nan``,
+where its denominator vanishes)."""
 FUNCTIONS: tuple[str, ...] = tuple(FUNCTION_ARITY)
-CONSTANTS: dict[str, float] = {"pi": math.pi}
+CONSTANTS: dict[str, float] = {"pi": math.pi, "nan": math.nan}
 MAX_LENGTH = 1000
 """Longest expression text accepted (characters)."""
 MAX_DEPTH = 50
@@ -187,6 +197,8 @@ def _eval(node: ast.expr, ctx: _Context) -> Any:
     if isinstance(node, ast.Name):
         if node.id == "pi":
             return ctx.functions.get("pi", lambda: ctx.constant(math.pi))()
+        if node.id in CONSTANTS:
+            return ctx.constant(CONSTANTS[node.id])
         return ctx.env[node.id]
     if isinstance(node, ast.BinOp):
         return _BINARY[type(node.op)](_eval(node.left, ctx), _eval(node.right, ctx))
@@ -205,6 +217,7 @@ MATH_FUNCTIONS: dict[str, Callable[..., float]] = {
     "tan": math.tan,
     "sqrt": math.sqrt,
     "atan2": math.atan2,
+    "if_positive": lambda x, a, b: a if x > 0 else b,
 }
 
 
@@ -283,12 +296,18 @@ def _dual_functions(f: Mapping[str, Callable[..., Any]]) -> dict[str, Callable[.
         grad = tuple((x.v * b - y.v * a) / r2 for a, b in zip(x.g, y.g, strict=True))
         return _Dual(f["atan2"](y.v, x.v), grad)
 
+    def if_positive(x: _Dual, a: Any, b: Any) -> _Dual:
+        a, b = x._lift(a), x._lift(b)
+        grad = tuple(f["if_positive"](x.v, ga, gb) for ga, gb in zip(a.g, b.g, strict=True))
+        return _Dual(f["if_positive"](x.v, a.v, b.v), grad)
+
     return {
         "sin": lambda x: chain(f["sin"](x.v), f["cos"](x.v), x),
         "cos": lambda x: chain(f["cos"](x.v), -f["sin"](x.v), x),
         "tan": lambda x: chain(f["tan"](x.v), 1 + f["tan"](x.v) ** 2, x),
         "sqrt": lambda x: chain(f["sqrt"](x.v), 1 / (2 * f["sqrt"](x.v)), x),
         "atan2": atan2,
+        "if_positive": if_positive,
     }
 
 

@@ -261,6 +261,7 @@ def _terrain_function(terrain: Scalar | None, env: Mapping[str, float]) -> Terra
         "tan": sp.tan,
         "sqrt": sp.sqrt,
         "atan2": sp.atan2,
+        "if_positive": lambda x, a, b: sp.Piecewise((a, x > 0), (b, True)),
         "pi": lambda: sp.pi,
     }
     values = {k: v for k, v in env.items() if k not in ("x", "y")}
