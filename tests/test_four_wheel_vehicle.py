@@ -260,3 +260,28 @@ def test_v2_bumps_keep_every_wheel_on_the_ground_at_speed(
     assert 1800 < normal.min() and normal.max() < 4900
     assert np.all(np.abs(table["speed"] - 10.0) < 0.06)
     assert np.abs(table["LTR"]).max() < 1e-5  # straight ahead: no side loads the other
+
+
+def test_ltr_is_defined_on_the_ground_and_nan_in_the_air(
+    model: GeneratedModel, static: tuple[np.ndarray, list[float]]
+) -> None:
+    """LTR at rest is 0 (symmetric loads); with every tire 0.2 m off the ground it is NaN.
+
+    Lifting every tire link by the same 0.2 m moves all four tips alike, so the closure
+    still holds; the unilateral tire springs then carry nothing and LTR's denominator is
+    round-off, which must not read as a load transfer (it read -4.58 before).
+    """
+    x, p = static
+    n, names = model.info["sizes"]["q"], model.info["names"]["q"]
+    ltr = model.info["names"]["outputs"].index("LTR")
+    u = np.zeros(model.info["sizes"]["tau"])
+    at_rest = float(np.asarray(model.functions["outputs"](x[:n], x[n:], u, p)).ravel()[ltr])
+    assert abs(at_rest) < 1e-12  # reached 1.7e-15
+    lifted = x.copy()
+    for w in WHEELS:
+        lifted[names.index(f"tire_z_{w}")] += 0.2
+    assert np.abs(np.asarray(model.functions["closure"](lifted[:n], p)[0])).max() < 1e-9
+    normal = np.asarray(model.functions["contact_forces"](lifted[:n], lifted[n:], u, p)[0])[2]
+    assert np.all(np.isfinite(normal)) and np.abs(normal).max() < 1.0
+    y = np.asarray(model.functions["outputs"](lifted[:n], lifted[n:], u, p)).ravel()
+    assert np.isnan(y[ltr])
