@@ -723,3 +723,28 @@ arms:
     with pytest.raises(TopologyError) as info:
         parse_topology(text, "no_wheel.yaml")
     assert "a rolling arm needs a wheel" in info.value.problem and info.value.line == 5
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("-.00227", -0.00227), ("1e-3", 1e-3), ("+.5", 0.5), ("2.", 2.0), ("1E+2", 100.0),
+     ("-1_000.5", -1000.5), (".5e-1", 0.05)],
+)  # fmt: skip
+def test_yaml_12_floats_are_numbers(text: str, value: float) -> None:
+    """YAML 1.2 floats PyYAML's 1.1 resolver reads as strings ('-.00227', '1e-3')."""
+    topology = parse_topology(BASE.replace("  l: 0.5", f"  l: 0.5\n  c: {text}"))
+    assert topology.parameter_defaults["c"] == value
+    mass = parse_topology(BASE.replace("mass: 0.5", f"mass: {text.lstrip('-')}"))
+    assert mass.arms[0].links[1].mass == abs(value)
+
+
+def test_the_first_structure_error_in_line_order_is_reported() -> None:
+    """Two schema errors: the report names the earlier line, whichever is 'best'."""
+    text = BASE.replace("  l: 0.5", "  l: [1]").replace("mass: 0.5", "mass: {a: 1}")
+    with pytest.raises(TopologyError) as info:
+        parse_topology(text, "f.yaml")
+    assert info.value.line == 4, str(info.value)
+    text = BASE.replace("axis: [0, 0, 1]", "axis: [0, 0]").replace("mass: 0.5", "mass: [1]")
+    with pytest.raises(TopologyError) as info:
+        parse_topology(text, "f.yaml")
+    assert info.value.line == 9, str(info.value)
