@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -115,6 +117,38 @@ def test_emitted_c_compiles_without_warnings_and_agrees(arm_dir: Path, tmp_path:
             np.testing.assert_allclose(
                 b.full(), a.full(), rtol=1e-14, atol=1e-13, err_msg=f"{name} output {k}"
             )
+
+
+WARNINGS = ("-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror")
+"""README: the generated C compiles with these and -Wno-unused-parameter."""
+
+
+def test_warning_flags_the_readme_states(arm_dir: Path) -> None:
+    """With -Wno-unused-parameter: no warning; without, CasADi's unused iw, w, mem warn."""
+    source = str(arm_dir / "seven_link_arm.c")
+    run = [["gcc", *WARNINGS, *extra, "-c", source, "-o", os.devnull] for extra in
+           (["-Wno-unused-parameter", "-pedantic-errors"], [])]  # fmt: skip
+    passing, failing = (subprocess.run(r, capture_output=True, text=True) for r in run)
+    assert passing.returncode == 0 and passing.stderr == ""
+    assert failing.returncode != 0 and "unused parameter" in failing.stderr
+
+
+def test_header_gives_work_sizes_never_zero(arm_dir: Path, tmp_path: Path) -> None:
+    """Every function's <f>_SZ_IW_ALLOC and _SZ_W_ALLOC: max(1, SZ_*), usable as array sizes."""
+    header = (arm_dir / "seven_link_arm.h").read_text()
+    sizes = re.findall(r"^#define (\w+)_SZ_(IW|W) (\d+)$", header, flags=re.MULTILINE)
+    info = json.loads((arm_dir / "model.json").read_text())
+    assert {f for f, _, _ in sizes} == {spec["c_name"] for spec in info["functions"].values()}
+    assert any(n == "0" for _, _, n in sizes)  # the case the _ALLOC sizes are for
+    for f, kind, n in sizes:
+        assert f"#define {f}_SZ_{kind}_ALLOC {max(1, int(n))}\n" in header
+    user = tmp_path / "user.c"
+    user.write_text('#include "seven_link_arm.h"\n' + "".join(
+        f"casadi_real w_{f}[{f}_SZ_W_ALLOC];\ncasadi_int iw_{f}[{f}_SZ_IW_ALLOC];\n"
+        for f in {f for f, _, _ in sizes}))  # fmt: skip
+    run = subprocess.run(["gcc", *WARNINGS, "-pedantic-errors", f"-I{arm_dir}", "-c",
+                          str(user), "-o", os.devnull], capture_output=True, text=True)  # fmt: skip
+    assert run.returncode == 0, run.stderr
 
 
 def test_template_field_missing_is_an_error() -> None:

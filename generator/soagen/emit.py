@@ -13,6 +13,7 @@ import contextlib
 import importlib.resources
 import json
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -181,6 +182,7 @@ def write_model_files(
         cg.add(f)
     say(f"write {topology.name}.c and {topology.name}.h")
     cg.generate(str(folder) + os.sep)
+    add_work_allocation_sizes(folder / f"{topology.name}.h")
     description = model_description(topology, built, backend)
     _write_text(folder / "model.json", json.dumps(description, indent=2, sort_keys=True) + "\n")
     rows = [
@@ -194,15 +196,47 @@ def write_model_files(
     for filename, text in (extra or {}).items():
         _write_text(folder / filename, text)
     if target == "c-runtime":
-        write_c_runtime(folder, description)
+        write_c_runtime(folder, description, functions)
 
 
-def write_c_runtime(folder: Path, description: dict[str, Any]) -> None:
-    """simulate.c (fixed-step RK4 + CSV on the generated ode) and its Makefile."""
+def closure_jacobian(closure: ca.Function, name: str) -> ca.Function:
+    """``name(q, p) -> dr_dq``: the Jacobian in q of the closure residual (output 0).
+
+    The C runtime's Gauss-Newton projection needs it (G is the velocity Jacobian, not
+    the residual's derivative in q); the Python runtime takes the same Jacobian in CasADi.
+    """
+    sym = ca.SX.sym if closure.is_a("SXFunction") else ca.MX.sym
+    q = sym("q", closure.sparsity_in(0))
+    p = sym("p", closure.sparsity_in(1))
+    residual = closure(q, p)[0]
+    return ca.Function(name, [q, p], [ca.jacobian(residual, q)], ["q", "p"], ["dr_dq"])
+
+
+def write_c_runtime(
+    folder: Path, description: dict[str, Any], functions: Mapping[str, ca.Function]
+) -> None:
+    """simulate.c (fixed-step RK4 on the ode, closure projection, CSV) and its Makefile.
+
+    Closed chains also get ``<model>_runtime.c`` and ``.h``, with the residual's
+    Jacobian :func:`closure_jacobian`; ``<model>.c`` is the same for both targets.
+    """
     names = description["names"]
+    model = description["name"]
+    closure = description["functions"].get("closure")
+    closure_dq = f"{model}_closure_dq" if closure else None
+    if closure:
+        cg = ca.CodeGenerator(f"{model}_runtime.c", {"with_header": True})
+        cg.add(closure_jacobian(functions["closure"], f"{model}_closure_dq"))
+        cg.generate(str(folder) + os.sep)
+        add_work_allocation_sizes(folder / f"{model}_runtime.h")
     fields = {
-        "model": description["name"],
+        "model": model,
         "ode": description["functions"]["ode"]["c_name"],
+        "closure": closure["c_name"] if closure else None,
+        "closure_dq": closure_dq,
+        "nr": closure["outputs"]["residual"][0] if closure else 0,
+        "nq": description["sizes"]["q"],
+        "nv": description["sizes"]["qd"],
         "nx": description["sizes"]["x"],
         "nu": description["sizes"]["tau"],
         "np": description["sizes"]["p"],
@@ -210,6 +244,27 @@ def write_c_runtime(folder: Path, description: dict[str, Any]) -> None:
     }
     _write_text(folder / "simulate.c", render_template("c_runtime/simulate.c.j2", **fields))
     _write_text(folder / "Makefile", render_template("c_runtime/Makefile.j2", **fields))
+
+
+_HEADER_END = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'
+
+
+def add_work_allocation_sizes(header: Path) -> None:
+    """Append ``<f>_SZ_IW_ALLOC`` and ``<f>_SZ_W_ALLOC`` (at least 1) to CasADi's header.
+
+    CasADi's ``<f>_SZ_W`` and ``_SZ_IW`` can be 0, and ``casadi_real w[f_SZ_W]`` is then a
+    zero-length array (an error under -pedantic-errors); the _ALLOC sizes are always usable.
+    """
+    text = header.read_text(encoding="utf-8")
+    sizes = re.findall(r"^#define (\w+)_SZ_(IW|W) (\d+)$", text, flags=re.MULTILINE)
+    lines = [
+        "/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */",
+        *(f"#define {f}_SZ_{kind}_ALLOC {max(1, int(n))}" for f, kind, n in sizes),
+    ]
+    if not text.endswith(_HEADER_END):
+        raise RuntimeError(f"{header.name}: CasADi's header does not end as expected")
+    head = text[: -len(_HEADER_END)]
+    _write_text(header, head + "\n".join(lines) + "\n" + _HEADER_END)
 
 
 def _write_text(path: Path, text: str) -> None:
