@@ -42,12 +42,15 @@ def template_root() -> Traversable:
     try:
         return importlib.resources.files("soagen.templates")
     except ModuleNotFoundError:
-        return importlib.resources.files("soagen").joinpath("..", "..", "templates")
+        return Path(__file__).resolve().parents[2] / "templates"
 
 
 def _load_template(name: str) -> str:
+    path = template_root()
+    for part in name.split("/"):  # one part at a time: a namespace package's MultiplexedPath
+        path = path.joinpath(part)
     try:
-        return template_root().joinpath(*name.split("/")).read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise jinja2.TemplateNotFound(name) from None
 
