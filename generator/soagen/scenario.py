@@ -1,11 +1,13 @@
 """Scenarios for ``soagen simulate``: initial state in physical terms and input histories.
 
-A scenario file (YAML)::
+docs/scenarios.md describes every key with an example. In short::
 
     duration: 1.5            # s
-    output_step: 0.01        # s between CSV rows (default 0.01)
+    output_step: 0.01        # s between CSV rows (default 0.01); the end is always a row
     rtol: 1e-9               # integrator tolerances (defaults 1e-9)
     atol: 1e-9
+    max_steps: 1000000       # limits of the run (defaults: see docs/scenarios.md)
+    time_limit: 600          # wall-clock s
     parameters: {h: 0.2}     # overrides of the model's parameter defaults
     initial:
       q: {link1: 0.1}        # positions by name (rad, m; model.json names.q); others 0
@@ -15,7 +17,6 @@ A scenario file (YAML)::
       tau_link2: "1.0*sin(2*t)"            # an expression of t
       tau_link3: {table: [[0, 0], [1, 2]]} # piecewise linear in t, held after the end
       tau_link4: "-5*(link4 - 0.2) - 0.5*link4_d"   # state feedback (names.q, names.qd)
-
     stop: "link1**2 - 1"     # end the run where positive (t, names.q, names.qd)
     outputs:                 # derived CSV columns: expressions of t and other columns
       LTR: "(fl_normal - fr_normal) / (fl_normal + fr_normal)"
@@ -23,9 +24,10 @@ A scenario file (YAML)::
       - [fl_normal, fr_normal]         # columns against t
       - {x: load0_x, y: [load0_y]}     # or against another column (a path)
 
-An input expression may use t and the state: the coordinates by their names in
-``model.json`` (names.q) and the joint rates as ``<joint>_d`` (names.qd).
-
+Every value is checked by :func:`load_scenario` (one line ``file:line: key: problem
+(fix)``, :class:`ScenarioError`). :func:`run` never raises for what happens while
+integrating: an early end is ``Run.incomplete`` (one line) with what was computed, and
+:func:`write_outputs` marks the CSV (first line ``# incomplete: <reason>``) and the plot.
 Closed chains start from the nearest consistent state (Gauss-Newton on the closure, qd
 projected onto G qd = 0); the report says how far the state had to move.
 """
@@ -311,8 +313,11 @@ def load_scenario(
     for key, (low, high) in (("rtol", RTOL_RANGE), ("atol", ATOL_RANGE)):
         value = _number(doc, (key,), data.get(key, 1e-9))
         if not low <= value <= high:
-            raise doc.error((key,), f"{value:g} is outside [{low:g}, {high:g}]",
-                            f"give {key} between {low:g} and {high:g}; the default is 1e-9")  # fmt: skip
+            raise doc.error(
+                (key,),
+                f"{value:g} is outside [{low:g}, {high:g}]",
+                f"give {key} between {low:g} and {high:g}; the default is 1e-9",
+            )
         tolerances[key] = value
     max_steps = None
     if data.get("max_steps") is not None:
