@@ -78,9 +78,10 @@ LOAD = [
     Load("double_pendulum", "output_step: 0", 1, "output_step: must be > 0 s"),
     Load("double_pendulum", "output_step: -0.01", 1, "output_step: must be > 0 s"),
     Load("double_pendulum", "duration: 0", 1, "duration: must be > 0 s"),
-    Load("double_pendulum", "duration: .inf", 1, "'.inf' is not a finite number"),
+    Load("double_pendulum", "duration: .inf", 1, "duration: '.inf' is not a finite number"),
     Load("double_pendulum", "duration: abc", 1, "duration: expected a number"),
-    Load("double_pendulum", "parameters: {l1: .nan}", 1, "'.nan' is not a finite number"),
+    Load("double_pendulum", "parameters: {l1: .nan}", 1,
+         "parameters.l1: '.nan' is not a finite number"),
     Load("double_pendulum", "parameters: {l1: 0}", 1, "the mass matrix at the initial state is "
          "singular or not positive definite (eigenvalues 0 .. 0.0225) with l1 = 0"),
     Load("double_pendulum", "parameters: {m1: -1}", 1, "not positive definite"),

@@ -544,7 +544,7 @@ class _Located:
         if id(node) in stack:
             raise self.error(path, "a YAML alias refers to itself", "remove the cyclic alias")
         if isinstance(node, yaml.ScalarNode):
-            return self.scalar(node)
+            return self.scalar(node, path)
         if len(path) >= MAX_NESTING:
             raise self.error(
                 path,
@@ -582,15 +582,19 @@ class _Located:
             )
         return key
 
-    def scalar(self, node: yaml.ScalarNode) -> Any:
-        """Return the value of a YAML scalar; numbers must be finite and fit a float."""
+    def scalar(self, node: yaml.ScalarNode, path: tuple[Any, ...] = ()) -> Any:
+        """Return the value of a YAML scalar; numbers must be finite and fit a float.
+
+        ``path`` (where the value is) prefixes the problem, e.g. ``parameters.l: ``.
+        """
+        where = f"{_where(path)}: " if path else ""
         try:
             value = self._loader.construct_object(node)
         except (yaml.YAMLError, ValueError, OverflowError, TypeError) as exc:
             reason = getattr(exc, "problem", None) or str(exc).splitlines()[0]
             raise self.at(
                 node,
-                f"cannot read the value {show(str(node.value))}: {reason}",
+                f"{where}cannot read the value {show(str(node.value))}: {reason}",
                 "use plain YAML: numbers, strings, true/false, lists and mappings",
             ) from exc
         if isinstance(value, int | float) and not isinstance(value, bool):
@@ -601,7 +605,7 @@ class _Located:
             if problem:
                 raise self.at(
                     node,
-                    f"{show(str(node.value), 24)} {problem}",
+                    f"{where}{show(str(node.value), 24)} {problem}",
                     f"write a finite number of magnitude at most {MAX_MAGNITUDE:g}",
                 )
         return value
