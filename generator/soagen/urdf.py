@@ -212,7 +212,16 @@ def _read(file: str, context: str) -> _Source:
             "no such URDF file" + context,
             "check the path (relative to the topology file)",
         )
-    from lxml import etree
+    try:
+        import yourdfpy
+        from lxml import etree
+    except ImportError as exc:
+        raise TopologyError(
+            file,
+            None,
+            f"reading URDF arms needs yourdfpy ({exc})" + context,
+            "pip install yourdfpy==0.0.60",
+        ) from exc
 
     try:
         root = etree.parse(str(path), etree.XMLParser(remove_blank_text=True)).getroot()
@@ -294,8 +303,6 @@ def _read(file: str, context: str) -> _Source:
             xyz = _numbers(origin.get("xyz", "0 0 0"), 3) if origin is not None else [0.0] * 3
             rpy = _numbers(origin.get("rpy", "0 0 0"), 3) if origin is not None else [0.0] * 3
             origins[name] = (xyz or [0.0] * 3, rpy or [0.0] * 3)
-    import yourdfpy
-
     try:
         model = yourdfpy.URDF.load(
             str(path),
@@ -346,33 +353,70 @@ def _vec(values: Sequence[float] | np.ndarray) -> list[float]:
     return [float(v) + 0.0 for v in values]
 
 
-def read_urdf_arm(
-    file: str | Path,
-    root: str | None = None,
-    tip: str | None = None,
-    *,
-    name: str = "arm",
-    prefix: str = "",
-    base: Mapping[str, Any] | None = None,
-    actuated: bool = True,
-    friction: bool = True,
-    friction_speed: float = 1.0,
-    context: str = "",
-) -> UrdfArm:
-    """The chain ``root`` -> ``tip`` of the URDF ``file`` as soagen's YAML arm form.
+@dataclass
+class _Tree:
+    """The URDF's links and joints as a tree: parent joint and child joints of each link."""
 
-    ``root`` defaults to the URDF's root link, ``tip`` to the link where the chain from
-    the root ends or branches. Link and joint names are the URDF's (characters outside
-    ``[A-Za-z0-9_]`` replaced by ``_``) with ``prefix`` in front. ``base`` is copied as
-    the arm's base placement. Every problem is a :class:`TopologyError` at the URDF's
-    line; ``context`` is appended to its problem (e.g. which topology entry it is for).
-    """
-    src = _read(str(file), context)
-    model = src.model
-    links: dict[str, Any] = {link.name: link for link in model.robot.links}
+    src: _Source
+    links: dict[str, Any]
+    parent_joint: dict[str, Any]
+    children: dict[str, list[Any]]
+    roots: list[str]
+
+    def known(self, link: str | None, role: str) -> str:
+        """``link`` if the URDF has it (the first root link for None), else an error."""
+        if link is None:
+            return self.roots[0]
+        if link not in self.links:
+            names = list(self.links)
+            close = difflib.get_close_matches(link, names, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise TopologyError(
+                self.src.file,
+                None,
+                f"no link {link!r} (the {role}) in the URDF" + self.src.context,
+                f"{hint}links: {', '.join(names[:12])}{', ...' if len(names) > 12 else ''}",
+            )
+        return link
+
+    def has_moving(self, link: str) -> bool:
+        """Whether a moving joint follows ``link``."""
+        return any(j.type != "fixed" or self.has_moving(j.child) for j in self.children[link])
+
+    def default_tip(self, root: str) -> str:
+        """The link where the chain from ``root`` ends or branches (into moving joints)."""
+        tip = root
+        while True:
+            onward = [
+                j for j in self.children[tip] if j.type != "fixed" or self.has_moving(j.child)
+            ]
+            if len(onward) != 1:
+                return tip
+            tip = onward[0].child
+
+    def path(self, root: str, tip: str) -> list[Any]:
+        """The joints from ``root`` to ``tip``, or the error of a chain that does not connect."""
+        out: list[Any] = []
+        link = tip
+        while link != root:
+            if link not in self.parent_joint:
+                raise TopologyError(
+                    self.src.file,
+                    self.src.lines.get(("link", tip)),
+                    f"the chain does not connect root {root!r} to tip {tip!r}: going up from "
+                    f"the tip ends at {link!r}" + self.src.context,
+                    "choose a tip link that lies after the root link in the URDF tree",
+                )
+            out.append(self.parent_joint[link])
+            link = self.parent_joint[link].parent
+        return out[::-1]
+
+
+def _tree(src: _Source) -> _Tree:
+    links: dict[str, Any] = {link.name: link for link in src.model.robot.links}
     parent_joint: dict[str, Any] = {}
     children: dict[str, list[Any]] = {n: [] for n in links}
-    for joint in model.robot.joints:
+    for joint in src.model.robot.joints:
         for end in (joint.parent, joint.child):
             if end not in links:
                 raise src.error(
@@ -393,71 +437,52 @@ def read_urdf_arm(
         children[joint.parent].append(joint)
     roots = [n for n in links if n not in parent_joint]
     if not roots:
-        raise TopologyError(src.file, None, "the links form a loop" + context, "a URDF is a tree")
+        raise TopologyError(
+            src.file, None, "the links form a loop" + src.context, "a URDF is a tree"
+        )
+    return _Tree(src, links, parent_joint, children, roots)
 
-    def known(link: str | None, role: str) -> str:
-        if link is None:
-            return roots[0]
-        if link not in links:
-            close = difflib.get_close_matches(link, list(links), n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise TopologyError(
-                src.file,
-                None,
-                f"no link {link!r} (the {role}) in the URDF" + context,
-                f"{hint}links: {', '.join(list(links)[:12])}{', ...' if len(links) > 12 else ''}",
-            )
-        return link
 
-    root = known(root, "root")
+def _origin(joint: Any) -> np.ndarray:
+    """Homogeneous transform of a joint's ``<origin>``: joint frame in the parent link."""
+    return np.asarray(joint.origin, dtype=float) if joint.origin is not None else np.eye(4)
 
-    def has_moving(link: str) -> bool:
-        return any(j.type != "fixed" or has_moving(j.child) for j in children[link])
 
-    if tip is None:
-        tip = root
-        while True:
-            onward = [j for j in children[tip] if j.type != "fixed" or has_moving(j.child)]
-            if len(onward) != 1:
-                break
-            tip = onward[0].child
-    tip = known(tip, "tip")
+def _check_axis(src: _Source, joint: Any) -> np.ndarray:
+    axis = np.asarray(joint.axis, dtype=float)
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
+        raise src.error(
+            "joint",
+            joint.name,
+            f"joint {joint.name!r} has the axis {axis.tolist()} without a direction",
+            "give <axis xyz=...> a nonzero vector such as 0 0 1",
+        )
+    return axis
 
-    path: list[Any] = []  # joints root -> tip
-    link = tip
-    while link != root:
-        if link not in parent_joint:
-            raise TopologyError(
-                src.file,
-                src.lines.get(("link", tip)),
-                f"the chain does not connect root {root!r} to tip {tip!r}: going up from the "
-                f"tip ends at {link!r}" + context,
-                "choose a tip link that lies after the root link in the URDF tree",
-            )
-        path.append(parent_joint[link])
-        link = parent_joint[link].parent
-    path.reverse()
-    on_path = {j.name for j in path}
 
-    def refuse_kind(joint: Any, where: str) -> None:
-        if joint.type in ("floating", "planar"):
-            raise src.error(
-                "joint",
-                joint.name,
-                f"joint {joint.name!r} is {joint.type} ({where}): soagen arms have fixed bases "
-                "and 1-DOF joints",
-                f"start the chain after it (root: {joint.child!r}) and place the arm with base:",
-            )
-        if joint.type not in (*MOVING, "fixed"):
-            raise src.error(
-                "joint",
-                joint.name,
-                f"joint {joint.name!r} has the unknown type {joint.type!r}",
-                "use revolute, continuous, prismatic or fixed",
-            )
+def _refuse_kind(src: _Source, joint: Any, where: str) -> None:
+    """Floating, planar and unknown joint types are errors where the chain uses them."""
+    if joint.type in ("floating", "planar"):
+        raise src.error(
+            "joint",
+            joint.name,
+            f"joint {joint.name!r} is {joint.type} ({where}): soagen arms have fixed bases "
+            "and 1-DOF joints",
+            f"start the chain after it (root: {joint.child!r}) and place the arm with base:",
+        )
+    if joint.type not in (*MOVING, "fixed"):
+        raise src.error(
+            "joint",
+            joint.name,
+            f"joint {joint.name!r} has the unknown type {joint.type!r}",
+            "use revolute, continuous, prismatic or fixed",
+        )
 
+
+def _check_chain(src: _Source, path: list[Any], root: str, tip: str) -> list[Any]:
+    """The moving joints of ``path``; errors for refused types, mimics and bad axes."""
     for joint in path:
-        refuse_kind(joint, "on the chain")
+        _refuse_kind(src, joint, "on the chain")
         if joint.type in MOVING and joint.mimic is not None:
             raise src.error(
                 "joint",
@@ -468,124 +493,134 @@ def read_urdf_arm(
                 "independent joint",
             )
         if joint.type in MOVING:
-            axis = np.asarray(joint.axis, dtype=float)
-            if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
-                raise src.error(
-                    "joint",
-                    joint.name,
-                    f"joint {joint.name!r} has the axis {axis.tolist()} without a direction",
-                    "give <axis xyz=...> a nonzero vector such as 0 0 1",
-                )
+            _check_axis(src, joint)
     moving = [j for j in path if j.type in MOVING]
     if not moving:
         raise TopologyError(
             src.file,
             src.lines.get(("link", tip)),
-            f"no moving joint between root {root!r} and tip {tip!r}" + context,
+            f"no moving joint between root {root!r} and tip {tip!r}" + src.context,
             "choose a tip after a revolute, continuous or prismatic joint",
         )
-    moving_names = {j.name for j in moving}
+    return moving
 
-    def origin(joint: Any) -> np.ndarray:
-        return np.asarray(joint.origin, dtype=float) if joint.origin is not None else np.eye(4)
 
-    def lock_value(joint: Any) -> float:
-        if joint.mimic is None:
-            return 0.0
-        if joint.mimic.joint in moving_names:
-            raise src.error(
-                "joint",
-                joint.name,
-                f"joint {joint.name!r} (off the chain) mimics the chain joint "
-                f"{joint.mimic.joint!r}: soagen has no coupled joints",
-                "make it fixed, or end the chain before its driver",
-            )
-        return float(joint.mimic.offset or 0.0)
+def _bodies(tree: _Tree, moving: list[Any]) -> tuple[list[dict[str, np.ndarray]], list[str]]:
+    """Per moving joint, every URDF link welded to its child: link -> frame in the body.
 
-    # Bodies: the child link of every moving joint with everything welded to it.
+    The body of moving joint k is its child link and everything after it up to moving
+    joint k+1: fixed joints, and off-chain moving joints locked at zero (a mimic joint at
+    its offset, its driver being locked at zero too). Also returns the locked joints.
+    """
+    src = tree.src
+    chain = {j.name for j in moving}
     locked: list[str] = []
-    bodies: list[dict[str, np.ndarray]] = []  # URDF link -> its frame in the body frame
+    bodies: list[dict[str, np.ndarray]] = []
     for k, joint in enumerate(moving):
         frames = {joint.child: np.eye(4)}
         stack = [joint.child]
         next_joint = moving[k + 1].name if k + 1 < len(moving) else None
         while stack:
             here = stack.pop()
-            for child in children[here]:
+            for child in tree.children[here]:
                 if child.name == next_joint:
                     continue
-                refuse_kind(child, f"welded to {joint.child!r}")
+                _refuse_kind(src, child, f"welded to {joint.child!r}")
                 motion = np.eye(4)
-                if child.type in MOVING and child.name not in on_path:
-                    axis = np.asarray(child.axis, dtype=float)
-                    if not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
-                        raise src.error(
-                            "joint",
-                            child.name,
-                            f"joint {child.name!r} has the axis {axis.tolist()} without a "
-                            "direction",
-                            "give <axis xyz=...> a nonzero vector such as 0 0 1",
-                        )
-                    motion = _axis_motion(child.type, axis, lock_value(child))
+                if child.type in MOVING:
+                    q = 0.0
+                    if child.mimic is not None:
+                        if child.mimic.joint in chain:
+                            raise src.error(
+                                "joint",
+                                child.name,
+                                f"joint {child.name!r} (off the chain) mimics the chain joint "
+                                f"{child.mimic.joint!r}: soagen has no coupled joints",
+                                "make it fixed, or end the chain before its driver",
+                            )
+                        q = float(child.mimic.offset or 0.0)
+                    motion = _axis_motion(child.type, _check_axis(src, child), q)
                     locked.append(child.name)
-                frames[child.child] = frames[here] @ origin(child) @ motion
+                frames[child.child] = frames[here] @ _origin(child) @ motion
                 stack.append(child.child)
         bodies.append(frames)
+    return bodies, locked
 
-    def body_inertia(frames: dict[str, np.ndarray]) -> tuple[float, np.ndarray, np.ndarray, bool]:
-        parts = []
-        any_inertial = False
-        for link_name, T in frames.items():
-            inertial = links[link_name].inertial
-            if inertial is None:
-                continue
-            any_inertial = True
-            To = (
-                np.asarray(inertial.origin, dtype=float)
-                if inertial.origin is not None
-                else np.eye(4)
-            )
-            mass = float(inertial.mass or 0.0)
-            I = (
-                np.asarray(inertial.inertia, dtype=float)
-                if inertial.inertia is not None
-                else np.zeros((3, 3))
-            )
-            Tc = T @ To
-            R = Tc[:3, :3]
-            exact = np.array_equal(R, np.eye(3))
-            parts.append((mass, Tc[:3, 3].copy(), I.copy() if exact else R @ I @ R.T))
-        mass, com, inertia = _combine(parts)
-        return mass, com, inertia, any_inertial
 
-    # Names.
-    def soagen_name(urdf_name: str, kind: str) -> str:
-        out = prefix + _valid_name(urdf_name)
-        return out
+def _body_inertia(
+    tree: _Tree, frames: dict[str, np.ndarray]
+) -> tuple[float, np.ndarray, np.ndarray, bool]:
+    """Mass (kg), centre of mass (m) and inertia about it (kg m^2) in the body's frame.
 
-    inertias = [body_inertia(frames) for frames in bodies]
-    carried = [0.0] * len(moving)
-    total = 0.0
-    for k in range(len(moving) - 1, -1, -1):
-        total += inertias[k][0]
-        carried[k] = total
-    out_links: list[dict[str, Any]] = []
-    limits: list[JointLimits] = []
-    merged: list[tuple[str, str]] = []
-    used: dict[str, str] = {}
-    for k, joint in enumerate(moving):
-        mass, com, inertia, any_inertial = inertias[k]
-        link_name = soagen_name(joint.child, "link")
-        joint_name = soagen_name(joint.name, "joint")
-        for new, old in ((link_name, joint.child), (joint_name, joint.name)):
-            if new in used and used[new] != old:
-                raise src.error(
-                    "joint",
-                    joint.name,
-                    f"URDF names {used[new]!r} and {old!r} both become {new!r}",
-                    "rename one of them in the URDF (soagen names are ASCII letters, digits, _)",
-                )
-            used[new] = old
+    The last entry says whether any of the body's links has an ``<inertial>``.
+    """
+    parts = []
+    any_inertial = False
+    for link_name, T in frames.items():
+        inertial = tree.links[link_name].inertial
+        if inertial is None:
+            continue
+        any_inertial = True
+        To = np.asarray(inertial.origin, dtype=float) if inertial.origin is not None else np.eye(4)
+        I = (
+            np.asarray(inertial.inertia, dtype=float)
+            if inertial.inertia is not None
+            else np.zeros((3, 3))
+        )
+        Tc = T @ To  # the inertial frame in the body frame
+        R = Tc[:3, :3]
+        turned = I.copy() if np.array_equal(R, np.eye(3)) else R @ I @ R.T
+        parts.append((float(inertial.mass or 0.0), Tc[:3, 3].copy(), turned))
+    mass, com, inertia = _combine(parts)
+    return mass, com, inertia, any_inertial
+
+
+def _inertia_entry(inertia: np.ndarray) -> dict[str, float]:
+    out = {"ixx": float(inertia[0, 0]), "iyy": float(inertia[1, 1]), "izz": float(inertia[2, 2])}
+    for key, i, j in (("ixy", 0, 1), ("ixz", 0, 2), ("iyz", 1, 2)):
+        if inertia[i, j] != 0.0:
+            out[key] = float(inertia[i, j])
+    return out
+
+
+def _limits(joint: Any, name: str, coulomb: float) -> JointLimits:
+    lim = joint.limit
+    bounded = joint.type != "continuous" and lim is not None
+    return JointLimits(
+        joint=name,
+        urdf_joint=joint.name,
+        kind=joint.type,
+        lower=lim.lower if bounded else None,
+        upper=lim.upper if bounded else None,
+        velocity=None if lim is None else lim.velocity,
+        effort=None if lim is None else lim.effort,
+        friction=coulomb,
+    )
+
+
+def _damping(src: _Source, joint: Any) -> tuple[float, float]:
+    """The joint's ``<dynamics>`` damping (N m s/rad, N s/m) and friction (N m, N)."""
+    dyn = joint.dynamics
+    damping = float(dyn.damping) if dyn is not None and dyn.damping is not None else 0.0
+    coulomb = float(dyn.friction) if dyn is not None and dyn.friction is not None else 0.0
+    if damping < 0.0 or coulomb < 0.0:
+        raise src.error(
+            "joint",
+            joint.name,
+            f"joint {joint.name!r} has a negative damping or friction",
+            "give values >= 0",
+        )
+    return damping, coulomb
+
+
+def _check_masses(
+    src: _Source, moving: list[Any], inertias: list[tuple[float, np.ndarray, np.ndarray, bool]]
+) -> None:
+    """Every moving body has an inertial, mass >= 0, and moves mass (its own or outboard)."""
+    carried = np.cumsum([max(m, 0.0) for m, _, _, _ in inertias][::-1])[::-1]
+    for joint, (mass, _, inertia, any_inertial), outboard in zip(
+        moving, inertias, carried, strict=True
+    ):
         if not any_inertial:
             raise src.error(
                 "link",
@@ -601,7 +636,7 @@ def read_urdf_arm(
                 f"link {joint.child!r} has the negative mass {mass} kg",
                 "give a mass >= 0",
             )
-        if carried[k] <= 0.0:
+        if outboard <= 0.0:
             raise src.error(
                 "link",
                 joint.child,
@@ -616,42 +651,80 @@ def read_urdf_arm(
                 f"link {joint.child!r} has mass 0 but a nonzero inertia",
                 "give it its mass, or a zero inertia",
             )
-        # Joint frame in the previous body's frame (or the root's).
-        parent = joint.parent
+
+
+def read_urdf_arm(
+    file: str | Path,
+    root: str | None = None,
+    tip: str | None = None,
+    *,
+    name: str = "arm",
+    prefix: str = "",
+    base: Mapping[str, Any] | None = None,
+    actuated: bool = True,
+    friction: bool = True,
+    friction_speed: float = 1.0,
+    context: str = "",
+) -> UrdfArm:
+    """The chain ``root`` -> ``tip`` of the URDF ``file`` as soagen's YAML arm form.
+
+    ``root`` defaults to the URDF's root link, ``tip`` to the link where the chain from
+    the root ends or branches. The arm's base frame is the root link's frame (placed by
+    ``base``, copied as the arm's base placement), its tip frame the tip link's frame.
+    Link and joint names are the URDF's (characters outside ``[A-Za-z0-9_]`` replaced by
+    ``_``) with ``prefix`` in front. Damping is the URDF's plus, with ``friction``, its
+    Coulomb friction divided by ``friction_speed`` (rad/s or m/s). Every problem is a
+    :class:`TopologyError` at the URDF's line; ``context`` is appended to its problem
+    (e.g. which topology entry it is for).
+    """
+    src = _read(str(file), context)
+    tree = _tree(src)
+    root = tree.known(root, "root")
+    tip = tree.known(tree.default_tip(root) if tip is None else tip, "tip")
+    moving = _check_chain(src, tree.path(root, tip), root, tip)
+    bodies, locked = _bodies(tree, moving)
+    inertias = [_body_inertia(tree, frames) for frames in bodies]
+    _check_masses(src, moving, inertias)
+    out_links: list[dict[str, Any]] = []
+    limits: list[JointLimits] = []
+    merged: list[tuple[str, str]] = []
+    used: dict[str, str] = {}
+    for k, joint in enumerate(moving):
+        mass, com, inertia, _ = inertias[k]
+        link_name, joint_name = prefix + _valid_name(joint.child), prefix + _valid_name(joint.name)
+        for new, old in ((link_name, joint.child), (joint_name, joint.name)):
+            if used.setdefault(new, old) != old:
+                raise src.error(
+                    "joint",
+                    joint.name,
+                    f"URDF names {used[new]!r} and {old!r} both become {new!r}",
+                    "rename one of them in the URDF (soagen names are ASCII letters, digits, _)",
+                )
+        # The joint frame in the previous body's frame (the root's for the first joint):
+        # through the fixed joints before it, or exactly the URDF's numbers without any.
         if k == 0:
-            T_parent = np.eye(4)
-            walk = parent
+            T_parent, walk = np.eye(4), joint.parent
             while walk != root:
-                fixed = parent_joint[walk]
-                T_parent = origin(fixed) @ T_parent
-                walk = fixed.parent
-            composed = parent != root
+                T_parent = _origin(tree.parent_joint[walk]) @ T_parent
+                walk = tree.parent_joint[walk].parent
+            composed = joint.parent != root
         else:
-            T_parent = bodies[k - 1][parent]
-            composed = parent != moving[k - 1].child
+            T_parent = bodies[k - 1][joint.parent]
+            composed = joint.parent != moving[k - 1].child
         if composed:
-            T = T_parent @ origin(joint)
+            T = T_parent @ _origin(joint)
             offset, rpy = _vec(T[:3, 3]), matrix_rpy(T[:3, :3])
         else:
             offset, rpy = (_vec(v) for v in src.origins[joint.name])
+        damping, coulomb = _damping(src, joint)
+        if friction and coulomb:
+            damping += coulomb / friction_speed
         entry: dict[str, Any] = {
-            "type": "revolute" if joint.type == "continuous" else joint.type,
             "name": joint_name,
+            "type": "revolute" if joint.type == "continuous" else joint.type,
             "axis": _vec(np.asarray(joint.axis, dtype=float)),
             "actuated": bool(actuated),
         }
-        dyn = joint.dynamics
-        damping = float(dyn.damping) if dyn is not None and dyn.damping is not None else 0.0
-        coulomb = float(dyn.friction) if dyn is not None and dyn.friction is not None else 0.0
-        if damping < 0.0 or coulomb < 0.0:
-            raise src.error(
-                "joint",
-                joint.name,
-                f"joint {joint.name!r} has a negative damping or friction",
-                "give values >= 0",
-            )
-        if friction and coulomb:
-            damping += coulomb / friction_speed
         if damping:
             entry["damping"] = damping
         link_entry: dict[str, Any] = {"name": link_name, "joint": entry}
@@ -663,38 +736,15 @@ def read_urdf_arm(
         if any(com):
             link_entry["com"] = _vec(com)
         if np.any(inertia != 0.0):
-            link_entry["inertia"] = {
-                "ixx": float(inertia[0, 0]),
-                "iyy": float(inertia[1, 1]),
-                "izz": float(inertia[2, 2]),
-                **{
-                    key: float(inertia[i, j])
-                    for key, i, j in (("ixy", 0, 1), ("ixz", 0, 2), ("iyz", 1, 2))
-                    if inertia[i, j] != 0.0
-                },
-            }
+            link_entry["inertia"] = _inertia_entry(inertia)
         out_links.append(link_entry)
-        lim = joint.limit
-        limits.append(
-            JointLimits(
-                joint=joint_name,
-                urdf_joint=joint.name,
-                kind=joint.type,
-                lower=None if joint.type == "continuous" or lim is None else lim.lower,
-                upper=None if joint.type == "continuous" or lim is None else lim.upper,
-                velocity=None if lim is None else lim.velocity,
-                effort=None if lim is None else lim.effort,
-                friction=coulomb,
-            )
-        )
+        limits.append(_limits(joint, joint_name, coulomb))
         merged.extend((n, link_name) for n in bodies[k] if n != joint.child)
     arm: dict[str, Any] = {"name": name}
     if base is not None:
         arm["base"] = dict(base)
     arm["links"] = out_links
-    T_tip = bodies[-1].get(tip)
-    if T_tip is None:  # the tip link is the last moving link's (it always is in its body)
-        T_tip = np.eye(4)
+    T_tip = bodies[-1][tip]  # after the last moving joint only fixed joints lead to the tip
     tip_entry: dict[str, Any] = {}
     if any(T_tip[:3, 3]):
         tip_entry["position"] = _vec(T_tip[:3, 3])
