@@ -155,6 +155,27 @@ _ARM = {
         "tip": {**_PLACEMENT, "description": "tip frame in the last link's frame"},
     },
 }
+_URDF_ARM = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "urdf"],
+    "properties": {
+        "name": {**_NAME, "description": "arm name, unique in the model"},
+        "urdf": {"type": "string", "description": "URDF file, relative to the topology file"},
+        "root": {"type": "string", "description": "URDF link of the base frame (its root)"},
+        "tip": {"type": "string", "description": "URDF link of the tip frame"},
+        "base": _ARM["properties"]["base"],
+        "prefix": {"type": "string", "description": "put before every link and joint name"},
+        "actuated": {"type": "boolean", "description": "the joints are inputs tau (true)"},
+        "friction": {"type": "boolean", "description": "friction added as damping (true)"},
+        "friction_speed": {
+            "type": "number",
+            "exclusiveMinimum": 0,
+            "description": "rad/s or m/s: damping += friction / friction_speed (1)",
+        },
+    },
+    "description": "an arm read from a URDF: the chain root -> tip (docs/topology.md, URDF arms)",
+}
 _GRASP = {
     "type": "object",
     "additionalProperties": False,
@@ -260,7 +281,11 @@ SCHEMA: dict[str, Any] = {
         },
         "arms": {
             "type": "array",
-            "items": _ARM,
+            "items": {
+                "if": {"type": "object", "required": ["urdf"]},
+                "then": _URDF_ARM,
+                "else": _ARM,
+            },
             "minItems": 1,
             "description": "serial chains, each on a fixed base",
         },
