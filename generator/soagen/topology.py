@@ -1602,6 +1602,9 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
     Raises :class:`TopologyError` for every problem, never another exception.
     """
     data, doc = load_yaml(text, file)
+    from soagen.urdf import expand_urdf_arms  # imports TopologyError from here
+
+    data = expand_urdf_arms(data, doc)  # URDF arm entries -> the YAML arm form (docs)
     _check_structure(data, doc)
     _check_names(data, doc)
     parameters = _parameters(data, doc)

@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import hashlib
+import io
 import math
 import re
 import sys
@@ -164,14 +166,13 @@ class _Source:
     """The URDF file, its element lines, its raw origins, and yourdfpy's model."""
 
     file: str
-    context: str
     lines: dict[tuple[str, str], int]
     origins: dict[str, tuple[list[float], list[float]]]
     model: Any
 
     def error(self, kind: str, name: str, problem: str, fix: str) -> TopologyError:
         """A TopologyError at the line of element ``<kind name=...>`` of the URDF."""
-        return TopologyError(self.file, self.lines.get((kind, name)), problem + self.context, fix)
+        return TopologyError(self.file, self.lines.get((kind, name)), problem, fix)
 
 
 def _numbers(text: str | None, count: int) -> list[float] | None:
@@ -198,8 +199,16 @@ _NUMERIC_ATTRIBUTES: dict[str, tuple[tuple[str, int], ...]] = {
 }
 
 
-def _read(file: str, context: str) -> _Source:
-    """Parse the URDF ``file``: one-line errors for what yourdfpy would misread."""
+_CACHE: dict[tuple[str, str], _Source] = {}
+"""Parsed URDFs by (path, sha256 of the bytes): two arms of one file parse it once."""
+
+
+def _read(file: str) -> _Source:
+    """Parse the URDF ``file`` (cached by content): one-line errors at the URDF's lines.
+
+    lxml (strict) gives the lines and checks what yourdfpy would misread or default
+    silently (numbers, a missing inertia entry); yourdfpy then reads the same bytes.
+    """
     path = Path(file)
     try:
         exists = path.is_file()
@@ -209,7 +218,7 @@ def _read(file: str, context: str) -> _Source:
         raise TopologyError(
             file,
             None,
-            "no such URDF file" + context,
+            "no such URDF file",
             "check the path (relative to the topology file)",
         )
     try:
@@ -219,23 +228,29 @@ def _read(file: str, context: str) -> _Source:
         raise TopologyError(
             file,
             None,
-            f"reading URDF arms needs yourdfpy ({exc})" + context,
+            f"reading URDF arms needs yourdfpy ({exc})",
             "pip install yourdfpy==0.0.60",
         ) from exc
 
     try:
-        root = etree.parse(str(path), etree.XMLParser(remove_blank_text=True)).getroot()
+        data = path.read_bytes()
+    except OSError as exc:
+        raise TopologyError(file, None, f"cannot read: {exc}", "check the path") from exc
+    key = (file, hashlib.sha256(data).hexdigest())
+    if key in _CACHE:
+        return _CACHE[key]
+    parser = etree.XMLParser(remove_blank_text=True, resolve_entities=False, no_network=True)
+    try:
+        root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as exc:
         raise TopologyError(
-            file, exc.lineno, f"not valid XML: {exc.msg}" + context, "fix the URDF's XML syntax"
+            file, exc.lineno, f"not valid XML: {exc.msg}", "fix the URDF's XML syntax"
         ) from exc
-    except OSError as exc:
-        raise TopologyError(file, None, f"cannot read: {exc}" + context, "check the path") from exc
     if root.tag != "robot":
         raise TopologyError(
             file,
             root.sourceline,
-            f"the top element is <{root.tag}>, not <robot>" + context,
+            f"the top element is <{root.tag}>, not <robot>",
             "give a URDF file",
         )
     lines: dict[tuple[str, str], int] = {}
@@ -248,7 +263,7 @@ def _read(file: str, context: str) -> _Source:
             raise TopologyError(
                 file,
                 element.sourceline,
-                f"a <{element.tag}> has no name" + context,
+                f"a <{element.tag}> has no name",
                 "give it a name attribute",
             )
         if (element.tag, name) in lines:
@@ -256,7 +271,7 @@ def _read(file: str, context: str) -> _Source:
                 file,
                 element.sourceline,
                 f"duplicate {element.tag} name {name!r} (first on line "
-                f"{lines[(element.tag, name)]})" + context,
+                f"{lines[(element.tag, name)]})",
                 f"give every {element.tag} its own name",
             )
         lines[(element.tag, name)] = element.sourceline
@@ -267,7 +282,7 @@ def _read(file: str, context: str) -> _Source:
                     raise TopologyError(
                         file,
                         element.sourceline,
-                        f"joint {name!r} has no <{tag} link=...>" + context,
+                        f"joint {name!r} has no <{tag} link=...>",
                         f"name its {tag} link",
                     )
         for sub in element.iter():
@@ -278,7 +293,7 @@ def _read(file: str, context: str) -> _Source:
                         file,
                         sub.sourceline,
                         f"<{sub.tag} {attribute}={text!r}> of {element.tag} {name!r} is not "
-                        f"{count} finite number{'s' if count > 1 else ''}" + context,
+                        f"{count} finite number{'s' if count > 1 else ''}",
                         "write plain decimal numbers separated by spaces",
                     )
         inertia = element.find("inertial/inertia") if element.tag == "link" else None
@@ -295,7 +310,7 @@ def _read(file: str, context: str) -> _Source:
                 raise TopologyError(
                     file,
                     element.find("inertial").sourceline,
-                    f"the <inertial> of link {name!r} has no {what}" + context,
+                    f"the <inertial> of link {name!r} has no {what}",
                     "give the mass and all six inertia entries (ixx ixy ixz iyy iyz izz)",
                 )
         if element.tag == "joint":
@@ -305,7 +320,7 @@ def _read(file: str, context: str) -> _Source:
             origins[name] = (xyz or [0.0] * 3, rpy or [0.0] * 3)
     try:
         model = yourdfpy.URDF.load(
-            str(path),
+            io.BytesIO(data),
             build_scene_graph=False,
             build_collision_scene_graph=False,
             load_meshes=False,
@@ -313,9 +328,12 @@ def _read(file: str, context: str) -> _Source:
         )
     except (ValueError, KeyError, AttributeError, TypeError, IndexError) as exc:
         raise TopologyError(
-            file, None, f"yourdfpy cannot read it: {exc}" + context, "check the URDF"
+            file, None, f"yourdfpy cannot read it: {exc}", "check the URDF"
         ) from exc
-    return _Source(file, context, lines, origins, model)
+    if len(_CACHE) >= 32:
+        _CACHE.clear()
+    _CACHE[key] = _Source(file, lines, origins, model)
+    return _CACHE[key]
 
 
 # ----------------------------------------------------------------------------- the chain
@@ -374,7 +392,7 @@ class _Tree:
             raise TopologyError(
                 self.src.file,
                 None,
-                f"no link {link!r} (the {role}) in the URDF" + self.src.context,
+                f"no link {link!r} (the {role}) in the URDF",
                 f"{hint}links: {', '.join(names[:12])}{', ...' if len(names) > 12 else ''}",
             )
         return link
@@ -404,7 +422,7 @@ class _Tree:
                     self.src.file,
                     self.src.lines.get(("link", tip)),
                     f"the chain does not connect root {root!r} to tip {tip!r}: going up from "
-                    f"the tip ends at {link!r}" + self.src.context,
+                    f"the tip ends at {link!r}",
                     "choose a tip link that lies after the root link in the URDF tree",
                 )
             out.append(self.parent_joint[link])
@@ -437,9 +455,7 @@ def _tree(src: _Source) -> _Tree:
         children[joint.parent].append(joint)
     roots = [n for n in links if n not in parent_joint]
     if not roots:
-        raise TopologyError(
-            src.file, None, "the links form a loop" + src.context, "a URDF is a tree"
-        )
+        raise TopologyError(src.file, None, "the links form a loop", "a URDF is a tree")
     return _Tree(src, links, parent_joint, children, roots)
 
 
@@ -499,7 +515,7 @@ def _check_chain(src: _Source, path: list[Any], root: str, tip: str) -> list[Any
         raise TopologyError(
             src.file,
             src.lines.get(("link", tip)),
-            f"no moving joint between root {root!r} and tip {tip!r}" + src.context,
+            f"no moving joint between root {root!r} and tip {tip!r}",
             "choose a tip after a revolute, continuous or prismatic joint",
         )
     return moving
@@ -664,7 +680,6 @@ def read_urdf_arm(
     actuated: bool = True,
     friction: bool = True,
     friction_speed: float = 1.0,
-    context: str = "",
 ) -> UrdfArm:
     """The chain ``root`` -> ``tip`` of the URDF ``file`` as soagen's YAML arm form.
 
@@ -674,10 +689,9 @@ def read_urdf_arm(
     Link and joint names are the URDF's (characters outside ``[A-Za-z0-9_]`` replaced by
     ``_``) with ``prefix`` in front. Damping is the URDF's plus, with ``friction``, its
     Coulomb friction divided by ``friction_speed`` (rad/s or m/s). Every problem is a
-    :class:`TopologyError` at the URDF's line; ``context`` is appended to its problem
-    (e.g. which topology entry it is for).
+    :class:`TopologyError` at the URDF's line.
     """
-    src = _read(str(file), context)
+    src = _read(str(file))
     tree = _tree(src)
     root = tree.known(root, "root")
     tip = tree.known(tree.default_tip(root) if tip is None else tip, "tip")
@@ -829,20 +843,22 @@ def expand_urdf_arms(document: Any, doc: _Located) -> Any:
                 (*where, "base"), f"arms[{i}].base must be a mapping", "write {position: [...]}"
             )
         label = entry.get("name", f"arms[{i}]")
-        line = doc.line((*where, "urdf"))
-        context = f" (arm {label!r} of {doc.file}{f':{line}' if line else ''})"
-        arm = read_urdf_arm(
-            _urdf_path(entry["urdf"], doc.file),
-            entry.get("root"),
-            entry.get("tip"),
-            name=entry.get("name", ""),
-            prefix=entry.get("prefix", ""),
-            base=entry.get("base"),
-            actuated=entry.get("actuated", True),
-            friction=entry.get("friction", True),
-            friction_speed=float(speed),
-            context=context,
-        )
+        try:
+            arm = read_urdf_arm(
+                _urdf_path(entry["urdf"], doc.file),
+                entry.get("root"),
+                entry.get("tip"),
+                name=entry.get("name", ""),
+                prefix=entry.get("prefix", ""),
+                base=entry.get("base"),
+                actuated=entry.get("actuated", True),
+                friction=entry.get("friction", True),
+                friction_speed=float(speed),
+            )
+        except TopologyError as exc:  # at the entry, naming the URDF's file and line
+            urdf_at = f"{exc.file}:{exc.line}" if exc.line is not None else exc.file
+            problem = f"arm {label!r}: {urdf_at}: {exc.problem}"
+            raise doc.error((*where, "urdf"), problem, exc.fix) from exc
         for link in arm.arm["links"]:
             for new in (link["name"], link["joint"]["name"]):
                 if new in names and names[new][1] != i:
