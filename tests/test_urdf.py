@@ -338,6 +338,10 @@ URDF_ERRORS = [
 ]  # fmt: skip
 
 
+AT_TIP = {"not connected", "unknown tip", "no moving joint"}
+"""Errors reported at the entry's tip key (the others at its urdf key)."""
+
+
 def _error_case(tmp_path: Path, edit: tuple[str, str] | None, name: str) -> Path:
     urdf = tmp_path / "robot.urdf"
     if name != "missing file":
@@ -364,7 +368,10 @@ def test_urdf_errors_are_one_line(  # type: ignore[no-untyped-def]
     assert cli.main(["info", str(topology)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
-    assert err.startswith(f"soagen: {topology}:4: arm 'arm': {where}"), err
+    lines = topology.read_text().splitlines()
+    key = "    tip:" if name in AT_TIP else "    urdf:"  # the entry's key the error is about
+    entry_line = 1 + next(i for i, text in enumerate(lines) if text.startswith(key))
+    assert err.startswith(f"soagen: {topology}:{entry_line}: arm 'arm': {where}"), err
     assert words in err, err
     # soagen import: the same problem, without the topology's context
     args = [str(urdf)] + [

@@ -69,6 +69,20 @@ MOVING = ("revolute", "continuous", "prismatic")
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
+class UrdfError(TopologyError):
+    """A :class:`TopologyError` in a URDF; ``key`` is the topology entry's key it concerns.
+
+    In a topology file the error is reported at that key's line (``urdf``, ``root`` or
+    ``tip``), naming the URDF's file and line in its problem.
+    """
+
+    def __init__(
+        self, file: str, line: int | None, problem: str, fix: str, key: str = "urdf"
+    ) -> None:
+        super().__init__(file, line, problem, fix)
+        self.key = key
+
+
 @dataclass(frozen=True)
 class JointLimits:
     """A chain joint's URDF ``<limit>`` and Coulomb friction (soagen does not enforce them).
@@ -389,11 +403,12 @@ class _Tree:
             names = list(self.links)
             close = difflib.get_close_matches(link, names, n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
-            raise TopologyError(
+            raise UrdfError(
                 self.src.file,
                 None,
                 f"no link {link!r} (the {role}) in the URDF",
                 f"{hint}links: {', '.join(names[:12])}{', ...' if len(names) > 12 else ''}",
+                role,
             )
         return link
 
@@ -417,13 +432,21 @@ class _Tree:
         out: list[Any] = []
         link = tip
         while link != root:
-            if link not in self.parent_joint:
+            if len(out) > len(self.links):
                 raise TopologyError(
+                    self.src.file,
+                    self.src.lines.get(("link", tip)),
+                    f"the links above {tip!r} form a loop",
+                    "a URDF is a tree: give every link one parent joint",
+                )
+            if link not in self.parent_joint:
+                raise UrdfError(
                     self.src.file,
                     self.src.lines.get(("link", tip)),
                     f"the chain does not connect root {root!r} to tip {tip!r}: going up from "
                     f"the tip ends at {link!r}",
                     "choose a tip link that lies after the root link in the URDF tree",
+                    "tip",
                 )
             out.append(self.parent_joint[link])
             link = self.parent_joint[link].parent
@@ -512,11 +535,12 @@ def _check_chain(src: _Source, path: list[Any], root: str, tip: str) -> list[Any
             _check_axis(src, joint)
     moving = [j for j in path if j.type in MOVING]
     if not moving:
-        raise TopologyError(
+        raise UrdfError(
             src.file,
             src.lines.get(("link", tip)),
             f"no moving joint between root {root!r} and tip {tip!r}",
             "choose a tip after a revolute, continuous or prismatic joint",
+            "tip",
         )
     return moving
 
@@ -858,7 +882,8 @@ def expand_urdf_arms(document: Any, doc: _Located) -> Any:
         except TopologyError as exc:  # at the entry, naming the URDF's file and line
             urdf_at = f"{exc.file}:{exc.line}" if exc.line is not None else exc.file
             problem = f"arm {label!r}: {urdf_at}: {exc.problem}"
-            raise doc.error((*where, "urdf"), problem, exc.fix) from exc
+            key = exc.key if isinstance(exc, UrdfError) and exc.key in entry else "urdf"
+            raise doc.error((*where, key), problem, exc.fix) from exc
         for link in arm.arm["links"]:
             for new in (link["name"], link["joint"]["name"]):
                 if new in names and names[new][1] != i:
@@ -978,6 +1003,7 @@ __all__ = [
     "URDF_ARM_KEYS",
     "JointLimits",
     "UrdfArm",
+    "UrdfError",
     "add_import_arguments",
     "arm_yaml",
     "cmd_import",
