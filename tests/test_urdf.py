@@ -16,8 +16,11 @@ error seen is about 3e-15 (xArm7's fd). Errors in URDFs are one line, exit 2.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import re
+import tempfile
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
@@ -26,6 +29,8 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from soagen import cli
 from soagen.build import casadi_functions
@@ -417,3 +422,35 @@ def test_docs_error_example_is_real(tmp_path: Path) -> None:
         load_topology(tmp_path / "robot.yaml")
     shown = str(info.value).replace(f"{tmp_path}/", "")
     assert f"\n{shown}\n" in (ROOT / "docs" / "topology.md").read_text(encoding="utf-8")
+
+
+_NASTY = ["", "nan", "-1", "0 0 0", "1 2", "1e400", "x", "0 0 1 0", "revolute", "floating",
+          "l1", "base", "j1", "<", "&amp;", "\u00e9"]  # fmt: skip
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, database=None)
+@given(st.data())
+def test_mutated_urdfs_import_or_fail_in_one_line(data: st.DataObject) -> None:
+    """Attribute values replaced, lines dropped: exit 0 with an arm, or 2 with one line."""
+    lines = SMALL.splitlines()
+    for _ in range(data.draw(st.integers(1, 3))):
+        i = data.draw(st.integers(0, len(lines) - 1))
+        attributes = list(re.finditer(r'="([^"]*)"', lines[i]))
+        if attributes and data.draw(st.booleans()):
+            m = data.draw(st.sampled_from(attributes))
+            value = data.draw(st.sampled_from(_NASTY))
+            lines[i] = lines[i][: m.start(1)] + value + lines[i][m.end(1) :]
+        else:
+            del lines[i]
+    with tempfile.TemporaryDirectory() as tmp:
+        urdf = Path(tmp) / "robot.urdf"
+        urdf.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            status = import_command([str(urdf)])
+    if status == 0:
+        assert "- name: arm" in out.getvalue() and not err.getvalue()
+    else:
+        message = err.getvalue()
+        assert status == 2 and message.count("\n") == 1, message
+        assert re.match(rf"soagen: {re.escape(str(urdf))}(:\d+)?: .+ \(.+\)\n$", message), message

@@ -340,9 +340,9 @@ def _read(file: str) -> _Source:
             load_meshes=False,
             load_collision_meshes=False,
         )
-    except (ValueError, KeyError, AttributeError, TypeError, IndexError) as exc:
+    except Exception as exc:  # a third-party parser: whatever it raises is one line
         raise TopologyError(
-            file, None, f"yourdfpy cannot read it: {exc}", "check the URDF"
+            file, None, f"yourdfpy cannot read it: {type(exc).__name__}: {exc}", "check the URDF"
         ) from exc
     if len(_CACHE) >= 32:
         _CACHE.clear()
