@@ -25,6 +25,10 @@ moving link (by fixed joints, and off-chain joints locked at their zero position
 a gripper's fingers) add their mass, centre of mass and inertia to it, combined about the
 common centre of mass in its link frame, and the next moving joint's origin and the tip
 link's frame are composed through them.
+
+Joint limits are not modelled by soagen: :class:`UrdfArm` keeps them (``limits``) and
+``soagen import`` prints them as comments. Coulomb friction is added to the damping as
+friction / friction_speed (a linear damper equal to the friction at that speed).
 """
 
 from __future__ import annotations
