@@ -30,6 +30,7 @@ from soagen.topology import load_topology
 from tests.checks import rel_err, spread, worst, worst_rel
 from tests.conftest import EXAMPLES, GENERATED
 from tests.reference import kane_cart
+from tests.reference_checks import kane_cart_error
 
 SCENARIOS = EXAMPLES / "scenarios"
 
@@ -58,38 +59,12 @@ def test_dof_from_the_rank_analysis() -> None:
 
 @pytest.mark.parametrize("h", [0.2, 0.0, 0.35])
 def test_matches_kane_at_random_states(h: float) -> None:
-    """Accelerations, contact forces and contact-point rates at 20 random states."""
-    F, rng = cart().functions, np.random.default_rng(int(100 * h))
-    errors: list[float] = []
-    for _ in range(20):
-        s = random_physical_state(rng)
-        tau = rng.uniform(-2, 2, 2)
-        ref = kane_cart.forward(h, s, tuple(tau))
-        q, qd = kane_cart.model_coordinates(s)
-        qdd = F["fd"](q, qd, tau, [h]).full().ravel()
-        per_wheel, total = (v.full() for v in F["contact_forces"](q, qd, tau, [h]))
-        xdot = F["ode"](np.r_[q, qd], tau, [h]).full().ravel()
-        lateral = np.array([-np.sin(s["psi"]), np.cos(s["psi"]), 0.0])
-        pairs = [
-            (qdd[2] - qdd[3], ref["theta_dd"]),
-            (qdd[6] - qdd[7], ref["theta_dd"]),
-            (qdd[2], ref["phi1_dd"]),
-            (qdd[6], ref["phi2_dd"]),
-            (qdd[0], ref["psi_dd"]),
-            (qdd[4], ref["psi_dd"]),
-            (abs(qdd[1]) + abs(qdd[5]), 0.0),  # camber stays zero on flat ground
-            (per_wheel[2, 0], ref["N1"]),
-            (per_wheel[2, 1], ref["N2"]),
-            (per_wheel[0, 0], ref["F1"]),
-            (per_wheel[0, 1], ref["F2"]),
-            (float(lateral @ total.ravel()), ref["L_sum"]),
-            ((xdot[8] + xdot[10]) / 2, ref["x_d"]),  # axle midpoint = mean of contacts
-            ((xdot[9] + xdot[11]) / 2, ref["y_d"]),
-        ]
-        errors.append(worst_rel(pairs))
-        assert np.isnan(per_wheel[1]).all()  # the individual lateral forces: self-stress
-        assert np.isfinite(per_wheel[[0, 2]]).all() and np.isfinite(total).all()
-    assert worst(errors) < 1e-12  # seen 2.3e-14
+    """Accelerations, contact forces and contact-point rates at 20 random states.
+
+    tests/reference_checks.kane_cart_error (also run on broken models by
+    test_check_mutations.py); the individual lateral forces must be NaN (self-stress).
+    """
+    assert kane_cart_error(cart().functions, h, seed=int(100 * h)) < 1e-12  # seen 2.3e-14
 
 
 def test_normal_forces_at_rest_upright() -> None:

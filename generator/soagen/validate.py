@@ -247,15 +247,40 @@ def _moved_to_link(
 
 
 def _random_states(
-    topology: Topology, ref: ClosedChainNumeric | None, n: int, seed: int
+    topology: Topology,
+    ref: ClosedChainNumeric | None,
+    n: int,
+    seed: int,
+    self_stresses: int | None = None,
 ) -> Iterator[State]:
+    """``n`` random states, consistent ones (the reference's projection) for closed chains.
+
+    ``self_stresses``: the number of redundant closure rows the model was generated for.
+    A projection that lands on another assembly mode of the loop (a pose where the
+    reference finds a different number, e.g. an isolated closed pose of a Bricard
+    linkage far from the mobile branch) is not the model's mechanism: that start is
+    replaced by the next random one (up to 10 n starts, then AssemblyError).
+    """
     rng = np.random.default_rng(seed)
     n_q, n_v = len(topology.position_names), len(topology.state_dofs)
-    for _ in range(n):
+    made = 0
+    for _ in range(10 * n):
+        if made == n:
+            return
         q, qd = rng.uniform(-0.3, 0.3, n_q), rng.normal(size=n_v)
+        tau = rng.normal(size=len(topology.input_names))
         if ref is not None:
             q, qd = ref.project_consistent(q, qd)
-        yield q, qd, rng.normal(size=len(topology.input_names))
+            found = ref.n_constraints - ref.constraint_rank(q)
+            if self_stresses is not None and found != self_stresses:
+                continue
+        made += 1
+        yield q, qd, tau
+    if made < n:
+        raise AssemblyError(
+            f"only {made} of {n} random starts assembled on the model's branch of the loop "
+            f"({self_stresses} self-stresses)"
+        )
 
 
 def _rk4_trajectory(
@@ -275,6 +300,9 @@ def _rk4_trajectory(
     out = [x0.copy()]
     for _ in range(steps):
         x = rk4_step(ode, out[-1], u, p, duration / steps)
+        if not np.isfinite(x).all():  # stop at the first non-finite state (and keep it)
+            out.append(x)
+            break
         out.append(x if project is None else project(x)[0])
     return out
 
@@ -370,9 +398,11 @@ def validate(
     closed = ClosedChainNumeric(topology) if topology.loads else None
     masks = indeterminate_masks(built, topology)
     out = Comparison()
+    report = built.closure
+    stresses = report.n_rows - report.rank if closed is not None and report else None
     try:
-        random_states = list(_random_states(topology, closed, states, seed))
-        q0, qd0, tau = next(_random_states(topology, closed, 1, seed + 1))
+        random_states = list(_random_states(topology, closed, states, seed, stresses))
+        q0, qd0, tau = next(_random_states(topology, closed, 1, seed + 1, stresses))
     except AssemblyError as exc:
         out.fail("assembly", str(exc))
         return out
@@ -380,18 +410,23 @@ def validate(
         compare_state(built, topology, state, tree, closed, out, masks=masks)
     p = [par.default for par in topology.parameters]
     n = len(q0)
-    for x in _rk4_trajectory(
-        built.functions["ode"],
-        np.concatenate([q0, qd0]),
-        tau,
-        p,
-        duration,
-        steps=int(duration * 2000),
-        project=ClosureProjection(built.functions["closure"], p) if closed else None,
-    )[:: max(1, int(duration * 200))]:
-        if not np.isfinite(x).all():
-            out.fail("trajectory", "the generated ode gave a non-finite state")
-            break
+    try:
+        trajectory = _rk4_trajectory(
+            built.functions["ode"],
+            np.concatenate([q0, qd0]),
+            tau,
+            p,
+            duration,
+            steps=int(duration * 2000),
+            project=ClosureProjection(built.functions["closure"], p) if closed else None,
+        )
+    except (RuntimeError, np.linalg.LinAlgError) as exc:  # the projection did not converge
+        out.fail("trajectory", f"the closure projection failed: {exc}".splitlines()[0])
+        trajectory = []
+    if trajectory and not np.isfinite(trajectory[-1]).all():
+        out.fail("trajectory", "the generated ode gave a non-finite state")
+        trajectory = trajectory[:-1]
+    for x in trajectory[:: max(1, int(duration * 200))]:
         compare_state(
             built, topology, (x[:n], x[n:], tau), tree, closed, out, "trajectory: ", masks
         )
