@@ -14,8 +14,9 @@ breaks models on purpose and requires every check to see it. All errors are NaN-
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 
+import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -127,7 +128,9 @@ def energy_error(
     return energy_drift([k + v for k, v in energies], [k for k, _ in energies])
 
 
-def kane_cart_error(functions: dict, h: float, seed: int, n: int = 20) -> float:  # type: ignore[type-arg]
+def kane_cart_error(
+    functions: Mapping[str, ca.Function], h: float, seed: int, n: int = 20
+) -> float:
     """The cart's accelerations, contact forces and rates against Kane at random states.
 
     Also requires the individual lateral forces to be NaN (a self-stress leaves them

@@ -85,7 +85,13 @@ def _placement(R: np.ndarray, p: np.ndarray) -> tuple[list[float], list[float]]:
     return [float(v) for v in p], [float(roll), float(pitch), float(yaw)]
 
 
-def _link(name: str, mass: float = 0.5, place: tuple | None = None, actuated: bool = False):  # type: ignore[no-untyped-def, type-arg]
+def _link(
+    name: str,
+    mass: float = 0.5,
+    place: tuple[list[float], list[float]] | None = None,
+    actuated: bool = False,
+) -> dict[str, object]:
+    """A revolute link about its frame's z, with ``place`` as its (offset, rpy)."""
     link = {
         "name": name,
         "joint": {
@@ -165,7 +171,9 @@ def test_the_rank_analysis_finds_mobility_one() -> None:
     assert dof_counts(topology, built.closure)["independent"] == 1
 
 
-def test_validate_passes_at_default_settings(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_validate_passes_at_default_settings(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """``soagen validate`` with its defaults (20 states, 0.5 s, tol 1e-8): exit 0."""
     path = tmp_path / "bricard.yaml"
     path.write_text(bricard_yaml())
@@ -203,7 +211,7 @@ def test_the_reference_assembles_where_undamped_newton_does_not() -> None:
 
 
 def test_a_loop_that_cannot_close_is_one_failed_row(
-    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A reference whose loop cannot close (a grasp 1 m off): validate fails in one row.
 

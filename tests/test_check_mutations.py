@@ -219,7 +219,7 @@ VALIDATE_CASES = cases(
 
 @pytest.mark.parametrize(("example", "mutation"), VALIDATE_CASES)
 def test_validate_exits_1_on_a_broken_model(
-    example: str, mutation: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+    example: str, mutation: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """``soagen validate`` (3 states, a 0.05 s trajectory, tol 1e-8) on the broken model.
 
@@ -322,7 +322,7 @@ def test_the_mutations_change_the_model() -> None:
     ],
 )
 def test_validate_refuses_bad_arguments(
-    args: list[str], message: str, capsys: pytest.CaptureFixture
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """One line on stderr, exit 2, before anything is built."""
     assert main(["validate", str(EXAMPLES / "double_pendulum.yaml"), *args]) == 2
