@@ -21,8 +21,9 @@ import numpy as np
 import pytest
 
 from soagen.pipeline import generate
-from soagen.runtime import GeneratedModel, Limits, load_model, simulate
+from soagen.runtime import GeneratedModel, Limits, OutputGrid, load_model, simulate
 from soagen.scenario import (
+    Run,
     ScenarioError,
     load_scenario,
     read_trajectory,
@@ -213,6 +214,27 @@ def test_ctrl_c_ends_the_run_with_what_was_computed(tmp_path: Path) -> None:
     assert traj.incomplete.endswith("interrupted (Ctrl-C)")
     assert 0.2 < traj.t[-1] <= 0.26 and traj.t_out[-1] == traj.t[-1]
     assert np.allclose(np.diff(traj.t_out[:-1]), 0.01)
+    result = Run(m, scenario, traj, m.parameter_defaults, 0.0)
+    with pytest.raises(KeyboardInterrupt):  # written first, then the interrupt goes on
+        write_outputs(result, tmp_path / "out")
+    _, rows, reason = read_trajectory(tmp_path / "out" / "trajectory.csv")
+    assert reason == traj.incomplete and rows[-1, 0] == traj.t[-1]
+
+
+def test_a_real_sigint_ends_the_run(tmp_path: Path) -> None:
+    """SIGINT to the process during a long run: ended within a second, marked interrupted."""
+    import os
+    import signal
+    import threading
+
+    m = model("double_pendulum")
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    start = time.perf_counter()
+    traj = simulate(m, np.array([0.5, 0, 0, 0]), 1e6, t_out=OutputGrid(0.01, 1e6))
+    timer.join()
+    assert traj.interrupted and time.perf_counter() - start < 2.5
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
 def test_nan_never_passes(tmp_path: Path) -> None:

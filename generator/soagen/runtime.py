@@ -223,6 +223,44 @@ class ClosureProjection:
         return np.concatenate([q, qd]), moved
 
 
+@dataclass(frozen=True)
+class OutputGrid:
+    """Output times 0, step, 2 step, ... (s) and ``end`` always the last, made one by one.
+
+    (A long run at a fine step needs no array of every time: 1e6 s at 0.01 s would be
+    800 MB.) ``grid[k]`` is the k-th time, ``grid.size`` how many there are.
+    """
+
+    step: float
+    end: float
+
+    @property
+    def _n(self) -> int:
+        return math.floor(self.end / self.step * (1 + 1e-12))
+
+    @property
+    def size(self) -> int:
+        return self._n + 1 if self.end - self._n * self.step <= 1e-9 * self.step else self._n + 2
+
+    def __getitem__(self, k: int) -> float:
+        return self.end if k == self.size - 1 else k * self.step
+
+    def array(self) -> np.ndarray:
+        """Every time, as an array (for short runs)."""
+        return np.array([self[k] for k in range(self.size)])
+
+
+class _Listed:
+    """Output times given as an array, with the interface of :class:`OutputGrid`."""
+
+    def __init__(self, times: Any) -> None:
+        self.times = np.asarray([] if times is None else times, dtype=float)
+        self.size = self.times.size
+
+    def __getitem__(self, k: int) -> float:
+        return float(self.times[k])
+
+
 class IntegrationStop(Exception):
     """Raised by an input or stop callback to end a run cleanly; ``str()`` is the reason."""
 
@@ -287,7 +325,7 @@ def simulate(
     atol: float = 1e-9,
     h_max: float = 0.01,
     stop=None,  # type: ignore[no-untyped-def]
-    t_out: np.ndarray | None = None,
+    t_out: np.ndarray | OutputGrid | None = None,
     limits: Limits = Limits(),
     progress=None,  # type: ignore[no-untyped-def]
 ) -> Trajectory:
@@ -298,7 +336,8 @@ def simulate(
     every accepted step (:class:`ClosureProjection`). ``stop(t, x)`` true after an
     accepted step ends the run there (e.g. a vehicle that has rolled over).
 
-    ``t_out`` (s, increasing, in [0, t_end]; default: none) are the output times: their
+    ``t_out`` (s, increasing, in [0, t_end]; an array or an :class:`OutputGrid`, which
+    makes them one by one; default: none) are the output times: their
     states come from the continuous extension of the step that contains them (4th order,
     the local error of the step's size), projected onto the closure like the steps; the
     end of the run (t_end, or the stop) is always the last output.
@@ -325,7 +364,7 @@ def simulate(
         ClosureProjection(model.functions["closure"], p) if "closure" in model.functions else None
     )
     max_steps = limits.max_steps or int(max(1e6, min(1e12, 1000 * t_end / h_max)))
-    outputs = np.asarray([] if t_out is None else t_out, dtype=float)
+    outputs = t_out if isinstance(t_out, OutputGrid) else _Listed(t_out)
 
     class _Bad(Exception):
         """A stage whose derivative is not finite (reject the step)."""
@@ -353,6 +392,7 @@ def simulate(
     def at(t_: float) -> str:
         return f"t = {t_:.9g} s"
 
+    sigint = _SigintFlag()
     try:
         if not np.all(np.isfinite(x)):
             raise IntegrationStop(
@@ -393,6 +433,8 @@ def simulate(
                     f"{at(t)}: the wall-clock limit of {limits.wall_seconds:g} s is reached "
                     f"({steps} steps; raise the limit or shorten the duration)"
                 )
+            if sigint.received:  # a Ctrl-C whose exception a CasADi call dropped
+                raise KeyboardInterrupt
             if progress is not None and time.perf_counter() - last_report >= 1.0:
                 last_report = time.perf_counter()
                 progress(t, steps, wall)
@@ -462,6 +504,8 @@ def simulate(
         reason = f"{at(t)}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
     except KeyboardInterrupt:
         reason, interrupted = f"{at(t)}: interrupted (Ctrl-C)", True
+    finally:
+        sigint.restore()
     if not t_done or t_done[-1] < t:  # the end of the run is always a row
         t_done.append(t)
         x_done.append(x.copy())
@@ -477,6 +521,35 @@ def simulate(
         steps,
         rejected,
     )
+
+
+class _SigintFlag:
+    """SIGINT during :func:`simulate`: remembered, and raised as KeyboardInterrupt.
+
+    CasADi can catch the KeyboardInterrupt a handler raises inside a call and drop it;
+    the flag still ends the run at the next step. Installed in the main thread only (the
+    one Python delivers signals to), the previous handler restored afterwards.
+    """
+
+    def __init__(self) -> None:
+        import signal
+        import threading
+
+        self.received = False
+        self.previous: Any = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, _signum: int, _frame: Any) -> None:
+        self.received = True
+        raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        import signal
+
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
 
 
 def _fastest(names: list[str], x: np.ndarray) -> str:

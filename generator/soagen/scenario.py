@@ -46,7 +46,14 @@ from typing import Any
 import numpy as np
 
 from soagen.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression, show
-from soagen.runtime import GeneratedModel, IntegrationStop, Limits, Trajectory, simulate
+from soagen.runtime import (
+    GeneratedModel,
+    IntegrationStop,
+    Limits,
+    OutputGrid,
+    Trajectory,
+    simulate,
+)
 from soagen.topology import Topology, TopologyError, check_parameter_values, load_yaml
 
 
@@ -92,12 +99,7 @@ class Scenario:
 
     def output_times(self) -> np.ndarray:
         """0, output_step, 2 output_step, ... (s), and ``duration`` always the last row."""
-        n = math.floor(self.duration / self.output_step * (1 + 1e-12))
-        times = np.arange(n + 1, dtype=float) * self.output_step
-        if self.duration - times[-1] <= 1e-9 * self.output_step:
-            times[-1] = self.duration
-            return times
-        return np.append(times, self.duration)
+        return OutputGrid(self.output_step, self.duration).array()
 
 
 class _Doc:
@@ -564,7 +566,8 @@ def run(model: GeneratedModel, scenario: Scenario, progress: bool = True) -> Run
 
     limits = Limits(max_steps=scenario.max_steps, wall_seconds=scenario.time_limit)
     traj = simulate(model, x0, scenario.duration, u, p, rtol=scenario.rtol, atol=scenario.atol,
-                    h_max=scenario.output_step, stop=stop, t_out=scenario.output_times(),
+                    h_max=scenario.output_step, stop=stop,
+                    t_out=OutputGrid(scenario.output_step, scenario.duration),
                     limits=limits,
                     progress=progress_printer(scenario.duration) if progress else None)  # fmt: skip
     return Run(model, scenario, traj, p, float(np.abs(traj.x[0] - x0).max()))
@@ -642,7 +645,9 @@ def _derived(expr: Any, values: Mapping[str, float]) -> float:
         return math.nan
 
 
-def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
+def write_outputs(
+    run_: Run, out_dir: Path, reraise_interrupt: bool = True
+) -> tuple[Path, Path | None]:
     """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there).
 
     Columns: t, q, qd, qdd, inputs, the world pose of every link and load (origin, ZYX
@@ -651,7 +656,9 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
     scenario's output times (the integrator's continuous extension, the end of the run
     always the last row), every number written round-trip exact (``repr``). A run that
     ended early is written up to where it ended, the CSV's first line is
-    ``# incomplete: <reason>`` and the plot's title says so.
+    ``# incomplete: <reason>`` and the plot's title says so. A run ended by Ctrl-C is
+    written, then KeyboardInterrupt is raised again (``reraise_interrupt``), so that the
+    command ends as interrupted (exit 130) with what was computed on disk.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     traj = run_.trajectory
@@ -686,8 +693,12 @@ def write_outputs(run_: Run, out_dir: Path) -> tuple[Path, Path | None]:
         writer.writerows([[repr(v) for v in row.tolist()] for row in table])
     panels = run_.scenario.plots
     title = f"INCOMPLETE: {run_.incomplete}" if run_.incomplete else None
-    return csv_path, _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels,
-                           title)  # fmt: skip
+    png = _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels, title)
+    if run_.interrupted and reraise_interrupt:
+        print(f"soagen simulate: {run_.incomplete}; wrote {csv_path} up to there (marked "
+              "incomplete)", file=sys.stderr, flush=True)  # fmt: skip
+        raise KeyboardInterrupt
+    return csv_path, png
 
 
 def read_trajectory(csv_path: str | Path) -> tuple[list[str], np.ndarray, str | None]:
