@@ -113,6 +113,13 @@ LOAD = [
     Load("double_pendulum", "duration: !!python/object:os.system 1", 1,
          "could not determine a constructor"),
     Load("double_pendulum", "\n\nrtol: 1e-9\ndurration: 1", 4, "did you mean 'duration'?"),
+    # several problems: the first in line order, whatever the order of the checks
+    Load("double_pendulum", "inputs: {tau_upper: zz}\nduration: abc", 1,
+         "inputs.tau_upper: uses unknown names ['zz']"),
+    Load("double_pendulum", "plots: [[nope]]\nrtol: 0\nspeed: 1", 1,
+         "plots.0: names unknown column 'nope'"),
+    Load("double_pendulum", "outputs: {a: nope}\ninitial: {q: {elbow: 1}}", 1,
+         "outputs.a: uses unknown columns ['nope']"),
 ]  # fmt: skip
 
 

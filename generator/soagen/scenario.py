@@ -60,6 +60,9 @@ from soagen.topology import Topology, TopologyError, check_parameter_values, loa
 class ScenarioError(ValueError):
     """A scenario that cannot be run; ``str()`` is the one-line report with its fix."""
 
+    line: int | None = None
+    """The line of the scenario file it is about (None: the file as a whole)."""
+
 
 InputFunction = Callable[[float, Mapping[str, float]], float]
 """An input's value at time t (s) and state (coordinate and rate names -> values)."""
@@ -112,7 +115,9 @@ class _Doc:
         line = self.located.line(path) if self.located is not None else None
         where = f"{self.file}:{line}" if line else self.file
         key = ".".join(str(k) for k in path)
-        return ScenarioError(_one_line(f"{where}: {key + ': ' if key else ''}{problem} ({fix})"))
+        error = ScenarioError(_one_line(f"{where}: {key + ': ' if key else ''}{problem} ({fix})"))
+        error.line = line
+        return error
 
 
 def _one_line(text: str) -> str:
@@ -281,15 +286,64 @@ def load_scenario(
     """Read and check a scenario file against the model's names.
 
     Every value is checked before anything runs; a problem raises :class:`ScenarioError`
-    ``file:line: key: problem (fix)``. With ``topology`` (the model's source), parameter
+    ``file:line: key: problem (fix)``, the first in line order when there are several
+    (each key is checked on its own). With ``topology`` (the model's source), parameter
     overrides are rechecked by the topology's own rules (masses >= 0, inertias valid,
     rates >= 0); without it, the mass matrix at the initial state must be positive
     definite. Inputs and the stop condition are evaluated once at t = 0.
     """
     data, doc = _read(path)
-    file = doc.file
     if not isinstance(data, dict):
         raise doc.error((), f"the scenario is {_kind(data)}", "write a mapping of keys: values")
+    names = model.info["names"]
+    state = frozenset(names["q"]) | frozenset(names["qd"])
+    errors: list[ScenarioError] = []
+
+    def attempt(check: Callable[[], Any], default: Any) -> Any:
+        try:
+            return check()
+        except ScenarioError as exc:
+            errors.append(exc)
+            return default
+
+    attempt(lambda: _check_keys(data, doc), None)
+    times = attempt(lambda: _times(data, doc), (1.0, 0.01))
+    tolerances = attempt(lambda: _tolerances(data, doc), {"rtol": 1e-9, "atol": 1e-9})
+    limits = attempt(lambda: _limits(data, doc), (None, None))
+    parameters = attempt(lambda: _parameter_values(data, doc, names["p"]), {})
+    start = attempt(lambda: _initial(data, doc, names["q"], joint_names(model)),
+                    {"q": {}, "qd": {}})  # fmt: skip
+    inputs = attempt(lambda: _inputs(data, doc, names["tau"], state), {})
+    stop = attempt(lambda: _stop(data, doc, state), None)
+    columns = output_columns(model)
+    failed = len(errors)
+    outputs = attempt(lambda: _derived_outputs(data.get("outputs") or {}, columns, doc), {})
+    plots = []
+    if len(errors) == failed:  # plots may name the outputs
+        plots = attempt(lambda: _plots(data.get("plots") or [], [*columns, *outputs], doc), [])
+    if errors:
+        raise min(errors, key=lambda e: e.line or 0)
+    scenario = Scenario(
+        duration=times[0],
+        output_step=times[1],
+        rtol=tolerances["rtol"],
+        atol=tolerances["atol"],
+        parameters=parameters,
+        q0=start["q"],
+        qd0=start["qd"],
+        inputs=inputs,
+        outputs=outputs,
+        plots=plots,
+        stop=stop,
+        max_steps=limits[0],
+        time_limit=limits[1],
+        file=doc.file,
+    )
+    _check_start(scenario, model, doc, topology)
+    return scenario
+
+
+def _check_keys(data: dict[str, Any], doc: _Doc) -> None:
     extra = [k for k in data if k not in SCENARIO_KEYS]
     if extra:
         close = difflib.get_close_matches(str(extra[0]), SCENARIO_KEYS, n=1)
@@ -299,8 +353,10 @@ def load_scenario(
             (f"did you mean {close[0]!r}? " if close else "")
             + f"allowed: {', '.join(sorted(SCENARIO_KEYS))}",
         )
-    names = model.info["names"]
-    # duration, output times, tolerances, limits
+
+
+def _times(data: dict[str, Any], doc: _Doc) -> tuple[float, float]:
+    """(duration, output_step) in s."""
     duration = _number(doc, ("duration",), data.get("duration", 1.0))
     if not duration > 0:
         raise doc.error(("duration",), f"must be > 0 s (got {duration:g})", "give a positive time")
@@ -311,6 +367,10 @@ def load_scenario(
     if duration / output_step > 1e9:
         raise doc.error(("output_step",), f"gives {duration / output_step:.3g} rows",
                         "raise output_step (at most 1e9 rows)")  # fmt: skip
+    return duration, output_step
+
+
+def _tolerances(data: dict[str, Any], doc: _Doc) -> dict[str, float]:
     tolerances = {}
     for key, (low, high) in (("rtol", RTOL_RANGE), ("atol", ATOL_RANGE)):
         value = _number(doc, (key,), data.get(key, 1e-9))
@@ -321,6 +381,11 @@ def load_scenario(
                 f"give {key} between {low:g} and {high:g}; the default is 1e-9",
             )
         tolerances[key] = value
+    return tolerances
+
+
+def _limits(data: dict[str, Any], doc: _Doc) -> tuple[int | None, float | None]:
+    """(max_steps, time_limit in wall-clock s); None where not given."""
     max_steps = None
     if data.get("max_steps") is not None:
         value = data["max_steps"]
@@ -332,22 +397,31 @@ def load_scenario(
         time_limit = _number(doc, ("time_limit",), data["time_limit"])
         if not time_limit > 0:
             raise doc.error(("time_limit",), "must be > 0 s", "give the wall-clock seconds")
-    # parameters
+    return max_steps, time_limit
+
+
+def _parameter_values(data: dict[str, Any], doc: _Doc, known: list[str]) -> dict[str, float]:
     parameters = {}
     for name, value in _mapping(doc, ("parameters",), data.get("parameters"),
                                 "{name: value, ...}").items():  # fmt: skip
-        if name not in names["p"]:
+        if name not in known:
             raise doc.error(("parameters", name), f"unknown parameter {name!r}",
-                            f"parameters: {', '.join(names['p']) or 'none'}")  # fmt: skip
+                            f"parameters: {', '.join(known) or 'none'}")  # fmt: skip
         parameters[name] = _number(doc, ("parameters", name), value)
-    # initial state
+    return parameters
+
+
+def _initial(
+    data: dict[str, Any], doc: _Doc, q_names: list[str], qd_names: list[str]
+) -> dict[str, dict[str, float]]:
+    """{"q": positions by name (rad, m), "qd": rates by joint coordinate (rad/s, m/s)}."""
     initial = _mapping(doc, ("initial",), data.get("initial"), "{q: {name: value}, qd: {...}}")
     for key in initial:
         if key not in ("q", "qd"):
             raise doc.error(("initial", key), f"unknown key {key!r}",
                             "initial has q (positions) and qd (rates)")  # fmt: skip
     start: dict[str, dict[str, float]] = {}
-    for key, known in (("q", names["q"]), ("qd", joint_names(model))):
+    for key, known in (("q", q_names), ("qd", qd_names)):
         values = _mapping(doc, ("initial", key), initial.get(key), "{name: value, ...}")
         start[key] = {}
         for name, value in values.items():
@@ -355,41 +429,30 @@ def load_scenario(
                 raise doc.error(("initial", key, name), f"unknown coordinate {name!r}",
                                 f"known: {', '.join(known)}")  # fmt: skip
             start[key][name] = _number(doc, ("initial", key, name), value, MAX_INITIAL)
-    # inputs, stop, outputs, plots
-    state = frozenset(names["q"]) | frozenset(names["qd"])
+    return start
+
+
+def _inputs(
+    data: dict[str, Any], doc: _Doc, known: list[str], state: frozenset[str]
+) -> dict[str, InputFunction]:
     inputs = {}
     for name, spec in _mapping(doc, ("inputs",), data.get("inputs"), "{input: value}").items():
-        if name not in names["tau"]:
+        if name not in known:
             raise doc.error(("inputs", name), f"unknown input {name!r}",
-                            f"inputs: {', '.join(names['tau']) or 'none'}")  # fmt: skip
+                            f"inputs: {', '.join(known) or 'none'}")  # fmt: skip
         inputs[name] = _input_function(doc, ("inputs", name), spec, state)
-    stop = None
-    if data.get("stop") is not None:
-        if not isinstance(data["stop"], str):
-            raise doc.error(("stop",), f"got {_kind(data['stop'])}",
-                            "write an expression of t and the state, e.g. 'link1 - 1'")  # fmt: skip
-        stop = (data["stop"], _input_function(doc, ("stop",), data["stop"], state))
-    columns = output_columns(model)
-    outputs = _derived_outputs(data.get("outputs") or {}, columns, doc)
-    plots = _plots(data.get("plots") or [], [*columns, *outputs], doc)
-    scenario = Scenario(
-        duration=duration,
-        output_step=output_step,
-        rtol=tolerances["rtol"],
-        atol=tolerances["atol"],
-        parameters=parameters,
-        q0=start["q"],
-        qd0=start["qd"],
-        inputs=inputs,
-        outputs=outputs,
-        plots=plots,
-        stop=stop,
-        max_steps=max_steps,
-        time_limit=time_limit,
-        file=file,
-    )
-    _check_start(scenario, model, doc, topology)
-    return scenario
+    return inputs
+
+
+def _stop(
+    data: dict[str, Any], doc: _Doc, state: frozenset[str]
+) -> tuple[str, InputFunction] | None:
+    if data.get("stop") is None:
+        return None
+    if not isinstance(data["stop"], str):
+        raise doc.error(("stop",), f"got {_kind(data['stop'])}",
+                        "write an expression of t and the state, e.g. 'link1 - 1'")  # fmt: skip
+    return data["stop"], _input_function(doc, ("stop",), data["stop"], state)
 
 
 def _check_start(
