@@ -1,0 +1,143 @@
+"""Today's IPOPT MPC of the cart against the SQP-RTI controller, in one run (issue 17).
+
+    python3 benchmarks/mpc.py [--duration 5] [--box]      # about 10 min on 2 cores
+
+1. Generates the cart with the MPC stage functions (``soagen generate
+   examples/two_wheeled_cart.yaml --out out/mpc/two_wheeled_cart --mpc-step 0.1``) unless
+   that folder is there, and times gcc on the stage functions alone (``step_jac`` and the
+   ``ode_jac`` it calls, one C file, -O2) and on the whole model library the example loads.
+2. Runs examples/mpc_two_wheeled_cart.py (Opti + IPOPT on generated/two_wheeled_cart) and
+   examples/mpc_rti_two_wheeled_cart.py for the same closed-loop time, one after the
+   other in this process: time per sample (median, max), final errors, their ratio.
+3. ``--box``: the same for examples/mpc_rti_two_arms_box.py (the closed chain).
+
+Writes out/mpc/benchmark.json and prints the rows of docs/mpc.md's table, with the
+machine's load (``os.getloadavg``) before and after, since other jobs disturb timings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "examples"))
+import mpc_rti_two_arms_box as box_rti  # noqa: E402
+import mpc_rti_two_wheeled_cart as cart_rti  # noqa: E402
+import mpc_two_wheeled_cart as cart_ipopt  # noqa: E402
+
+OUT = ROOT / "out" / "mpc"
+CART_STEP, BOX_STEP = 0.1, 0.05  # s: the stage steps the two controllers are tuned for
+
+
+def generate(topology: str, folder: Path, step: float) -> float:
+    """``soagen generate ... --mpc-step step`` into ``folder`` unless it is there; seconds."""
+    if (folder / "model.json").exists():
+        return 0.0
+    start = time.perf_counter()
+    subprocess.run(["soagen", "generate", str(ROOT / "examples" / topology), "--out",
+                    str(folder), "--mpc-step", str(step), "--quiet"], check=True)  # fmt: skip
+    return time.perf_counter() - start
+
+
+def stage_compile_seconds(folder: Path) -> dict[str, float]:
+    """Seconds of gcc -O2 on the stage functions alone (step_jac and ode_jac, one C file)."""
+    info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
+    step_jac = ca.Function.load(str(folder / info["functions"]["step_jac"]["file"]))
+    ode_jac = ca.Function.load(str(folder / info["functions"]["ode_jac"]["file"]))
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator("stages.c")
+        cg.add(step_jac)
+        cg.generate(tmp + os.sep)
+        start = time.perf_counter()
+        before = os.times()
+        subprocess.run(["gcc", "-O2", "-fPIC", "-shared", f"{tmp}/stages.c", "-o",
+                        f"{tmp}/stages.so"], check=True)  # fmt: skip
+        after = os.times()
+    return {
+        "wall_s": time.perf_counter() - start,
+        "cpu_s": (after.children_user - before.children_user)
+        + (after.children_system - before.children_system),
+        "ode_jac_instructions": int(ode_jac.n_instructions()),
+    }
+
+
+def library_compile_seconds(folder: Path) -> float:
+    """The example's own compile of the whole model library (removed first): seconds."""
+    name = json.loads((folder / "model.json").read_text(encoding="utf-8"))["name"]
+    (folder / f"lib{name}.so").unlink(missing_ok=True)
+    return cart_rti.ModelFolder(folder).compile_s
+
+
+def figures(solve_s: np.ndarray) -> dict[str, float]:
+    return {"median_ms": float(np.median(solve_s) * 1e3), "max_ms": float(np.max(solve_s) * 1e3),
+            "samples": int(solve_s.size)}  # fmt: skip
+
+
+def cart_errors(log: dict[str, np.ndarray]) -> dict[str, float]:
+    return {
+        "x_cm": float(abs(log["x"][-1] - cart_ipopt.TARGET_X) * 100),
+        "heading_rad": float(abs(log["heading"][-1] - cart_ipopt.TARGET_HEADING)),
+        "pitch_rad": float(abs(log["pitch"][-1])),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=5.0, help="closed-loop time (s)")
+    parser.add_argument("--box", action="store_true", help="also the two-arm box")
+    args = parser.parse_args()
+    result: dict[str, object] = {"load_before": os.getloadavg(), "duration_s": args.duration}
+    cart = OUT / "two_wheeled_cart"
+    result["generate_s"] = generate("two_wheeled_cart.yaml", cart, CART_STEP)
+    result["stage_compile"] = stage_compile_seconds(cart)
+    result["library_compile_s"] = library_compile_seconds(cart)
+    print(f"stage functions: gcc -O2 {result['stage_compile']}; whole library "
+          f"{result['library_compile_s']:.1f} s", flush=True)  # fmt: skip
+    ipopt = cart_ipopt.run(ROOT / "generated" / "two_wheeled_cart", args.duration)
+    result["ipopt"] = {**figures(ipopt["solve_s"]), **cart_errors(ipopt)}
+    print("IPOPT", result["ipopt"], flush=True)
+    rti, controller, _ = cart_rti.run(cart, args.duration)
+    stats = controller.stats
+    result["rti"] = {**figures(rti["solve_s"]), **cart_errors(rti),
+                     "qp_iterations_median": float(np.median(stats.qp_iterations)),
+                     "bound_violation": float(np.max(stats.bound_violation))}  # fmt: skip
+    print("RTI", result["rti"], flush=True)
+    result["ratio_median"] = result["ipopt"]["median_ms"] / result["rti"]["median_ms"]
+    result["ratio_max"] = result["ipopt"]["max_ms"] / result["rti"]["max_ms"]
+    if args.box:
+        folder = OUT / "two_arms_box"
+        result["box_generate_s"] = generate("two_arms_box.yaml", folder, BOX_STEP)
+        result["box_stage_compile"] = stage_compile_seconds(folder)
+        log, controller, _ = box_rti.run(folder, 4.0)
+        rms, worst = box_rti.tracking_errors(log)
+        violation = float(np.max(controller.stats.bound_violation))
+        result["box"] = {**figures(log["solve_s"]), "rms_mm": rms * 1e3, "max_mm": worst * 1e3,
+                         "bound_violation": violation}  # fmt: skip
+        print("box", result["box"], flush=True)
+    result["load_after"] = os.getloadavg()
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "benchmark.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    i, r = result["ipopt"], result["rti"]
+    print("\n| controller | median (ms) | max (ms) | x error (cm) | heading (rad) | pitch (rad) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for label, f in (("IPOPT (today)", i), ("SQP-RTI + HPIPM", r)):
+        print(f"| {label} | {f['median_ms']:.2f} | {f['max_ms']:.2f} | {f['x_cm']:.4f} | "
+              f"{f['heading_rad']:.1e} | {f['pitch_rad']:.1e} |")  # fmt: skip
+    print(
+        f"\nratio IPOPT / RTI: median {result['ratio_median']:.0f}x, max "
+        f"{result['ratio_max']:.0f}x; load {result['load_before']} -> {result['load_after']}"
+    )
+
+
+if __name__ == "__main__":
+    main()
