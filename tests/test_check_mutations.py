@@ -54,6 +54,7 @@ from soagen.build import BuiltModel, build_model
 from soagen.cli import main
 from soagen.expressions import evaluate_float
 from soagen.topology import Topology, load_topology
+from soagen.validate import validate
 from tests.conftest import EXAMPLES
 from tests.reference_checks import (
     energy_error,
@@ -328,3 +329,52 @@ def test_validate_refuses_bad_arguments(
     assert main(["validate", str(EXAMPLES / "double_pendulum.yaml"), *args]) == 2
     captured = capsys.readouterr()
     assert captured.err == f"soagen validate: {message}\n" and captured.out == ""
+
+
+def _base_wrenches_nan_at(built: BuiltModel, row: int, arm: int) -> BuiltModel:
+    """``built`` with base_wrenches[row, arm] NaN (a reaction wrongly made indeterminate)."""
+    f = built.functions["base_wrenches"]
+    args = f.mx_in()
+    out = f.call(args)
+    poison = np.zeros(out[0].shape)
+    poison[row, arm] = np.nan
+    wrapped = ca.Function(f.name(), args, [out[0] + poison], f.name_in(), f.name_out())
+    return replace(built, functions={**built.functions, "base_wrenches": wrapped})
+
+
+def test_validate_requires_exactly_the_named_indeterminate_entries() -> None:
+    """Five-bar (tz, fx, fy of each base determinate; tx, ty, fz indeterminate).
+
+    Too many (a determinate entry NaN and named): the reference finds no self-stress
+    moving it. Named but not NaN: fails. NaN but not named: fails. Too few named (one
+    indeterminate name dropped, still NaN): fails.
+    """
+    t = topology("five_bar")
+    built = mutated("five_bar", "none")
+    assert "F_base.left.tz" not in built.indeterminate
+    assert "F_base.left.tx" in built.indeterminate
+    cases = {
+        "too many": replace(
+            _base_wrenches_nan_at(built, 2, 0),
+            indeterminate=(*built.indeterminate, "F_base.left.tz"),
+        ),
+        "named, not NaN": replace(built, indeterminate=(*built.indeterminate, "F_base.left.tz")),
+        "NaN, not named": _base_wrenches_nan_at(built, 2, 0),
+        "too few": replace(
+            built, indeterminate=tuple(n for n in built.indeterminate if n != "F_base.left.tx")
+        ),
+    }
+    reasons = {
+        "too many": "determinate in the reference",
+        "named, not NaN": "not NaN in the model",
+        "NaN, not named": "non-finite value in the generated model",
+        "too few": "non-finite value in the generated model",
+    }
+    assert validate(t, built, states=2, duration=0.0).worst() < 1e-12
+    for case, broken in cases.items():
+        result = validate(t, broken, states=2, duration=0.0)
+        assert result.failed(1e-8), case
+        assert any(reasons[case] in why for why in result.problems.values()), (
+            case,
+            result.problems,
+        )

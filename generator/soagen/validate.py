@@ -396,8 +396,12 @@ def validate(
     """
     tree = NumericModel(loads_welded_to_carriers(topology))
     closed = ClosedChainNumeric(topology) if topology.loads else None
-    masks = indeterminate_masks(built, topology)
     out = Comparison()
+    try:
+        masks = indeterminate_masks(built, topology)
+    except ValueError as exc:  # named entries no comparison covers: refused, not skipped
+        out.fail("indeterminate entries", str(exc))
+        return out
     report = built.closure
     stresses = report.n_rows - report.rank if closed is not None and report else None
     try:
