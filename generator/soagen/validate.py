@@ -4,6 +4,14 @@ Trees: soagen.numeric (numpy Featherstone). Closed chains: soagen.numeric_closur
 least-squares solve over all joints with each load as a free body). Neither shares code
 with the symbolic path beyond the parsed topology. Checked at random consistent states
 and along a simulated trajectory of the generated ``ode``.
+
+Compared: M, C, J (trees), qdd, contact-point rates and forces, base wrenches, grasp
+wrenches (and their joint-space effect where all are determinate) and the closure
+residual. A non-finite value on either side fails (never counts as 0); the reaction
+entries the model names indeterminate (``BuiltModel.indeterminate``) must be NaN, every
+other one finite, and each named one must be moved by a self-stress of the reference at
+some compared state (and every entry a reference self-stress moves must be named). A
+reference that cannot assemble the closure is a failed ``assembly`` row.
 """
 
 from __future__ import annotations
