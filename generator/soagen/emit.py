@@ -329,6 +329,9 @@ def check_output_dir(out_dir: Path, force: bool = False) -> Path:
     target = out_dir.resolve()
     shown = str(out_dir) if target == out_dir.absolute() else f"{out_dir} (-> {target})"
     if not target.exists():
+        above = next(a for a in target.parents if a.exists())
+        if not above.is_dir():
+            raise OutputError(f"{shown}: {above} is a file, not a folder (choose another --out)")
         return target
     if not target.is_dir():
         raise OutputError(f"{shown}: is a file, not a folder (choose another --out)")
