@@ -115,7 +115,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -275,6 +275,7 @@ class ClosedChainNumeric:
         rcond: float = DEFAULT_RCOND,
     ) -> None:
         self.tree = NumericModel(topology, params)
+        self._released: NumericModel | None = None
         self.topology = topology
         self.rcond = rcond
         self.nv: int = self.tree.nv
@@ -556,6 +557,57 @@ class ClosedChainNumeric:
         q_, qd_ = self._positions(q), self._split(qd, "qd")
         qdd, _, wrenches = self._kkt(q_, qd_, tau)  # consistent with the tree's elements
         return self.tree.contact_forces_for_motion(q_, qd_, qdd, tau, self._tip_wrenches(wrenches))
+
+    def pseudo_joint_torques(self, q: object, qd: object, tau: object) -> np.ndarray:
+        """Torque (force) each pseudo joint must carry to stay at zero (pseudo-joint order).
+
+        Inverse dynamics of the tree with the pseudo joints released (their motion type,
+        no spring, damper or constant torque) under the KKT motion (pseudo rates and
+        accelerations zero) and the minimum-norm grasp wrenches, less the force elements'
+        generalized forces there. Entries a self-stress changes take the minimum-norm
+        value.
+        """
+        topology = self.topology
+        if not topology.pseudo_dofs:
+            return np.zeros(0)
+        free = self._released_tree()
+        q_, qd_ = self._positions(q), self._split(qd, "qd")
+        qdd, _, wrenches = self._kkt(q_, qd_, tau)
+        state = list(topology.state_dofs)
+        q_t, qd_t, qdd_t = np.zeros(free.nq), np.zeros(free.nv), np.zeros(free.nv)
+        q_t[state], q_t[free.nv :] = q_[: self.nv], q_[self.nv :]
+        qd_t[state], qdd_t[state] = qd_, qdd
+        needed = free.inverse_dynamics(q_t, qd_t, qdd_t, self._tip_wrenches(wrenches))
+        needed = needed - free.element_forces(q_t, qd_t, tau)
+        return needed[list(topology.pseudo_dofs)]
+
+    def _released_tree(self) -> NumericModel:
+        """The tree with every pseudo joint a free joint of its motion type (cached)."""
+        if self._released is None:
+            arms = tuple(
+                replace(
+                    arm,
+                    links=tuple(
+                        replace(
+                            link,
+                            joint=replace(
+                                link.joint,
+                                kind=link.joint.motion,
+                                stiffness=(0.0,),
+                                rest=(0.0,),
+                                damping=(0.0,),
+                                torque=(0.0,),
+                            ),
+                        )
+                        if link.joint.kind == "pseudo"
+                        else link
+                        for link in arm.links
+                    ),
+                )
+                for arm in self.topology.arms
+            )
+            self._released = NumericModel(replace(self.topology, arms=arms), self.tree.params)
+        return self._released
 
     def base_wrenches(self, q: object, qd: object, tau: object) -> np.ndarray:
         """Per arm ``(6, n_arms)``: the wrench its base passes to its first link.

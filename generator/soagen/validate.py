@@ -5,13 +5,14 @@ least-squares solve over all joints with each load as a free body). Neither shar
 with the symbolic path beyond the parsed topology. Checked at random consistent states
 and along a simulated trajectory of the generated ``ode``.
 
-Compared: M, C, J (trees), qdd, contact-point rates and forces, base wrenches, grasp
-wrenches (and their joint-space effect where all are determinate) and the closure
-residual. A non-finite value on either side fails (never counts as 0); the reaction
-entries the model names indeterminate (``BuiltModel.indeterminate``) must be NaN, every
-other one finite, and each named one must be moved by a self-stress of the reference at
-some compared state (and every entry a reference self-stress moves must be named). A
-reference that cannot assemble the closure is a failed ``assembly`` row.
+Compared: M, C, J (trees), qdd, contact-point rates and forces, base wrenches,
+pseudo-joint torques, grasp wrenches (and their joint-space effect where all are
+determinate) and the closure residual. A non-finite value on either side fails (never
+counts as 0); the reaction entries the model names indeterminate
+(``BuiltModel.indeterminate``) must be NaN and every other one finite; each named base
+wrench, contact force or grasp wrench entry must be moved by a self-stress of the
+reference at some compared state, and every entry a reference self-stress moves must be
+named. A reference that cannot assemble the closure is a failed ``assembly`` row.
 """
 
 from __future__ import annotations
@@ -378,6 +379,11 @@ def compare_state(
     qdd_ref, _, welded = closed.forward_dynamics_welded(q, qd, tau)
     out.add(prefix + "qdd", qdd, qdd_ref)
     wrenches = F["grasp_wrenches"](q, qd, tau, p).full().T
+    if topology.pseudo_dofs:
+        mask = masks["pseudo_torques"]
+        torques = F["pseudo_torques"](q, qd, tau, p).full().ravel()
+        out.add(prefix + "pseudo-joint torques", torques, closed.pseudo_joint_torques(q, qd, tau),
+                mask)  # fmt: skip
     mask = masks["grasp_wrenches"]
     if not mask.any():  # with indeterminate entries the qdd and wrench rows check them
         J = closed.tree.tip_jacobian(q)
