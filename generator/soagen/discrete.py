@@ -36,6 +36,8 @@ sensitivities by the implicit function theorem.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -245,3 +247,40 @@ def mpc_functions(
         say("function outputs_jac")
         out["outputs_jac"] = stage_outputs(built, topology, f"{name}_outputs_jac", split_above)
     return out
+
+
+@dataclass(frozen=True)
+class MpcStages:
+    """What a model folder records of its MPC stage functions (model.json ``mpc``)."""
+
+    step: float
+    """The step h of ``step`` and ``step_jac`` (s)."""
+    source: str
+    """The state-space function they step: ``ode_ind`` or ``ode``."""
+    specs: tuple[FunctionSpec, ...]
+
+    def description(self) -> dict[str, Any]:
+        """model.json's ``mpc`` entry: step, method, state, the functions' names."""
+        return {
+            "step": self.step,
+            "method": "rk4",
+            "source": self.source,
+            "state": "x_ind" if self.source == "ode_ind" else "x",
+            "functions": [spec.name for spec in self.specs],
+        }
+
+
+def add_mpc_functions(
+    built: BuiltModel, topology: Topology, h: float, progress: Progress | None = None
+) -> MpcStages:
+    """Add :func:`mpc_functions` of step ``h`` (s) to ``built.functions``; describe them.
+
+    They are then written with the model's other functions (``.casadi``, C, model.json,
+    :func:`soagen.emit.write_model_files` with the returned description). The Jacobians
+    are cut into C pieces like the model's other functions (``built.split_above``).
+    """
+    functions = mpc_functions(built, topology, h, built.split_above, progress)
+    stages = MpcStages(h, "ode_ind" if "ode_ind" in built.functions else "ode",
+                       discrete_specs(built, topology, h))  # fmt: skip
+    built.functions.update(functions)
+    return stages
