@@ -37,8 +37,10 @@ from __future__ import annotations
 import csv
 import difflib
 import math
+import os
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -748,7 +750,7 @@ def write_outputs(
     header += list(run_.scenario.outputs)
     table = np.column_stack([table, np.array(derived).reshape(len(table), -1)])
     csv_path = out_dir / "trajectory.csv"
-    with open(csv_path, "w", newline="", encoding="utf-8") as fh:
+    with _replaced_at_the_end(csv_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         if run_.incomplete:
             fh.write(f"# incomplete: {_one_line(run_.incomplete)}\n")
         writer = csv.writer(fh)
@@ -762,6 +764,21 @@ def write_outputs(
               "incomplete)", file=sys.stderr, flush=True)  # fmt: skip
         raise KeyboardInterrupt
     return csv_path, png
+
+
+@contextmanager
+def _replaced_at_the_end(path: Path) -> Iterator[Path]:
+    """A temporary name next to ``path``, renamed onto it when the block ends normally.
+
+    A file is never half-written: an interruption leaves the previous one (or none), and
+    the temporary file is removed.
+    """
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def read_trajectory(csv_path: str | Path) -> tuple[list[str], np.ndarray, str | None]:
@@ -833,7 +850,8 @@ def _plot(
         fig.suptitle(title if len(title) <= 110 else title[:107] + "...", color="red",
                      fontsize=8)  # fmt: skip
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    with _replaced_at_the_end(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
     return path
 
