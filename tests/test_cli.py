@@ -128,3 +128,37 @@ def test_payloads_and_pseudo_joints_under_loads_generate(name: str, tmp_path: Pa
                  "--quiet"]) == 0  # fmt: skip
     assert main(["validate", str(DATA / f"{name}.yaml"), "--states", "3",
                  "--duration", "0.1"]) == 0  # fmt: skip
+
+
+def test_info_and_generate_count_the_same_joint_dof(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """The cart: 8 joint DOF plus 4 pseudo joints, in both commands' summaries."""
+    cart = str(EXAMPLES / "two_wheeled_cart.yaml")
+    assert main(["info", cart]) == 0
+    assert "8 joint DOF (+4 pseudo)" in capsys.readouterr().out.splitlines()[0]
+    assert main(["generate", cart, "--out", str(tmp_path / "cart"), "--quiet"]) == 0
+    assert "8 joint DOF, 3 independent, 4 pseudo" in capsys.readouterr().out
+
+
+def test_version(capsys) -> None:  # type: ignore[no-untyped-def]
+    from soagen import __version__
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0 and capsys.readouterr().out == f"soagen {__version__}\n"
+
+
+def test_force_replaces_a_previous_model_through_a_link(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """--force replaces the model a link points at; the link stays, nothing is left beside."""
+    model = tmp_path / "model"
+    assert main(["generate", str(EXAMPLES / "double_pendulum.yaml"), "--out", str(model),
+                 "--quiet"]) == 0  # fmt: skip
+    (tmp_path / "link").symlink_to(model)
+    argv = ["generate", str(EXAMPLES / "seven_link_arm.yaml"), "--out", str(tmp_path / "link")]
+    assert main([*argv, "--quiet"]) == 2
+    assert "give --force" in capsys.readouterr().err
+    assert json.loads((model / "model.json").read_text())["name"] == "double_pendulum"
+    assert main([*argv, "--quiet", "--force"]) == 0
+    assert (tmp_path / "link").is_symlink()
+    assert json.loads((model / "model.json").read_text())["name"] == "seven_link_arm"
+    assert not list(model.glob("double_pendulum*"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "model"]
