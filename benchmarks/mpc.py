@@ -1,6 +1,6 @@
 """Today's IPOPT MPC of the cart against the SQP-RTI controller, in one run (issue 17).
 
-    python3 benchmarks/mpc.py [--duration 5] [--box]      # about 10 min on 2 cores
+    python3 benchmarks/mpc.py [--duration 5] [--platform]      # about 10 min on 2 cores
 
 1. Generates the cart with the MPC stage functions (``soagen generate
    examples/two_wheeled_cart.yaml --out out/mpc/two_wheeled_cart --mpc-step 0.1``) unless
@@ -9,7 +9,7 @@
 2. Runs examples/mpc_two_wheeled_cart.py (Opti + IPOPT on generated/two_wheeled_cart) and
    examples/mpc_rti_two_wheeled_cart.py for the same closed-loop time, one after the
    other in this process: time per sample (median, max), final errors, their ratio.
-3. ``--box``: the same for examples/mpc_rti_two_arms_box.py (the closed chain).
+3. ``--platform``: the same for examples/mpc_rti_three_leg_platform.py (a closed chain).
 
 Writes out/mpc/benchmark.json and prints the rows of docs/mpc.md's table, with the
 machine's load (``os.getloadavg``) before and after, since other jobs disturb timings.
@@ -31,12 +31,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
-import mpc_rti_two_arms_box as box_rti  # noqa: E402
+import mpc_rti_three_leg_platform as platform_rti  # noqa: E402
 import mpc_rti_two_wheeled_cart as cart_rti  # noqa: E402
 import mpc_two_wheeled_cart as cart_ipopt  # noqa: E402
 
 OUT = ROOT / "out" / "mpc"
-CART_STEP, BOX_STEP = 0.1, 0.05  # s: the stage steps the two controllers are tuned for
+CART_STEP, PLATFORM_STEP = 0.1, 0.05  # s: the stage steps the two controllers are tuned for
 
 
 def generate(topology: str, folder: Path, step: float) -> float:
@@ -79,6 +79,7 @@ def library_compile_seconds(folder: Path) -> float:
 
 
 def figures(solve_s: np.ndarray) -> dict[str, float]:
+    """Median and largest time per sample (ms) and the number of samples."""
     return {"median_ms": float(np.median(solve_s) * 1e3), "max_ms": float(np.max(solve_s) * 1e3),
             "samples": int(solve_s.size)}  # fmt: skip
 
@@ -94,7 +95,7 @@ def cart_errors(log: dict[str, np.ndarray]) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=5.0, help="closed-loop time (s)")
-    parser.add_argument("--box", action="store_true", help="also the two-arm box")
+    parser.add_argument("--platform", action="store_true", help="also the 3-RPS platform")
     args = parser.parse_args()
     result: dict[str, object] = {"load_before": os.getloadavg(), "duration_s": args.duration}
     cart = OUT / "two_wheeled_cart"
@@ -114,16 +115,16 @@ def main() -> None:
     print("RTI", result["rti"], flush=True)
     result["ratio_median"] = result["ipopt"]["median_ms"] / result["rti"]["median_ms"]
     result["ratio_max"] = result["ipopt"]["max_ms"] / result["rti"]["max_ms"]
-    if args.box:
-        folder = OUT / "two_arms_box"
-        result["box_generate_s"] = generate("two_arms_box.yaml", folder, BOX_STEP)
-        result["box_stage_compile"] = stage_compile_seconds(folder)
-        log, controller, _ = box_rti.run(folder, 4.0)
-        rms, worst = box_rti.tracking_errors(log)
+    if args.platform:
+        folder = OUT / "three_leg_platform"
+        result["platform_generate_s"] = generate("three_leg_platform.yaml", folder, PLATFORM_STEP)
+        result["platform_stage_compile"] = stage_compile_seconds(folder)
+        log, controller, _ = platform_rti.run(folder, 4.0)
+        height, roll = platform_rti.tracking_errors(log)
         violation = float(np.max(controller.stats.bound_violation))
-        result["box"] = {**figures(log["solve_s"]), "rms_mm": rms * 1e3, "max_mm": worst * 1e3,
-                         "bound_violation": violation}  # fmt: skip
-        print("box", result["box"], flush=True)
+        result["platform"] = {**figures(log["solve_s"]), "height_mm": height * 1e3,
+                              "roll_rad": roll, "bound_violation": violation}  # fmt: skip
+        print("platform", result["platform"], flush=True)
     result["load_after"] = os.getloadavg()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "benchmark.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")

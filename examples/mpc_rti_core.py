@@ -168,10 +168,13 @@ class RTI:
         h: float,
         sample_time: float,
         hpipm_options: dict[str, object] | None = None,
+        proximal: float = PROXIMAL,
     ) -> None:
         """``h``: the stages' step (s); ``sample_time``: the controller's period (s)."""
         self.N, self.p = horizon, list(p)
         self.h, self.sample_time = h, sample_time
+        self.proximal = proximal
+        """Weight of the proximal term eps |w - w_iterate|^2 (see :meth:`_cost`)."""
         self.nx, self.nu = step_jac.size1_in(0), step_jac.size1_in(1)
         nx, nu, N = self.nx, self.nu, self.N
         self.residual = residual
@@ -208,8 +211,10 @@ class RTI:
             # at the default 1e8 the complementarity test never passes (100 iterations),
             # at 1e4 (beyond any state here) it converges in about 10
             "inf": 1e4,
-            "hpipm": {"mode": "speed", "iter_max": 50, "res_g_max": 1e-6, "res_b_max": 1e-8,
-                      "res_d_max": 1e-8, "res_m_max": 1e-8, **(hpipm_options or {})},
+            # warm_start: HPIPM starts from the shifted guess (x0), 4 iterations instead of 7
+            "hpipm": {"mode": "speed", "iter_max": 50, "warm_start": 1, "res_g_max": 1e-6,
+                      "res_b_max": 1e-8, "res_d_max": 1e-8, "res_m_max": 1e-8,
+                      **(hpipm_options or {})},
         }  # fmt: skip
         self.qp = ca.conic("qp", "hpipm", {"a": self.a_sparsity, "h": self.h_sparsity}, options)
         self.lbx = np.full(self.n, -np.inf)
@@ -291,15 +296,15 @@ class RTI:
             r = np.asarray(r).T  # (N + 1, ny)
             J = np.asarray(J).reshape(r.shape[1], nx + nu, N + 1, order="F").transpose(2, 0, 1)
             W = self.residual.weights
-            Hk = np.einsum("kri,krj->kij", J, W[:, :, None] * J) + PROXIMAL * np.eye(nx + nu)
+            Hk = np.einsum("kri,krj->kij", J, W[:, :, None] * J) + self.proximal * np.eye(nx + nu)
             blocks = [Hk[k] for k in range(N)] + [Hk[N][:nx, :nx]]
             self._hessian = ca.DM(self.h_sparsity, np.concatenate(
                 [b.ravel(order="F") for b in blocks]))  # fmt: skip
             self._g0 = np.einsum("kri,kr->ki", J, W * r)  # J^T W r at `at`
             if not linear:
-                self._g0 -= np.einsum("kij,kj->ki", Hk - PROXIMAL * np.eye(nx + nu), w_bar)
+                self._g0 -= np.einsum("kij,kj->ki", Hk - self.proximal * np.eye(nx + nu), w_bar)
             self._reference_key = key
-        g = self._g0 - PROXIMAL * w_bar  # gradient in w, not in the step
+        g = self._g0 - self.proximal * w_bar  # gradient in w, not in the step
         grad = np.zeros(self.n)
         grad[self.ix.ravel()] = g[:, :nx].ravel()
         grad[self.iu.ravel()] = g[:N, nx:].ravel()
@@ -326,12 +331,16 @@ class RTI:
         lbx[self.ix[0]] = ubx[self.ix[0]] = x0
         w0 = np.zeros(self.n)
         w0[self.ix.ravel()] = self.X.ravel()
-        w0[self.iu.ravel()] = self.U.ravel()
+        w0[self.ix[0]] = x0
+        # HPIPM's warm start must be strictly inside the bounds (on one it stops: MIN_STEP)
+        inset = 1e-3 * (self.u_max - self.u_min)
+        w0[self.iu.ravel()] = np.clip(self.U, self.u_min + inset, self.u_max - inset).ravel()
         sol = self.qp(h=H, g=ca.DM(g), a=ca.DM(self.a_sparsity, a_nz), lba=rhs, uba=rhs,
                       lbx=ca.DM(lbx), ubx=ca.DM(ubx), x0=ca.DM(w0))  # fmt: skip
         w = sol["x"].full().ravel()
-        self.X = w[self.ix]
-        self.U = w[self.iu]
+        if np.all(np.isfinite(w)):  # else keep the iterate (counted as not converged)
+            self.X = w[self.ix]
+            self.U = w[self.iu]
         qp_stats = self.qp.stats()
         self.stats.qp_iterations.append(int(qp_stats.get("iter_count", -1)))
         self.stats.qp_failures += 0 if qp_stats.get("success", False) else 1
