@@ -164,3 +164,19 @@ def test_sympy_backend_writes_equations(tmp_path: Path) -> None:
     txt = (tmp_path / "dp" / "double_pendulum_eom.txt").read_text()
     assert r"\cos{\left(\theta_{\mathrm{lower}} \right)}" in tex
     assert "M[1,1] = 9*m2/400" in txt
+
+
+def test_replacing_the_current_folder_keeps_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """--out . (empty, then a previous model with force): the folder itself is kept."""
+    folder = tmp_path / "here"
+    folder.mkdir()
+    monkeypatch.chdir(folder)
+    inode = folder.stat().st_ino
+    generate(EXAMPLES / "double_pendulum.yaml", Path("."))
+    generate(ARM, Path("."), force=True)
+    assert folder.stat().st_ino == inode and Path.cwd().resolve() == folder.resolve()
+    assert json.loads((folder / "model.json").read_text())["name"] == "seven_link_arm"
+    assert not list(folder.glob("double_pendulum*"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["here"]

@@ -404,6 +404,12 @@ def signals_deferred() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def _move_entries(source: Path, target: Path) -> None:
+    """Move every entry of ``source`` into the folder ``target`` (same file system)."""
+    for entry in sorted(source.iterdir()):
+        os.replace(entry, target / entry.name)
+
+
 def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None], force: bool = True) -> None:
     """Call ``fill(tmp)`` on a fresh folder beside ``out_dir``, then move it into place.
 
@@ -411,6 +417,8 @@ def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None], force: b
     and its target replaced). If ``fill`` raises (signals included: a handler that raises),
     ``out_dir`` is left as it was and the temporary folder removed. The swap itself and
     the removals run with signals held, so no signal leaves a half-moved folder behind.
+    An empty ``out_dir``, or one that holds the current directory, is kept and its files
+    replaced instead (a shell in it keeps a valid working directory).
     """
     out_dir = check_output_dir(out_dir, force)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -422,6 +430,21 @@ def replace_dir_atomically(out_dir: Path, fill: Callable[[Path], None], force: b
         fill(tmp)
         with signals_deferred(), FOLDER_LOCK:
             check_output_dir(out_dir, force)  # unchanged since the start?
+            cwd = Path.cwd().resolve()
+            if out_dir.is_dir() and (not any(out_dir.iterdir()) or out_dir in (cwd, *cwd.parents)):
+                # an empty folder, or one a shell is in, stays: the files move, not the folder
+                old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-old-", dir=out_dir.parent))
+                _TEMPORARY.add(old)
+                _move_entries(out_dir, old)
+                try:
+                    _move_entries(tmp, out_dir)
+                except BaseException:
+                    _move_entries(out_dir, tmp)  # the new files back out, the old ones in
+                    _move_entries(old, out_dir)
+                    raise
+                tmp.rmdir()
+                shutil.rmtree(old)
+                return
             if out_dir.exists():
                 old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-old-", dir=out_dir.parent))
                 os.replace(out_dir, old / "model")
