@@ -378,3 +378,26 @@ def test_validate_requires_exactly_the_named_indeterminate_entries() -> None:
             case,
             result.problems,
         )
+
+
+def test_validate_requires_the_named_pseudo_torques_indeterminate() -> None:
+    """The cart: T_pseudo of pz_left is determinate; NaN and named, validate fails."""
+    t = topology("two_wheeled_cart")
+    built = mutated("two_wheeled_cart", "none")
+    names = [t.dof_names[k] for k in t.pseudo_dofs]
+    assert "T_pseudo.pz_left" not in built.indeterminate
+    assert "T_pseudo.py_left" in built.indeterminate
+    f = built.functions["pseudo_torques"]
+    args = f.mx_in()
+    poison = np.zeros(f.size_out(0))
+    poison[names.index("pz_left")] = np.nan
+    wrapped = ca.Function(f.name(), args, [f.call(args)[0] + poison], f.name_in(), f.name_out())
+    broken = replace(
+        built,
+        functions={**built.functions, "pseudo_torques": wrapped},
+        indeterminate=(*built.indeterminate, "T_pseudo.pz_left"),
+    )
+    assert validate(t, built, states=2, duration=0.0).worst() < 1e-12
+    result = validate(t, broken, states=2, duration=0.0)
+    assert result.failed(1e-8)
+    assert "determinate in the reference" in result.problems["pseudo-joint torques"]

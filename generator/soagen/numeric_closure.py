@@ -581,6 +581,26 @@ class ClosedChainNumeric:
         needed = needed - free.element_forces(q_t, qd_t, tau)
         return needed[list(topology.pseudo_dofs)]
 
+    def pseudo_torque_self_stresses(self, q: object) -> np.ndarray:
+        """How each unit self-stress changes :meth:`pseudo_joint_torques`: (n_self, n_pseudo)."""
+        topology = self.topology
+        q_ = self._positions(q)
+        basis = self.self_stresses(q_)
+        n_self = basis.shape[1] if basis.size else 0
+        out = np.zeros((n_self, len(topology.pseudo_dofs)))
+        if not topology.pseudo_dofs:
+            return out
+        free = self._released_tree()
+        q_t = np.zeros(free.nq)
+        q_t[list(topology.state_dofs)], q_t[free.nv :] = q_[: self.nv], q_[self.nv :]
+        zero = np.zeros(free.nv)
+        for k in range(n_self):
+            tips = self._tip_wrenches(basis[:, k].reshape(-1, 6))
+            f_ext = free._tip_forces(q_t, tips)
+            torques = free._rnea_wrenches(q_t, zero, zero, f_ext, inertial=False)[0]
+            out[k] = torques[list(topology.pseudo_dofs)]
+        return out
+
     def _released_tree(self) -> NumericModel:
         """The tree with every pseudo joint a free joint of its motion type (cached)."""
         if self._released is None:

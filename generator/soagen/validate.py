@@ -9,10 +9,10 @@ Compared: M, C, J (trees), qdd, contact-point rates and forces, base wrenches,
 pseudo-joint torques, grasp wrenches (and their joint-space effect where all are
 determinate) and the closure residual. A non-finite value on either side fails (never
 counts as 0); the reaction entries the model names indeterminate
-(``BuiltModel.indeterminate``) must be NaN and every other one finite; each named base
-wrench, contact force or grasp wrench entry must be moved by a self-stress of the
-reference at some compared state, and every entry a reference self-stress moves must be
-named. A reference that cannot assemble the closure is a failed ``assembly`` row.
+(``BuiltModel.indeterminate``) must be NaN and every other one finite; each named one
+must be moved by a self-stress of the reference at some compared state, and every entry
+a reference self-stress moves must be named. A reference that cannot assemble the
+closure is a failed ``assembly`` row.
 """
 
 from __future__ import annotations
@@ -384,6 +384,8 @@ def compare_state(
         torques = F["pseudo_torques"](q, qd, tau, p).full().ravel()
         out.add(prefix + "pseudo-joint torques", torques, closed.pseudo_joint_torques(q, qd, tau),
                 mask)  # fmt: skip
+        moved = _moved(closed.pseudo_torque_self_stresses(q), mask.shape)
+        out.note_self_stressed("pseudo-joint torques", moved, mask)
     mask = masks["grasp_wrenches"]
     if not mask.any():  # with indeterminate entries the qdd and wrench rows check them
         J = closed.tree.tip_jacobian(q)
@@ -450,7 +452,9 @@ def validate(
         )
     if closed is not None:
         checked = ["base_wrenches", "grasp_wrenches"]
+        checked += ["pseudo_torques"] if topology.pseudo_dofs else []
         checked += ["contact_forces"] if topology.contact_names else []
         for key in checked:
-            out.check_indeterminate(key.replace("_", " "), masks[key])
+            name = "pseudo-joint torques" if key == "pseudo_torques" else key.replace("_", " ")
+            out.check_indeterminate(name, masks[key])
     return out
