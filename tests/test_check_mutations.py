@@ -35,7 +35,9 @@ unbroken model, which must pass the same check at the same tolerance:
   2.4e-12): double_pendulum nan inf, mass 3.1e-4, bias 1.1; five_bar nan inf, mass
   1.7e-3, bias 0.14; two_arms_box grasp 7.3e-4; two_wheeled_cart lock 0.45.
 
-``pytest -s`` prints the errors. ``soagen validate``'s argument checks are here too.
+``pytest -s`` prints the errors. Also here: validate fails when the indeterminate
+entries are wrong (too many, too few, named but not NaN, NaN but not named; base
+wrenches of five_bar, pseudo-joint torques of the cart), and validate's argument checks.
 """
 
 from __future__ import annotations
