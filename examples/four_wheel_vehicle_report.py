@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from soagen.linearize import linearise, modes
-from soagen.runtime import ClosureProjection, GeneratedModel, gauss_newton, load_model
+from soagen.numerics import gauss_newton
+from soagen.runtime import ClosureProjection, GeneratedModel, load_model
 from soagen.scenario import euler_zyx, load_scenario, run
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,6 +15,7 @@ cannot close reported as one failed row by validate, not a traceback.
 
 from __future__ import annotations
 
+import sys
 from functools import cache
 from pathlib import Path
 
@@ -233,3 +234,31 @@ def test_a_loop_that_cannot_close_is_one_failed_row(
     out = capsys.readouterr().out
     failed = [line for line in out.splitlines() if "FAIL" in line and "assembly" in line]
     assert len(failed) == 1 and "could not be assembled" in failed[0], out
+
+
+def test_generation_assembles_where_undamped_newton_stalls(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At theta_1 = 0.6522 a random start of the rank analysis stalls undamped (|r| 0.64).
+
+    The build then assembles that start by the damped Gauss-Newton instead of stopping with
+    "could not be assembled"; the rank found is the same.
+    """
+    import soagen.analysis
+
+    monkeypatch.setattr(sys.modules[__name__], "THETA_1", 0.6522)
+    rest_angles.cache_clear()
+    calls: list[float] = []
+    damped = soagen.analysis.damped_gauss_newton
+
+    def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        q, worst = damped(*args, **kwargs)
+        calls.append(worst)
+        return q, worst
+
+    monkeypatch.setattr(soagen.analysis, "damped_gauss_newton", counted)
+    try:
+        built = build_model(parse_topology(bricard_yaml(), "bricard.yaml"))
+    finally:
+        rest_angles.cache_clear()
+    assert calls and all(w <= 1e-9 for w in calls)  # the fallback ran, and closed the loop
+    assert built.closure is not None
+    assert (built.closure.rank, built.closure.n_rows) == (5, 6)

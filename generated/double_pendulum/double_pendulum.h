@@ -254,6 +254,33 @@ int double_pendulum_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 void double_pendulum_casadi_version(int* major, int* minor, int* patch);
 int double_pendulum_casadi_int_size(void);
 int double_pendulum_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define double_pendulum_ode_SZ_IW_ALLOC 1
+#define double_pendulum_ode_SZ_W_ALLOC 33
+#define double_pendulum_position_rates_SZ_IW_ALLOC 1
+#define double_pendulum_position_rates_SZ_W_ALLOC 1
+#define double_pendulum_reactions_SZ_IW_ALLOC 1
+#define double_pendulum_reactions_SZ_W_ALLOC 1
+#define double_pendulum_fd_SZ_IW_ALLOC 1
+#define double_pendulum_fd_SZ_W_ALLOC 1
+#define double_pendulum_base_wrenches_SZ_IW_ALLOC 1
+#define double_pendulum_base_wrenches_SZ_W_ALLOC 39
+#define double_pendulum_fd_composite_SZ_IW_ALLOC 1
+#define double_pendulum_fd_composite_SZ_W_ALLOC 31
+#define double_pendulum_id_SZ_IW_ALLOC 1
+#define double_pendulum_id_SZ_W_ALLOC 1
+#define double_pendulum_mass_matrix_SZ_IW_ALLOC 1
+#define double_pendulum_mass_matrix_SZ_W_ALLOC 1
+#define double_pendulum_bias_SZ_IW_ALLOC 1
+#define double_pendulum_bias_SZ_W_ALLOC 1
+#define double_pendulum_joint_forces_SZ_IW_ALLOC 1
+#define double_pendulum_joint_forces_SZ_W_ALLOC 1
+#define double_pendulum_jacobian_SZ_IW_ALLOC 1
+#define double_pendulum_jacobian_SZ_W_ALLOC 1
+#define double_pendulum_kinematics_SZ_IW_ALLOC 1
+#define double_pendulum_kinematics_SZ_W_ALLOC 1
+#define double_pendulum_energy_SZ_IW_ALLOC 1
+#define double_pendulum_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

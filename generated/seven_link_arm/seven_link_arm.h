@@ -254,6 +254,33 @@ int seven_link_arm_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 void seven_link_arm_casadi_version(int* major, int* minor, int* patch);
 int seven_link_arm_casadi_int_size(void);
 int seven_link_arm_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define seven_link_arm_ode_SZ_IW_ALLOC 1
+#define seven_link_arm_ode_SZ_W_ALLOC 178
+#define seven_link_arm_position_rates_SZ_IW_ALLOC 1
+#define seven_link_arm_position_rates_SZ_W_ALLOC 1
+#define seven_link_arm_reactions_SZ_IW_ALLOC 1
+#define seven_link_arm_reactions_SZ_W_ALLOC 1
+#define seven_link_arm_fd_SZ_IW_ALLOC 1
+#define seven_link_arm_fd_SZ_W_ALLOC 1
+#define seven_link_arm_base_wrenches_SZ_IW_ALLOC 1
+#define seven_link_arm_base_wrenches_SZ_W_ALLOC 319
+#define seven_link_arm_fd_composite_SZ_IW_ALLOC 1
+#define seven_link_arm_fd_composite_SZ_W_ALLOC 266
+#define seven_link_arm_id_SZ_IW_ALLOC 1
+#define seven_link_arm_id_SZ_W_ALLOC 1
+#define seven_link_arm_mass_matrix_SZ_IW_ALLOC 1
+#define seven_link_arm_mass_matrix_SZ_W_ALLOC 1
+#define seven_link_arm_bias_SZ_IW_ALLOC 1
+#define seven_link_arm_bias_SZ_W_ALLOC 1
+#define seven_link_arm_joint_forces_SZ_IW_ALLOC 1
+#define seven_link_arm_joint_forces_SZ_W_ALLOC 1
+#define seven_link_arm_jacobian_SZ_IW_ALLOC 1
+#define seven_link_arm_jacobian_SZ_W_ALLOC 1
+#define seven_link_arm_kinematics_SZ_IW_ALLOC 1
+#define seven_link_arm_kinematics_SZ_W_ALLOC 1
+#define seven_link_arm_energy_SZ_IW_ALLOC 1
+#define seven_link_arm_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -344,6 +344,43 @@ int three_arms_load_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 void three_arms_load_casadi_version(int* major, int* minor, int* patch);
 int three_arms_load_casadi_int_size(void);
 int three_arms_load_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define three_arms_load_ode_SZ_IW_ALLOC 1
+#define three_arms_load_ode_SZ_W_ALLOC 1019
+#define three_arms_load_position_rates_SZ_IW_ALLOC 1
+#define three_arms_load_position_rates_SZ_W_ALLOC 1
+#define three_arms_load_reactions_SZ_IW_ALLOC 1
+#define three_arms_load_reactions_SZ_W_ALLOC 1
+#define three_arms_load_fd_SZ_IW_ALLOC 1
+#define three_arms_load_fd_SZ_W_ALLOC 929
+#define three_arms_load_fd_free_SZ_IW_ALLOC 1
+#define three_arms_load_fd_free_SZ_W_ALLOC 1
+#define three_arms_load_grasp_wrenches_SZ_IW_ALLOC 1
+#define three_arms_load_grasp_wrenches_SZ_W_ALLOC 929
+#define three_arms_load_pseudo_torques_SZ_IW_ALLOC 1
+#define three_arms_load_pseudo_torques_SZ_W_ALLOC 1
+#define three_arms_load_ode_ind_SZ_IW_ALLOC 1
+#define three_arms_load_ode_ind_SZ_W_ALLOC 1145
+#define three_arms_load_velocity_map_SZ_IW_ALLOC 1
+#define three_arms_load_velocity_map_SZ_W_ALLOC 1
+#define three_arms_load_closure_SZ_IW_ALLOC 1
+#define three_arms_load_closure_SZ_W_ALLOC 1
+#define three_arms_load_base_wrenches_SZ_IW_ALLOC 1
+#define three_arms_load_base_wrenches_SZ_W_ALLOC 929
+#define three_arms_load_id_SZ_IW_ALLOC 1
+#define three_arms_load_id_SZ_W_ALLOC 1
+#define three_arms_load_mass_matrix_SZ_IW_ALLOC 1
+#define three_arms_load_mass_matrix_SZ_W_ALLOC 1
+#define three_arms_load_bias_SZ_IW_ALLOC 1
+#define three_arms_load_bias_SZ_W_ALLOC 1
+#define three_arms_load_joint_forces_SZ_IW_ALLOC 1
+#define three_arms_load_joint_forces_SZ_W_ALLOC 1
+#define three_arms_load_jacobian_SZ_IW_ALLOC 1
+#define three_arms_load_jacobian_SZ_W_ALLOC 1
+#define three_arms_load_kinematics_SZ_IW_ALLOC 1
+#define three_arms_load_kinematics_SZ_W_ALLOC 1
+#define three_arms_load_energy_SZ_IW_ALLOC 1
+#define three_arms_load_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -344,6 +344,43 @@ int three_leg_platform_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 void three_leg_platform_casadi_version(int* major, int* minor, int* patch);
 int three_leg_platform_casadi_int_size(void);
 int three_leg_platform_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define three_leg_platform_ode_SZ_IW_ALLOC 1
+#define three_leg_platform_ode_SZ_W_ALLOC 637
+#define three_leg_platform_position_rates_SZ_IW_ALLOC 1
+#define three_leg_platform_position_rates_SZ_W_ALLOC 1
+#define three_leg_platform_reactions_SZ_IW_ALLOC 1
+#define three_leg_platform_reactions_SZ_W_ALLOC 1
+#define three_leg_platform_fd_SZ_IW_ALLOC 1
+#define three_leg_platform_fd_SZ_W_ALLOC 588
+#define three_leg_platform_fd_free_SZ_IW_ALLOC 1
+#define three_leg_platform_fd_free_SZ_W_ALLOC 1
+#define three_leg_platform_grasp_wrenches_SZ_IW_ALLOC 1
+#define three_leg_platform_grasp_wrenches_SZ_W_ALLOC 591
+#define three_leg_platform_pseudo_torques_SZ_IW_ALLOC 1
+#define three_leg_platform_pseudo_torques_SZ_W_ALLOC 1
+#define three_leg_platform_ode_ind_SZ_IW_ALLOC 1
+#define three_leg_platform_ode_ind_SZ_W_ALLOC 697
+#define three_leg_platform_velocity_map_SZ_IW_ALLOC 1
+#define three_leg_platform_velocity_map_SZ_W_ALLOC 1
+#define three_leg_platform_closure_SZ_IW_ALLOC 1
+#define three_leg_platform_closure_SZ_W_ALLOC 1
+#define three_leg_platform_base_wrenches_SZ_IW_ALLOC 1
+#define three_leg_platform_base_wrenches_SZ_W_ALLOC 591
+#define three_leg_platform_id_SZ_IW_ALLOC 1
+#define three_leg_platform_id_SZ_W_ALLOC 1
+#define three_leg_platform_mass_matrix_SZ_IW_ALLOC 1
+#define three_leg_platform_mass_matrix_SZ_W_ALLOC 1
+#define three_leg_platform_bias_SZ_IW_ALLOC 1
+#define three_leg_platform_bias_SZ_W_ALLOC 1
+#define three_leg_platform_joint_forces_SZ_IW_ALLOC 1
+#define three_leg_platform_joint_forces_SZ_W_ALLOC 1
+#define three_leg_platform_jacobian_SZ_IW_ALLOC 1
+#define three_leg_platform_jacobian_SZ_W_ALLOC 1
+#define three_leg_platform_kinematics_SZ_IW_ALLOC 1
+#define three_leg_platform_kinematics_SZ_W_ALLOC 1
+#define three_leg_platform_energy_SZ_IW_ALLOC 1
+#define three_leg_platform_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -254,6 +254,33 @@ int torso_two_arms_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 void torso_two_arms_casadi_version(int* major, int* minor, int* patch);
 int torso_two_arms_casadi_int_size(void);
 int torso_two_arms_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define torso_two_arms_ode_SZ_IW_ALLOC 1
+#define torso_two_arms_ode_SZ_W_ALLOC 235
+#define torso_two_arms_position_rates_SZ_IW_ALLOC 1
+#define torso_two_arms_position_rates_SZ_W_ALLOC 1
+#define torso_two_arms_reactions_SZ_IW_ALLOC 1
+#define torso_two_arms_reactions_SZ_W_ALLOC 1
+#define torso_two_arms_fd_SZ_IW_ALLOC 1
+#define torso_two_arms_fd_SZ_W_ALLOC 1
+#define torso_two_arms_base_wrenches_SZ_IW_ALLOC 1
+#define torso_two_arms_base_wrenches_SZ_W_ALLOC 328
+#define torso_two_arms_fd_composite_SZ_IW_ALLOC 1
+#define torso_two_arms_fd_composite_SZ_W_ALLOC 233
+#define torso_two_arms_id_SZ_IW_ALLOC 1
+#define torso_two_arms_id_SZ_W_ALLOC 1
+#define torso_two_arms_mass_matrix_SZ_IW_ALLOC 1
+#define torso_two_arms_mass_matrix_SZ_W_ALLOC 1
+#define torso_two_arms_bias_SZ_IW_ALLOC 1
+#define torso_two_arms_bias_SZ_W_ALLOC 1
+#define torso_two_arms_joint_forces_SZ_IW_ALLOC 1
+#define torso_two_arms_joint_forces_SZ_W_ALLOC 1
+#define torso_two_arms_jacobian_SZ_IW_ALLOC 1
+#define torso_two_arms_jacobian_SZ_W_ALLOC 1
+#define torso_two_arms_kinematics_SZ_IW_ALLOC 1
+#define torso_two_arms_kinematics_SZ_W_ALLOC 1
+#define torso_two_arms_energy_SZ_IW_ALLOC 1
+#define torso_two_arms_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -344,6 +344,43 @@ int two_arms_bar_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 void two_arms_bar_casadi_version(int* major, int* minor, int* patch);
 int two_arms_bar_casadi_int_size(void);
 int two_arms_bar_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define two_arms_bar_ode_SZ_IW_ALLOC 1
+#define two_arms_bar_ode_SZ_W_ALLOC 485
+#define two_arms_bar_position_rates_SZ_IW_ALLOC 1
+#define two_arms_bar_position_rates_SZ_W_ALLOC 1
+#define two_arms_bar_reactions_SZ_IW_ALLOC 1
+#define two_arms_bar_reactions_SZ_W_ALLOC 1
+#define two_arms_bar_fd_SZ_IW_ALLOC 1
+#define two_arms_bar_fd_SZ_W_ALLOC 444
+#define two_arms_bar_fd_free_SZ_IW_ALLOC 1
+#define two_arms_bar_fd_free_SZ_W_ALLOC 1
+#define two_arms_bar_grasp_wrenches_SZ_IW_ALLOC 1
+#define two_arms_bar_grasp_wrenches_SZ_W_ALLOC 448
+#define two_arms_bar_pseudo_torques_SZ_IW_ALLOC 1
+#define two_arms_bar_pseudo_torques_SZ_W_ALLOC 440
+#define two_arms_bar_ode_ind_SZ_IW_ALLOC 1
+#define two_arms_bar_ode_ind_SZ_W_ALLOC 509
+#define two_arms_bar_velocity_map_SZ_IW_ALLOC 1
+#define two_arms_bar_velocity_map_SZ_W_ALLOC 1
+#define two_arms_bar_closure_SZ_IW_ALLOC 1
+#define two_arms_bar_closure_SZ_W_ALLOC 1
+#define two_arms_bar_base_wrenches_SZ_IW_ALLOC 1
+#define two_arms_bar_base_wrenches_SZ_W_ALLOC 448
+#define two_arms_bar_id_SZ_IW_ALLOC 1
+#define two_arms_bar_id_SZ_W_ALLOC 1
+#define two_arms_bar_mass_matrix_SZ_IW_ALLOC 1
+#define two_arms_bar_mass_matrix_SZ_W_ALLOC 1
+#define two_arms_bar_bias_SZ_IW_ALLOC 1
+#define two_arms_bar_bias_SZ_W_ALLOC 1
+#define two_arms_bar_joint_forces_SZ_IW_ALLOC 1
+#define two_arms_bar_joint_forces_SZ_W_ALLOC 1
+#define two_arms_bar_jacobian_SZ_IW_ALLOC 1
+#define two_arms_bar_jacobian_SZ_W_ALLOC 1
+#define two_arms_bar_kinematics_SZ_IW_ALLOC 1
+#define two_arms_bar_kinematics_SZ_W_ALLOC 1
+#define two_arms_bar_energy_SZ_IW_ALLOC 1
+#define two_arms_bar_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

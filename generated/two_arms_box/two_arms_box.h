@@ -344,6 +344,43 @@ int two_arms_box_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 void two_arms_box_casadi_version(int* major, int* minor, int* patch);
 int two_arms_box_casadi_int_size(void);
 int two_arms_box_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define two_arms_box_ode_SZ_IW_ALLOC 1
+#define two_arms_box_ode_SZ_W_ALLOC 608
+#define two_arms_box_position_rates_SZ_IW_ALLOC 1
+#define two_arms_box_position_rates_SZ_W_ALLOC 1
+#define two_arms_box_reactions_SZ_IW_ALLOC 1
+#define two_arms_box_reactions_SZ_W_ALLOC 1
+#define two_arms_box_fd_SZ_IW_ALLOC 1
+#define two_arms_box_fd_SZ_W_ALLOC 547
+#define two_arms_box_fd_free_SZ_IW_ALLOC 1
+#define two_arms_box_fd_free_SZ_W_ALLOC 1
+#define two_arms_box_grasp_wrenches_SZ_IW_ALLOC 1
+#define two_arms_box_grasp_wrenches_SZ_W_ALLOC 547
+#define two_arms_box_pseudo_torques_SZ_IW_ALLOC 1
+#define two_arms_box_pseudo_torques_SZ_W_ALLOC 1
+#define two_arms_box_ode_ind_SZ_IW_ALLOC 1
+#define two_arms_box_ode_ind_SZ_W_ALLOC 692
+#define two_arms_box_velocity_map_SZ_IW_ALLOC 1
+#define two_arms_box_velocity_map_SZ_W_ALLOC 1
+#define two_arms_box_closure_SZ_IW_ALLOC 1
+#define two_arms_box_closure_SZ_W_ALLOC 1
+#define two_arms_box_base_wrenches_SZ_IW_ALLOC 1
+#define two_arms_box_base_wrenches_SZ_W_ALLOC 547
+#define two_arms_box_id_SZ_IW_ALLOC 1
+#define two_arms_box_id_SZ_W_ALLOC 1
+#define two_arms_box_mass_matrix_SZ_IW_ALLOC 1
+#define two_arms_box_mass_matrix_SZ_W_ALLOC 1
+#define two_arms_box_bias_SZ_IW_ALLOC 1
+#define two_arms_box_bias_SZ_W_ALLOC 1
+#define two_arms_box_joint_forces_SZ_IW_ALLOC 1
+#define two_arms_box_joint_forces_SZ_W_ALLOC 1
+#define two_arms_box_jacobian_SZ_IW_ALLOC 1
+#define two_arms_box_jacobian_SZ_W_ALLOC 1
+#define two_arms_box_kinematics_SZ_IW_ALLOC 1
+#define two_arms_box_kinematics_SZ_W_ALLOC 1
+#define two_arms_box_energy_SZ_IW_ALLOC 1
+#define two_arms_box_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

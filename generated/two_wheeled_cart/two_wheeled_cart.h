@@ -362,6 +362,45 @@ int two_wheeled_cart_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 void two_wheeled_cart_casadi_version(int* major, int* minor, int* patch);
 int two_wheeled_cart_casadi_int_size(void);
 int two_wheeled_cart_casadi_real_size(void);
+/* Added by soagen: work sizes to allocate, never 0 (a C array needs at least 1). */
+#define two_wheeled_cart_ode_SZ_IW_ALLOC 1
+#define two_wheeled_cart_ode_SZ_W_ALLOC 387
+#define two_wheeled_cart_position_rates_SZ_IW_ALLOC 1
+#define two_wheeled_cart_position_rates_SZ_W_ALLOC 1
+#define two_wheeled_cart_reactions_SZ_IW_ALLOC 1
+#define two_wheeled_cart_reactions_SZ_W_ALLOC 1
+#define two_wheeled_cart_fd_SZ_IW_ALLOC 1
+#define two_wheeled_cart_fd_SZ_W_ALLOC 344
+#define two_wheeled_cart_fd_free_SZ_IW_ALLOC 1
+#define two_wheeled_cart_fd_free_SZ_W_ALLOC 1
+#define two_wheeled_cart_grasp_wrenches_SZ_IW_ALLOC 1
+#define two_wheeled_cart_grasp_wrenches_SZ_W_ALLOC 348
+#define two_wheeled_cart_pseudo_torques_SZ_IW_ALLOC 1
+#define two_wheeled_cart_pseudo_torques_SZ_W_ALLOC 340
+#define two_wheeled_cart_ode_ind_SZ_IW_ALLOC 1
+#define two_wheeled_cart_ode_ind_SZ_W_ALLOC 419
+#define two_wheeled_cart_velocity_map_SZ_IW_ALLOC 1
+#define two_wheeled_cart_velocity_map_SZ_W_ALLOC 1
+#define two_wheeled_cart_closure_SZ_IW_ALLOC 1
+#define two_wheeled_cart_closure_SZ_W_ALLOC 1
+#define two_wheeled_cart_base_wrenches_SZ_IW_ALLOC 1
+#define two_wheeled_cart_base_wrenches_SZ_W_ALLOC 348
+#define two_wheeled_cart_contact_forces_SZ_IW_ALLOC 1
+#define two_wheeled_cart_contact_forces_SZ_W_ALLOC 345
+#define two_wheeled_cart_id_SZ_IW_ALLOC 1
+#define two_wheeled_cart_id_SZ_W_ALLOC 1
+#define two_wheeled_cart_mass_matrix_SZ_IW_ALLOC 1
+#define two_wheeled_cart_mass_matrix_SZ_W_ALLOC 1
+#define two_wheeled_cart_bias_SZ_IW_ALLOC 1
+#define two_wheeled_cart_bias_SZ_W_ALLOC 1
+#define two_wheeled_cart_joint_forces_SZ_IW_ALLOC 1
+#define two_wheeled_cart_joint_forces_SZ_W_ALLOC 1
+#define two_wheeled_cart_jacobian_SZ_IW_ALLOC 1
+#define two_wheeled_cart_jacobian_SZ_W_ALLOC 1
+#define two_wheeled_cart_kinematics_SZ_IW_ALLOC 1
+#define two_wheeled_cart_kinematics_SZ_W_ALLOC 1
+#define two_wheeled_cart_energy_SZ_IW_ALLOC 1
+#define two_wheeled_cart_energy_SZ_W_ALLOC 1
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

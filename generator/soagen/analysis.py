@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from soagen.runtime import gauss_newton
+from soagen.numerics import damped_gauss_newton, gauss_newton
 
 SAMPLES = 4
 SAMPLE_AMPLITUDES = (0.3, 0.1, 0.03)
@@ -58,7 +58,10 @@ class RankReport:
 def assembler(residual: ca.Function, p: list[float]) -> Callable[[np.ndarray], np.ndarray]:
     """q0 -> joint positions near q0 with closure residual(q, p) = 0 (Gauss-Newton).
 
-    The residual's Jacobian is built once; an unassemblable closure is a ClosureError.
+    Plain Gauss-Newton first (quadratic from a good start); where it stalls (an
+    overconstrained loop such as a Bricard linkage can, far from its closed poses), the
+    globalised, damped form from the same start. The residual's Jacobian is built once;
+    an unassemblable closure is a ClosureError.
     """
     x = residual.mx_in(0)
     rj = ca.Function("rj", [x], [residual(x, p), ca.jacobian(residual(x, p), x)])
@@ -67,9 +70,14 @@ def assembler(residual: ca.Function, p: list[float]) -> Callable[[np.ndarray], n
         r, dr = rj(q)
         return r.full().ravel(), dr.full()
 
+    def residual_only(q: np.ndarray) -> np.ndarray:
+        return residual(q, p).full().ravel()
+
     def assemble(q0: np.ndarray) -> np.ndarray:
         q, _, worst = gauss_newton(residual_and_jacobian, q0, 1e-13, 60)
-        if worst > 1e-9:
+        if not worst <= 1e-9:
+            q, worst = damped_gauss_newton(residual_only, residual_and_jacobian, q0, 1e-13, 100)
+        if not worst <= 1e-9:
             raise ClosureError(
                 "the closure could not be assembled from joint positions near zero",
                 "place bases, links and grasps so that the loops close near q = 0",
@@ -169,7 +177,12 @@ def closure_rank(
     for _ in range(SAMPLES):
         direction = rng.uniform(-1.0, 1.0, n_state)
         for amplitude in SAMPLE_AMPLITUDES:  # long chains can also close flipped far out
-            q = assemble(amplitude * direction)
+            try:
+                q = assemble(amplitude * direction)
+            except ClosureError:
+                if amplitude == SAMPLE_AMPLITUDES[-1]:
+                    raise
+                continue  # from nearer the rest pose
             if cosines(q).min(initial=1.0) > 0:
                 break
         else:

@@ -121,6 +121,7 @@ import numpy as np
 
 from soagen.expressions import Scalar, evaluate_float
 from soagen.numeric import NumericModel, rpy_matrix, skew
+from soagen.numerics import damped_gauss_newton
 from soagen.topology import Topology
 
 __all__ = ["DEFAULT_RCOND", "GRASP_ROWS", "ClosedChainNumeric", "so3_log"]
@@ -871,7 +872,14 @@ class ClosedChainNumeric:
         for attempt in range(restarts + 1):
             scale = 0.05 + 0.55 * (attempt - 1) / max(1, restarts - 1) if attempt else 0.0
             q = start + scale * rng.uniform(-1.0, 1.0, start.size)
-            q, worst = self._damped_newton(q, tol, max_iter)
+            q, worst = damped_gauss_newton(
+                self.closure_residual,
+                lambda x: self._closure(x, jacobian=True),
+                q,
+                tol,
+                max_iter,
+                lambda a, r: self._pinv(a) @ r,
+            )
             if worst <= tol:
                 return q
             best = min(best, (worst, q), key=lambda b: b[0])
@@ -879,42 +887,6 @@ class ClosedChainNumeric:
             f"the closure could not be assembled near the given pose: damped Newton from "
             f"{restarts + 1} starts left a residual of {best[0]:.3g} (tolerance {tol:g})"
         )
-
-    def _damped_newton(self, q: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, float]:
-        """(q, max |residual|) after at most ``max_iter`` globalised Gauss-Newton steps."""
-        res, d_res = self._closure(q, jacobian=True)
-        if res.size == 0:
-            return q, 0.0
-        mu = 0.0
-        for _ in range(max_iter):
-            worst = float(np.max(np.abs(res)))
-            if not math.isfinite(worst) or worst <= tol:
-                return q, worst
-            cost = float(res @ res)
-            step = -self._pinv(d_res) @ res
-            taken = False
-            for length in 0.5 ** np.arange(11):
-                trial = q + length * step
-                r_trial = self.closure_residual(trial)
-                if float(r_trial @ r_trial) < (1.0 - 1e-4 * length) * cost:
-                    q, taken = trial, True
-                    break
-            if not taken:  # Levenberg-Marquardt: shorter steps towards steepest descent
-                jtj, g = d_res.T @ d_res, d_res.T @ res
-                mu = max(10.0 * mu, 1e-6 * float(np.trace(jtj)) / max(1, q.size))
-                for _ in range(12):
-                    trial = q - np.linalg.solve(jtj + mu * np.eye(q.size), g)
-                    r_trial = self.closure_residual(trial)
-                    if float(r_trial @ r_trial) < cost:
-                        q, taken = trial, True
-                        break
-                    mu *= 10.0
-                if not taken:  # a local minimum of |r|^2 that is not a closed pose
-                    return q, worst
-            else:
-                mu = 0.0
-            res, d_res = self._closure(q, jacobian=True)
-        return q, float(np.max(np.abs(res)))
 
     def _pinv(self, a: np.ndarray) -> np.ndarray:
         """Pseudo-inverse with the relative cut-off ``rcond``."""

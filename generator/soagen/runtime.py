@@ -9,13 +9,14 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from soagen.numerics import RANK_RCOND, gauss_newton, rk4
 
 C_FLAGS: tuple[str, ...] = (
     "-std=c99",
@@ -84,15 +85,7 @@ def rk4_step(
     ode: ca.Function, x: np.ndarray, u: np.ndarray, p: list[float], h: float
 ) -> np.ndarray:
     """One classical Runge-Kutta step of x' = ode(x, u, p) with step h (s)."""
-
-    def f(y: np.ndarray) -> np.ndarray:
-        return ode(y, u, p).full().ravel()
-
-    k1 = f(x)
-    k2 = f(x + h / 2 * k1)
-    k3 = f(x + h / 2 * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return rk4(lambda y: ode(y, u, p).full().ravel(), x, h)
 
 
 # Dormand-Prince 5(4) tableau (Hairer, Norsett, Wanner, Solving ODEs I, table 5.2).
@@ -164,36 +157,6 @@ def _dopri_step(f, t: float, x: np.ndarray, h: float) -> tuple[np.ndarray, np.nd
 def dense_state(x: np.ndarray, K: np.ndarray, h: float, theta: float) -> np.ndarray:
     """State at t + theta h (0 <= theta <= 1) of the step from (t, x) with stages K."""
     return x + h * ((K.T @ _DP_P) @ np.cumprod(np.full(4, theta)))
-
-
-RANK_RCOND = 1e-10
-"""Singular values below this (relative) count as zero in the projections' least squares.
-
-A redundant closure (self-stress) has an exactly singular G whose zero singular value
-comes out at ~1e-15 in floating point: numpy's default cut (eps * size) can keep it and
-divide roundoff by it (seen on the two-wheeled cart: a 0.46 rad/s jump in one step).
-"""
-
-
-def gauss_newton(
-    residual_and_jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-    q0: np.ndarray,
-    tol: float,
-    iters: int,
-) -> tuple[np.ndarray, float, float]:
-    """Q near q0 with r(q) = 0 by minimum-norm Gauss-Newton steps.
-
-    Returns (q, sum of the largest step entries, final max |r|); stops at max |r| <= tol.
-    """
-    q, moved = np.array(q0, dtype=float), 0.0
-    for _ in range(iters):
-        r, dr = residual_and_jacobian(q)
-        if not r.size or np.abs(r).max() <= tol:
-            return q, moved, float(np.abs(r).max(initial=0.0))
-        step = np.linalg.lstsq(dr, r.ravel(), rcond=RANK_RCOND)[0]
-        q -= step
-        moved += float(np.abs(step).max())
-    return q, moved, float(np.abs(residual_and_jacobian(q)[0]).max(initial=0.0))
 
 
 class ClosureProjection:
