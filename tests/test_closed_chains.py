@@ -28,13 +28,21 @@ from tests.checks import assert_close, energy_drift, largest
 from tests.conftest import EXAMPLES
 from tests.reference.pin_model import build_pin_closed_chain
 
-CLOSED = ["five_bar", "two_arms_box", "two_arms_bar", "three_leg_platform", "three_arms_load"]
+CLOSED = [
+    "five_bar",
+    "two_arms_box",
+    "two_arms_bar",
+    "three_leg_platform",
+    "three_arms_load",
+    "two_pandas_box",
+]
 EXPECTED_DOF = {  # joints, pseudo, dependent, independent
     "five_bar": (5, 0, 3, 2),
     "two_arms_box": (12, 0, 6, 6),
     "two_arms_bar": (8, 4, 6, 2),
     "three_leg_platform": (15, 0, 12, 3),
     "three_arms_load": (18, 0, 12, 6),
+    "two_pandas_box": (14, 0, 6, 8),
 }
 
 
@@ -93,27 +101,28 @@ def test_accelerations_match_kkt_and_pinocchio(name: str) -> None:
 
 @pytest.mark.parametrize("name", CLOSED)
 def test_grasp_wrenches_give_the_same_constraint_forces(name: str) -> None:
-    """Wrenches agree where determinate; G^T lambda (what the joints feel) always."""
+    """Wrenches agree with the reference where determinate and are NaN exactly where not.
+
+    A self-stress (redundant rows) leaves some entries indeterminate: model.json names
+    them, the function returns NaN there, and every other entry is the reference's.
+    """
     topology, built = model(name)
     F, p = built.functions, [par.default for par in topology.parameters]
     ref = ClosedChainNumeric(topology)
     assert built.closure is not None
-    redundant = bool(built.closure.redundant)
+    labels = [
+        f"F_grasp.{load.name}.{g.arm}.{c}"
+        for load in topology.loads
+        for g in load.grasps
+        for c in ("tx", "ty", "tz", "fx", "fy", "fz")
+    ]
+    unknown = np.array([label in built.indeterminate for label in labels]).reshape(-1, 6)
+    assert unknown.any() == bool(built.closure.redundant)
     for q, qd, tau in consistent_states(topology, seed=10 + CLOSED.index(name), n=3):
         wrenches = F["grasp_wrenches"](q, qd, tau, p).full().T  # (grasps, 6)
         _, _, welded = ref.forward_dynamics_welded(q, qd, tau)
-        J = NumericModel(topology).tip_jacobian(q)
-        rel_close(joint_forces(topology, J, wrenches), joint_forces(topology, J, welded), 1e-8,
-                  "J^T F of all grasps")  # fmt: skip
-        if not redundant:
-            rel_close(wrenches, welded, 1e-8, "grasp wrenches")
-
-
-def joint_forces(topology: Topology, J: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """Sum over grasps of J_arm^T F_grasp: the joint forces the grasp wrenches cause."""
-    arms = {arm.name: i for i, arm in enumerate(topology.arms)}
-    grasp_arm = [arms[g.arm] for load in topology.loads for g in load.grasps]
-    return sum(J[6 * a : 6 * a + 6].T @ W[i] for i, a in enumerate(grasp_arm))
+        assert np.array_equal(np.isnan(wrenches), unknown), "NaN exactly where indeterminate"
+        rel_close(wrenches[~unknown], welded[~unknown], 1e-8, "determinate grasp wrenches")
 
 
 def released(topology: Topology) -> Topology:
