@@ -5,7 +5,8 @@
 1. Generates the cart with the MPC stage functions (``soagen generate
    examples/two_wheeled_cart.yaml --out out/mpc/two_wheeled_cart --mpc-step 0.1``) unless
    that folder is there, and times gcc on the stage functions alone (``step_jac`` and the
-   ``ode_jac`` it calls, one C file, -O2) and on the whole model library the example loads.
+   ``ode_jac`` it calls, one C file, -O1 as the example) and on the whole model library
+   the example loads.
 2. Runs examples/mpc_two_wheeled_cart.py (Opti + IPOPT on generated/two_wheeled_cart) and
    examples/mpc_rti_two_wheeled_cart.py for the same closed-loop time, one after the
    other in this process: time per sample (median, max), final errors, their ratio.
@@ -50,7 +51,7 @@ def generate(topology: str, folder: Path, step: float) -> float:
 
 
 def stage_compile_seconds(folder: Path) -> dict[str, float]:
-    """Seconds of gcc -O2 on the stage functions alone (step_jac and ode_jac, one C file)."""
+    """Seconds of gcc -O1 on the stage functions alone (step_jac and ode_jac, one C file)."""
     info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
     step_jac = ca.Function.load(str(folder / info["functions"]["step_jac"]["file"]))
     ode_jac = ca.Function.load(str(folder / info["functions"]["ode_jac"]["file"]))
@@ -60,7 +61,7 @@ def stage_compile_seconds(folder: Path) -> dict[str, float]:
         cg.generate(tmp + os.sep)
         start = time.perf_counter()
         before = os.times()
-        subprocess.run(["gcc", "-O2", "-fPIC", "-shared", f"{tmp}/stages.c", "-o",
+        subprocess.run(["gcc", "-O1", "-fPIC", "-shared", f"{tmp}/stages.c", "-o",
                         f"{tmp}/stages.so"], check=True)  # fmt: skip
         after = os.times()
     return {
@@ -102,7 +103,7 @@ def main() -> None:
     result["generate_s"] = generate("two_wheeled_cart.yaml", cart, CART_STEP)
     result["stage_compile"] = stage_compile_seconds(cart)
     result["library_compile_s"] = library_compile_seconds(cart)
-    print(f"stage functions: gcc -O2 {result['stage_compile']}; whole library "
+    print(f"stage functions: gcc -O1 {result['stage_compile']}; whole library "
           f"{result['library_compile_s']:.1f} s", flush=True)  # fmt: skip
     ipopt = cart_ipopt.run(ROOT / "generated" / "two_wheeled_cart", args.duration)
     result["ipopt"] = {**figures(ipopt["solve_s"]), **cart_errors(ipopt)}

@@ -42,7 +42,7 @@ from typing import Any
 import casadi as ca
 
 from soagen.build import BuiltModel, FunctionSpec
-from soagen.split import split_function
+from soagen.split import MAX_PIECE_INSTRUCTIONS, split_function
 from soagen.topology import Topology
 
 Progress = Callable[[str], None]
@@ -258,6 +258,8 @@ class MpcStages:
     source: str
     """The state-space function they step: ``ode_ind`` or ``ode``."""
     specs: tuple[FunctionSpec, ...]
+    split_above: int = 0
+    """The piece size the Jacobian functions were cut into (0: not cut)."""
 
     def description(self) -> dict[str, Any]:
         """model.json's ``mpc`` entry: step, method, state, the functions' names."""
@@ -267,6 +269,7 @@ class MpcStages:
             "source": self.source,
             "state": "x_ind" if self.source == "ode_ind" else "x",
             "functions": [spec.name for spec in self.specs],
+            "split_above": self.split_above or None,
         }
 
 
@@ -277,10 +280,14 @@ def add_mpc_functions(
 
     They are then written with the model's other functions (``.casadi``, C, model.json,
     :func:`soagen.emit.write_model_files` with the returned description). The Jacobians
-    are cut into C pieces like the model's other functions (``built.split_above``).
+    are cut into C pieces of ``built.split_above`` operations, or of
+    :data:`soagen.split.MAX_PIECE_INSTRUCTIONS` if the model's functions are not cut: the
+    cart's ``step_jac`` then compiles in 33 s of CPU at gcc -O1 instead of 67 s, its calls
+    15 % slower (measured on a loaded machine; -O2 compiles slower and runs no faster).
     """
-    functions = mpc_functions(built, topology, h, built.split_above, progress)
+    split = built.split_above or MAX_PIECE_INSTRUCTIONS
+    functions = mpc_functions(built, topology, h, split, progress)
     stages = MpcStages(h, "ode_ind" if "ode_ind" in built.functions else "ode",
-                       discrete_specs(built, topology, h))  # fmt: skip
+                       discrete_specs(built, topology, h), split)  # fmt: skip
     built.functions.update(functions)
     return stages
