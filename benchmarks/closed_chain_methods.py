@@ -5,11 +5,11 @@
 For examples/two_arms_box.yaml and examples/five_bar.yaml:
 
 * **generated**: ``soagen.pipeline.generate`` into a temporary folder, loaded with
-  ``soagen.runtime.load_model``; ``functions["fd"](q, qd, tau, p)`` (the closed-form
+  ``soagen.runtime.model.load_model``; ``functions["fd"](q, qd, tau, p)`` (the closed-form
   six-step dynamics, evaluated by the CasADi virtual machine, called from Python);
-* **KKT**: ``soagen.numeric_closure.ClosedChainNumeric.forward_dynamics`` (numpy; load as
+* **KKT**: ``soagen.reference.numeric_closure.ClosedChainNumeric.forward_dynamics`` (numpy; load as
   a free body, null-space solution of the KKT system);
-* **reduced order**: ``soagen.reduced_order.ReducedOrderModel.forward_dynamics`` (numpy;
+* **reduced order**: ``soagen.reference.reduced_order.ReducedOrderModel.forward_dynamics`` (numpy;
   paper 000 section III.A, SVD of every tip Jacobian).
 
 Each is timed call by call (``time.perf_counter_ns``) over ``CALLS`` calls cycling
@@ -35,10 +35,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "generator"))
 
-from soagen.numeric_closure import ClosedChainNumeric  # noqa: E402
 from soagen.pipeline import generate  # noqa: E402
-from soagen.reduced_order import ReducedOrderModel  # noqa: E402
-from soagen.runtime import load_model  # noqa: E402
+from soagen.reference.numeric_closure import ClosedChainNumeric  # noqa: E402
+from soagen.reference.reduced_order import ReducedOrderModel  # noqa: E402
+from soagen.runtime.model import load_model  # noqa: E402
 
 EXAMPLES = ("two_arms_box", "five_bar")
 N_STATES = 20

@@ -9,7 +9,7 @@ calls, in ONE run, and every figure is printed as a ratio to soagen's generated 
 a C loop (gcc -O2):
 
 * generated C in a C loop (-O2; -O3 -march=native);
-* the same C from Python: soagen.runtime.FastFunction (buffers bound once) and its batched
+* the same C from Python: soagen.runtime.model.FastFunction (buffers bound once) and its batched
   entry point (per state), and casadi.external on the compiled library;
 * the same casadi.Function in the CasADi virtual machine: single calls (numpy inputs) and
   ``map`` over 1000 states (per state);
@@ -47,12 +47,12 @@ sys.path.insert(0, str(ROOT))
 
 from timing import c_loop_ns, compile_object, generation_cost, python_ns  # noqa: E402
 
-from soagen.build import operation_count  # noqa: E402
-from soagen.numeric import NumericModel  # noqa: E402
-from soagen.numeric_closure import ClosedChainNumeric  # noqa: E402
+from soagen.codegen.build import operation_count  # noqa: E402
+from soagen.model.topology import Topology, load_topology  # noqa: E402
 from soagen.pipeline import generate  # noqa: E402
-from soagen.runtime import FastFunction, compile_fast_library, load_model  # noqa: E402
-from soagen.topology import Topology, load_topology  # noqa: E402
+from soagen.reference.numeric import NumericModel  # noqa: E402
+from soagen.reference.numeric_closure import ClosedChainNumeric  # noqa: E402
+from soagen.runtime.model import FastFunction, compile_fast_library, load_model  # noqa: E402
 
 SYSTEMS = ("seven_link_arm", "two_arms_box", "three_arms_load", "two_wheeled_cart")
 THROUGHPUT_KERNEL = r"""
@@ -188,8 +188,8 @@ WELD_SOFTNESS = 'solref="0.002 1" solimp="0.9999 0.9999 0.001"'
 
 def mjcf(topology: Topology) -> str:
     """An MJCF model of a tree or rigid-grasp closed chain (weld equalities), at defaults."""
-    from soagen.expressions import evaluate_float
-    from soagen.numeric import rpy_matrix
+    from soagen.model.expressions import evaluate_float
+    from soagen.reference.numeric import rpy_matrix
 
     env = topology.parameter_defaults
 

@@ -35,7 +35,7 @@ import scaling
 import vehicle
 from timing import ROOT
 
-from soagen.split import MAX_PIECE_INSTRUCTIONS
+from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS
 
 DOC = ROOT / "docs" / "benchmarks.md"
 PLOT = ROOT / "docs" / "benchmarks_scaling.png"

@@ -8,7 +8,7 @@ it can move). For each N: the CasADi operation count of ``fd``; the generation t
 (building every function of the model, the lowest of three); the gcc -O1 compile time of
 ``fd`` alone; the median time of one ``fd`` call in a C loop (-O2; timing.c_loop_ns) and
 in the CasADi virtual machine; the compile and C-loop times again with the model
-generated with ``split_above`` (pieces of about that many operations, soagen.split). The
+generated with ``split_above`` (pieces of about that many operations, soagen.codegen.split). The
 exponents are least-squares slopes of log(value) against log(N), over all sizes and
 between the two largest (the asymptotic one: small models have a negative intercept, the
 first links being cheap); the operations added per unit of N show whether the growth is
@@ -32,9 +32,9 @@ sys.path.insert(0, str(ROOT))
 
 from timing import c_loop_ns, python_ns  # noqa: E402
 
-from soagen.build import build_model, operation_count  # noqa: E402
-from soagen.split import MAX_PIECE_INSTRUCTIONS  # noqa: E402
-from soagen.topology import parse_topology  # noqa: E402
+from soagen.codegen.build import build_model, operation_count  # noqa: E402
+from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS  # noqa: E402
+from soagen.model.topology import parse_topology  # noqa: E402
 
 AXES = ([0, 0, 1], [0, 1, 0], [1, 0, 0])
 

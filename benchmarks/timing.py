@@ -17,7 +17,7 @@ import casadi as ca
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from soagen.emit import render_template  # noqa: E402
+from soagen.codegen.emit import render_template  # noqa: E402
 
 
 def c_loop_ns(

@@ -9,10 +9,10 @@ x_dot = ode(x, u, p) (x = [q; qd], 80 entries; eq. 43 over all joints) at a cons
 state at 10 m/s:
 
 * the generated C in a C loop (gcc -O2, the reference of every ratio; -O3 -march=native);
-* the same C from Python (soagen.runtime.FastFunction, buffers bound once; its batched
+* the same C from Python (soagen.runtime.model.FastFunction, buffers bound once; its batched
   entry point, per state) and through ``casadi.external``;
 * the CasADi Function in CasADi's virtual machine (one call from Python; ``map(100)``);
-* soagen's independent numerical solution (numpy KKT: soagen.numeric_closure forward
+* soagen's independent numerical solution (numpy KKT: soagen.reference.numeric_closure forward
   dynamics and the tree's contact rates).
 
 Medians; the ratios are to the generated C of the same run.
@@ -33,12 +33,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import ROOT, c_loop_ns, compile_object, generation_cost, python_ns
 
-from soagen.build import operation_count
-from soagen.emit import render_template
-from soagen.numeric_closure import ClosedChainNumeric
+from soagen.codegen.build import operation_count
+from soagen.codegen.emit import render_template
+from soagen.model.topology import load_topology
 from soagen.pipeline import generate
-from soagen.runtime import ClosureProjection, FastFunction, load_model
-from soagen.topology import load_topology
+from soagen.reference.numeric_closure import ClosedChainNumeric
+from soagen.runtime.model import ClosureProjection, FastFunction, load_model
 
 TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
 
@@ -79,7 +79,7 @@ class VehicleRun:
 
 
 def measure(split_above: int = 0, numeric: bool = True) -> VehicleRun:
-    """Generate, compile and time the vehicle's ode (``split_above``: see soagen.split)."""
+    """Generate, compile and time the vehicle's ode (``split_above``: see soagen.codegen.split)."""
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         gen_s, gen_mib = generation_cost(TOPOLOGY, tmp / "gen", split_above)

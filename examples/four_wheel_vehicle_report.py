@@ -3,7 +3,7 @@
 Run ``python examples/four_wheel_vehicle_report.py`` (after ``soagen generate
 examples/four_wheel_vehicle.yaml``, i.e. with generated/four_wheel_vehicle) to print the
 tables of docs/four_wheel_vehicle.md and draw docs/four_wheel_vehicle.png. Uses only the
-generated model (soagen.runtime, soagen.linearize, soagen.scenario). The tests in
+generated model (soagen.runtime: model, linearize, scenario). The tests in
 tests/test_four_wheel_vehicle.py check these results against hand calculations.
 """
 
@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from soagen.linearize import linearise, modes
 from soagen.numerics import gauss_newton
-from soagen.runtime import ClosureProjection, GeneratedModel, load_model
-from soagen.scenario import euler_zyx, load_scenario, run
+from soagen.runtime.linearize import linearise, modes
+from soagen.runtime.model import ClosureProjection, GeneratedModel, load_model
+from soagen.runtime.scenario import euler_zyx, load_scenario, run
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"

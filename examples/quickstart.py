@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from soagen.runtime import compile_shared_library, load_compiled, load_model, rk4_step
+from soagen.runtime.model import compile_shared_library, load_compiled, load_model, rk4_step
 
 
 def main(folder: str) -> None:

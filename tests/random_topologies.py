@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from soagen.topology import Topology
+from soagen.model.topology import Topology
 
 JOINT_KINDS: tuple[str, ...] = ("revolute", "prismatic", "spherical", "fixed")
 SEQUENCES: tuple[str, ...] = tuple(

@@ -6,9 +6,9 @@ breaks models on purpose and requires every check to see it. All errors are NaN-
 
 * :func:`kane_cart_error`: the two-wheeled cart against the SymPy Kane model;
 * :func:`kkt_error` / :func:`pinocchio_error`: closed-chain qdd against the numpy KKT
-  solution (soagen.numeric_closure) and against Pinocchio's ``constraintDynamics``;
+  solution (soagen.reference.numeric_closure) and against Pinocchio's ``constraintDynamics``;
 * :func:`energy_error`: an undamped, unforced motion of the generated ``ode`` (DOP853)
-  keeps the reference's energy (soagen.numeric / numeric_closure, not the model's own
+  keeps the reference's energy (soagen.reference.numeric / numeric_closure, not the model's own
   energy function, so a consistently wrong model is seen too).
 """
 
@@ -20,10 +20,10 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from soagen.build import BuiltModel
-from soagen.numeric import NumericModel
-from soagen.numeric_closure import ClosedChainNumeric
-from soagen.topology import Topology
+from soagen.codegen.build import BuiltModel
+from soagen.model.topology import Topology
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import ClosedChainNumeric
 from tests.checks import energy_drift, rel_err, worst, worst_rel
 from tests.reference import kane_cart
 
@@ -86,8 +86,8 @@ def energy_error(
     """Relative drift of the reference's energy along the generated ``ode`` (u = 0).
 
     From a random consistent state, DOP853 at rtol = atol = 1e-11; the drift is
-    ``max |E - E_0| / (|E_0| + max kinetic)`` with E from soagen.numeric_closure (closed
-    chains) or soagen.numeric (trees). Only for models without damping or inputs doing
+    ``max |E - E_0| / (|E_0| + max kinetic)`` with E from soagen.reference.numeric_closure (closed
+    chains) or soagen.reference.numeric (trees). Only for models without damping or inputs doing
     work (u = 0).
     """
     F, p = built.functions, defaults(topology)

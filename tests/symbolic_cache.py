@@ -6,8 +6,8 @@ from functools import cache
 
 import casadi as ca
 
-from soagen.build import casadi_functions
-from soagen.topology import Topology, parse_topology
+from soagen.codegen.build import casadi_functions
+from soagen.model.topology import Topology, parse_topology
 from tests.random_topologies import random_topology_yaml
 
 

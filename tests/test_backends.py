@@ -1,6 +1,6 @@
 """The same operator code over SymPy and over CasADi SX gives the same numbers.
 
-tree.py is written once over soagen.algebra; here its SymPy build (exact rationals,
+tree.py is written once over soagen.dynamics.algebra; here its SymPy build (exact rationals,
 lambdified) is evaluated against its CasADi build on small random topologies, and the
 simplified equations of the SymPy back end against the CasADi functions. Agreement
 reached: ~1e-14 relative (tolerance 1e-11).
@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from soagen import tree as td
-from soagen.algebra import SymPy
-from soagen.build import symbolic_model
-from soagen.equations import equations_of_motion
-from soagen.topology import load_topology, parse_topology
+from soagen.codegen.build import symbolic_model
+from soagen.codegen.equations import equations_of_motion
+from soagen.dynamics import tree as td
+from soagen.dynamics.algebra import SymPy
+from soagen.model.topology import load_topology, parse_topology
 from tests.conftest import EXAMPLES
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.symbolic_cache import random_model
@@ -79,7 +79,7 @@ def test_sympy_build_matches_casadi_build(index: int) -> None:
 
 
 def test_sympy_articulated_body_matches_casadi() -> None:
-    from soagen.build import casadi_functions
+    from soagen.codegen.build import casadi_functions
 
     topology = load_topology(EXAMPLES / "double_pendulum.yaml")
     F = casadi_functions(topology)
@@ -92,7 +92,7 @@ def test_sympy_articulated_body_matches_casadi() -> None:
 
 def test_simplified_equations_match_casadi() -> None:
     """The printed (simplified) equations of the double pendulum are the model's own."""
-    from soagen.build import casadi_functions
+    from soagen.codegen.build import casadi_functions
 
     topology = load_topology(EXAMPLES / "double_pendulum.yaml")
     F = casadi_functions(topology)
@@ -113,8 +113,8 @@ def test_simplified_equations_match_casadi() -> None:
 
 def test_sympy_rolling_disc_matches_casadi() -> None:
     """A rolling base (contact points in q) over both back ends: M and C agree."""
-    from soagen.build import build_model
-    from soagen.topology import parse_topology
+    from soagen.codegen.build import build_model
+    from soagen.model.topology import parse_topology
 
     text = """
 name: rolling_disc

@@ -1,7 +1,7 @@
 """Arms whose bases sit on links of other arms: one tree, checked against references.
 
 The generated torso-with-two-arms model (examples/torso_two_arms.yaml) and random
-branching trees against soagen.numeric (Featherstone over parent indices) and Pinocchio
+branching trees against soagen.reference.numeric (Featherstone over parent indices) and Pinocchio
 at random states: M, C, qdd (both forms), tip Jacobians, energy, to 1e-9 relative.
 """
 
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import yaml
 
-from soagen.build import casadi_functions
-from soagen.numeric import NumericModel
-from soagen.topology import load_topology, parse_topology
+from soagen.codegen.build import casadi_functions
+from soagen.model.topology import load_topology, parse_topology
+from soagen.reference.numeric import NumericModel
 from tests.conftest import EXAMPLES
 from tests.random_topologies import random_state, random_topology_dict
 from tests.reference.pin_model import build_pin_reference
@@ -71,7 +71,7 @@ def test_branching_tree_matches_numeric_reference(source: object) -> None:
 def test_base_body_must_be_an_earlier_link() -> None:
     data = yaml.safe_load((EXAMPLES / "torso_two_arms.yaml").read_text())
     data["arms"][0]["base"] = {"body": "l_elbow"}
-    from soagen.topology import TopologyError
+    from soagen.model.topology import TopologyError
 
     with pytest.raises(TopologyError, match="not a link of an earlier arm"):
         parse_topology(yaml.safe_dump(data), "t.yaml")

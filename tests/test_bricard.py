@@ -25,10 +25,10 @@ import yaml
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from soagen.build import BuiltModel, build_model
 from soagen.cli import main
-from soagen.numeric_closure import ClosedChainNumeric
-from soagen.topology import Topology, parse_topology
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.model.topology import Topology, parse_topology
+from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.validate import validate
 
 A = (0.3, 0.4, 0.35)
@@ -163,7 +163,7 @@ def bricard() -> tuple[Topology, BuiltModel]:
 
 def test_the_rank_analysis_finds_mobility_one() -> None:
     """6 closure rows of rank 5 (one self-stress); 1 independent coordinate."""
-    from soagen.emit import dof_counts
+    from soagen.codegen.emit import dof_counts
 
     topology, built = bricard()
     assert built.closure is not None
@@ -242,19 +242,19 @@ def test_generation_assembles_where_undamped_newton_stalls(monkeypatch: pytest.M
     The build then assembles that start by the damped Gauss-Newton instead of stopping with
     "could not be assembled"; the rank found is the same.
     """
-    import soagen.analysis
+    import soagen.dynamics.analysis
 
     monkeypatch.setattr(sys.modules[__name__], "THETA_1", 0.6522)
     rest_angles.cache_clear()
     calls: list[float] = []
-    damped = soagen.analysis.damped_gauss_newton
+    damped = soagen.dynamics.analysis.damped_gauss_newton
 
     def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
         q, worst = damped(*args, **kwargs)
         calls.append(worst)
         return q, worst
 
-    monkeypatch.setattr(soagen.analysis, "damped_gauss_newton", counted)
+    monkeypatch.setattr(soagen.dynamics.analysis, "damped_gauss_newton", counted)
     try:
         built = build_model(parse_topology(bricard_yaml(), "bricard.yaml"))
     finally:

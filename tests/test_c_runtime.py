@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from soagen.pipeline import generate
-from soagen.runtime import load_model, simulate
+from soagen.runtime.model import load_model, simulate
 from tests.conftest import EXAMPLES
 
 

@@ -51,11 +51,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import soagen.build as build_module
-from soagen.build import BuiltModel, build_model
+import soagen.codegen.build as build_module
 from soagen.cli import main
-from soagen.expressions import evaluate_float
-from soagen.topology import Topology, load_topology
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.model.expressions import evaluate_float
+from soagen.model.topology import Topology, load_topology
 from soagen.validate import validate
 from tests.conftest import EXAMPLES
 from tests.reference_checks import (
@@ -257,7 +257,7 @@ KKT_CASES = cases(
 
 @pytest.mark.parametrize(("example", "mutation"), KKT_CASES)
 def test_kkt_check_sees_the_mutation(example: str, mutation: str) -> None:
-    """The generated qdd against soagen.numeric_closure's KKT solution, 3 states, tol 1e-9."""
+    """The generated qdd against the KKT solution (reference.numeric_closure), 3 states, 1e-9."""
     error = kkt_error(topology(example), mutated(example, mutation), seed=1, n=3)
     check_verdict(error, 1e-9, mutation)
 

@@ -1,7 +1,7 @@
 """Generated closed-chain models against independent numerical solutions.
 
 For every example with loads: soagen's six-step constrained dynamics (constraints.py over
-the CasADi algebra) against soagen.numeric_closure (a dense KKT / least-squares solve over
+the CasADi algebra) against soagen.reference.numeric_closure (a dense KKT / least-squares solve over
 all joints with the load as a free body, independent numpy code) and against Pinocchio's
 loop-closure dynamics, at random consistent states made by the reference's own Newton
 projection. Reached (10 states each): qdd <= 3.7e-13 relative (tolerance 1e-9), grasp
@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from soagen.build import BuiltModel, build_model
-from soagen.numeric import NumericModel
-from soagen.numeric_closure import ClosedChainNumeric
-from soagen.topology import Topology, load_topology
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.model.topology import Topology, load_topology
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import ClosedChainNumeric
 from tests.checks import assert_close, energy_drift, largest
 from tests.conftest import EXAMPLES
 from tests.reference.pin_model import build_pin_closed_chain
@@ -68,7 +68,7 @@ def rel_close(actual: np.ndarray, expected: np.ndarray, rtol: float, what: str) 
 
 @pytest.mark.parametrize("name", CLOSED)
 def test_dof_counts_from_the_rank_analysis(name: str) -> None:
-    from soagen.emit import dof_counts
+    from soagen.codegen.emit import dof_counts
 
     topology, built = model(name)
     dof = dof_counts(topology, built.closure)
@@ -205,7 +205,7 @@ def test_docs_closed_chain_examples_build() -> None:
     """Every docs/topology.md example with loads or pseudo joints builds and validates."""
     import re
 
-    from soagen.topology import parse_topology
+    from soagen.model.topology import parse_topology
     from soagen.validate import validate
 
     docs = (Path(__file__).resolve().parents[1] / "docs" / "topology.md").read_text()
@@ -223,8 +223,8 @@ def test_a_grasp_flipped_by_180_degrees_is_reported() -> None:
     """vee(E - E^T) vanishes at a half turn; the alignment check catches it."""
     import yaml
 
-    from soagen.analysis import ClosureError
-    from soagen.topology import parse_topology
+    from soagen.dynamics.analysis import ClosureError
+    from soagen.model.topology import parse_topology
 
     data = yaml.safe_load((EXAMPLES / "two_arms_box.yaml").read_text())
     data["loads"][0]["grasps"][1]["rpy"] = [float(np.pi), 0, 0]

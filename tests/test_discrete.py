@@ -1,4 +1,4 @@
-"""The MPC stage functions of soagen.discrete (issue 17), against independent computations.
+"""The MPC stage functions of soagen.codegen.discrete (issue 17), against independent computations.
 
 - ``step`` against RK4 written out here in numpy on numeric calls of the model's
   ``ode_ind`` / ``ode`` (agree to 1e-12 relative, measured 0 to 4e-16);
@@ -20,15 +20,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from soagen.build import BuiltModel, build_model
-from soagen.discrete import (
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.codegen.discrete import (
     discrete_specs,
     mpc_functions,
     rk4_step,
     rk4_step_jacobian,
     state_function,
 )
-from soagen.topology import Topology, load_topology, parse_topology
+from soagen.model.topology import Topology, load_topology, parse_topology
 from tests.conftest import EXAMPLES
 
 H = 0.05  # s, the stage step
@@ -82,7 +82,7 @@ def consistent_state(name: str, rng: np.random.Generator) -> tuple[np.ndarray, n
     nx, nu = ode.size1_in(0), ode.size1_in(1)
     x = 0.2 * rng.standard_normal(nx)
     if topology.closed:
-        from soagen.analysis import assembler
+        from soagen.dynamics.analysis import assembler
 
         defaults = [p.default for p in topology.parameters]
         closure = built.functions["closure"]
@@ -182,7 +182,7 @@ def test_step_jacobians_match_casadi_jacobian_of_the_expanded_step(name: str) ->
 
 def test_a_wrong_stage_weight_is_caught() -> None:
     """The checks above fail on a step with one RK4 weight changed (2 -> 2.01 at stage 3)."""
-    import soagen.discrete as discrete
+    import soagen.codegen.discrete as discrete
 
     topology, built, stages = model("two_wheeled_cart")
     ode = numeric(state_function(built))

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from soagen import emit
+from soagen.codegen import emit
 from soagen.pipeline import generate
-from soagen.runtime import compile_shared_library, load_compiled, load_model
+from soagen.runtime.model import compile_shared_library, load_compiled, load_model
 from tests.conftest import EXAMPLES
 
 ARM = EXAMPLES / "seven_link_arm.yaml"

@@ -7,7 +7,7 @@ test's own, and the folder beside ``--out`` is listed before and after). A new c
 one ``Case(...)`` line. Signal rows send the signal once the command has reached a
 given point (a progress line on stderr, or a file appearing) and require the stop
 within ``STOP_SECONDS``; a simulation stopped by Ctrl-C may write what it computed, marked
-incomplete (soagen.scenario), and nothing else.
+incomplete (soagen.runtime.scenario), and nothing else.
 """
 
 from __future__ import annotations

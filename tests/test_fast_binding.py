@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from soagen.runtime import FastFunction, compile_fast_library, load_model
+from soagen.runtime.model import FastFunction, compile_fast_library, load_model
 from tests.conftest import GENERATED
 
 

@@ -15,9 +15,9 @@ import casadi as ca
 import numpy as np
 import yaml
 
-from soagen.build import build_model
-from soagen.numeric import NumericModel
-from soagen.topology import parse_topology
+from soagen.codegen.build import build_model
+from soagen.model.topology import parse_topology
+from soagen.reference.numeric import NumericModel
 from tests.test_closed_chains import consistent_states
 
 DATA = Path(__file__).parent / "data" / "sprung_five_bar.yaml"
@@ -107,7 +107,7 @@ def test_element_joint_forces_match_the_numeric_reference() -> None:
 
 def test_loads_obey_newton_with_forces_on_them() -> None:
     """Sum of grasp forces + element forces on the load + weight = m a_com (reference a)."""
-    from soagen.numeric_closure import ClosedChainNumeric
+    from soagen.reference.numeric_closure import ClosedChainNumeric
 
     topology, built = load()
     F = built.functions

@@ -2,7 +2,7 @@
 
 Reference: ../shared/specs/four_wheel_vehicle.md (its numbers are in the topology file).
 Checked against things not derived from the generated code: the independent numpy KKT
-solution (soagen.numeric_closure) at random states, on bumps and along scenario V2; the
+solution (soagen.reference.numeric_closure) at random states, on bumps and along scenario V2; the
 static wheel loads by hand (whole-vehicle statics); modal frequencies by hand from the
 spring rates; energy conservation without damping and input; the steering linkage's
 Ackermann curve.
@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from soagen.model.topology import parse_topology
 from soagen.pipeline import build_checked
-from soagen.runtime import GeneratedModel, load_model
-from soagen.scenario import input_values, load_scenario, run
-from soagen.topology import parse_topology
+from soagen.runtime.model import GeneratedModel, load_model
+from soagen.runtime.scenario import input_values, load_scenario, run
 from soagen.validate import Comparison, compare_state, loads_welded_to_carriers, validate
 from tests.checks import largest
 
@@ -83,8 +83,8 @@ def test_matches_the_independent_kkt_solution(bump: float) -> None:
 
 def test_matches_the_kkt_solution_along_scenario_v2(model: GeneratedModel) -> None:
     """States of V2 (10 m/s on the bumps, the drive holding speed): every 20th step."""
-    from soagen.numeric import NumericModel
-    from soagen.numeric_closure import ClosedChainNumeric
+    from soagen.reference.numeric import NumericModel
+    from soagen.reference.numeric_closure import ClosedChainNumeric
 
     scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_V2.yaml", model)
     result = run(model, dataclasses.replace(scenario, duration=0.5))
@@ -227,7 +227,7 @@ def test_manoeuvres_report_the_lift_off_and_stop_at_the_roll_over(
     (The no-slip tires turn the vehicle kinematically, so both manoeuvres roll it over:
     docs/four_wheel_vehicle.md. Times as measured, to 0.05 s.)
     """
-    from soagen.scenario import airborne_intervals, describe, write_outputs
+    from soagen.runtime.scenario import airborne_intervals, describe, write_outputs
 
     scenario = load_scenario(SCENARIOS / f"four_wheel_vehicle_{name}.yaml", model)
     result = run(model, scenario)
@@ -252,7 +252,7 @@ def test_v2_bumps_keep_every_wheel_on_the_ground_at_speed(
     model: GeneratedModel, tmp_path: Path
 ) -> None:
     """The whole of V2 (5 s): loads 1904-4763 N, speed held at 10 m/s to 0.6 %."""
-    from soagen.scenario import write_outputs
+    from soagen.runtime.scenario import write_outputs
 
     result = run(model, load_scenario(SCENARIOS / "four_wheel_vehicle_V2.yaml", model))
     table = np.genfromtxt(write_outputs(result, tmp_path)[0], delimiter=",", names=True)

@@ -2,7 +2,7 @@
 
 * Revolute grasps (tests/test_grasp_types.py's five_bar_revolute and spatial_revolute,
   there checked on the numeric reference only): the generated qdd and grasp wrenches
-  against soagen.numeric_closure's KKT solution (wrenches with the load welded to its
+  against soagen.reference.numeric_closure's KKT solution (wrenches with the load welded to its
   first grasp, as the model carries it); reached 2e-13 (tol 1e-9).
 * ``base_wrenches``: against the numeric reference's base reactions (Newton-Euler of the
   tree with the KKT motion and the minimum-norm grasp wrenches), NaN exactly at the
@@ -21,10 +21,10 @@ from functools import cache
 import numpy as np
 import pytest
 
-from soagen.build import BuiltModel, build_model
-from soagen.numeric import NumericModel
-from soagen.numeric_closure import ClosedChainNumeric
-from soagen.topology import Topology, load_topology
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.model.topology import Topology, load_topology
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.validate import indeterminate_masks
 from tests.checks import assert_close
 from tests.conftest import EXAMPLES

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import soagen.build
-from soagen.analysis import _column_pivots, choose_partition, independent_rows
+import soagen.codegen.build
+from soagen.dynamics.analysis import _column_pivots, choose_partition, independent_rows
 from soagen.pipeline import generate
 from tests.conftest import EXAMPLES, GENERATED
 from tests.test_generated_is_fresh import backend_of, tree_diff
@@ -58,7 +58,8 @@ def test_some_examples_are_closed_chains() -> None:
 def test_perturbed_poses_give_the_same_bytes(
     topology: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(soagen.build, "assembler", perturbed(soagen.build.assembler, 7))
+    build = soagen.codegen.build
+    monkeypatch.setattr(build, "assembler", perturbed(build.assembler, 7))
     fresh = tmp_path / topology.stem
     generate(topology, fresh, backend=backend_of(topology.stem))
     diff = tree_diff(GENERATED / topology.stem, fresh)

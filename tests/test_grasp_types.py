@@ -1,4 +1,4 @@
-"""Ball and revolute grasps (``Grasp.kind``) of soagen.numeric_closure.
+"""Ball and revolute grasps (``Grasp.kind``) of soagen.reference.numeric_closure.
 
 Each non-rigid grasp is checked against the same mechanism written with rigid grasps:
 
@@ -36,8 +36,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from soagen.numeric_closure import GRASP_ROWS, ClosedChainNumeric
-from soagen.topology import Topology, load_topology, parse_topology
+from soagen.model.topology import Topology, load_topology, parse_topology
+from soagen.reference.numeric_closure import GRASP_ROWS, ClosedChainNumeric
 from tests.reference.pin_model import build_pin_closed_chain
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

@@ -9,10 +9,10 @@ import pytest
 import yaml
 
 from soagen.cli import main
-from soagen.numeric_closure import ClosedChainNumeric
+from soagen.model.topology import TopologyError, load_topology, parse_topology
 from soagen.pipeline import generate
-from soagen.runtime import GeneratedModel, load_model, simulate
-from soagen.topology import TopologyError, load_topology, parse_topology
+from soagen.reference.numeric_closure import ClosedChainNumeric
+from soagen.runtime.model import GeneratedModel, load_model, simulate
 from tests.checks import energy_drift, largest
 from tests.conftest import EXAMPLES
 from tests.test_closed_chains import CLOSED, consistent_states, model
@@ -69,8 +69,8 @@ def test_bad_partitions_are_user_errors(tmp_path: Path, independent, message, ca
 
 def test_singular_E_dep_names_the_joint_to_swap() -> None:
     """A joint outside every loop has a zero column in G: it cannot be dependent."""
-    from soagen.analysis import ClosureError
-    from soagen.build import build_model
+    from soagen.codegen.build import build_model
+    from soagen.dynamics.analysis import ClosureError
 
     data = yaml.safe_load(with_independent("five_bar", ["left_upper", "right_upper", "pin"]))
     data["arms"].append(

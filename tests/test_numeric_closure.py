@@ -1,4 +1,4 @@
-"""soagen.numeric_closure against Pinocchio's loop-closure dynamics, and against physics.
+"""soagen.reference.numeric_closure against Pinocchio's loop-closure dynamics, and against physics.
 
 Two closed chains, written below as topology YAML:
 
@@ -26,9 +26,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from soagen.numeric import NumericModel, rot_axis
-from soagen.numeric_closure import ClosedChainNumeric, so3_log
-from soagen.topology import Topology, load_topology, parse_topology
+from soagen.model.topology import Topology, load_topology, parse_topology
+from soagen.reference.numeric import NumericModel, rot_axis
+from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.reference.pin_model import (
     PinClosedChain,

@@ -1,4 +1,4 @@
-"""Force elements (springs, dampers, constant and input forces) in soagen.numeric.
+"""Force elements (springs, dampers, constant and input forces) in soagen.reference.numeric.
 
 Checked against a pendulum derived by hand, against the energy balance
 dE/dt = input power + force power - dissipation at random states of random topologies
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-from soagen.expressions import evaluate_float
-from soagen.numeric import NumericModel, rpy_matrix
-from soagen.topology import Attachment, Topology, parse_topology
+from soagen.model.expressions import evaluate_float
+from soagen.model.topology import Attachment, Topology, parse_topology
+from soagen.reference.numeric import NumericModel, rpy_matrix
 from tests.random_topologies import random_state, random_topology_dict
 
 SEEDS = range(12)

@@ -1,4 +1,4 @@
-"""soagen.numeric against Pinocchio, against physics, and against hand-derived examples."""
+"""soagen.reference.numeric against Pinocchio, physics and hand-derived examples."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from soagen.numeric import NumericModel, rot_axis, rpy_matrix
-from soagen.topology import Topology, load_topology, parse_topology
+from soagen.model.topology import Topology, load_topology, parse_topology
+from soagen.reference.numeric import NumericModel, rot_axis, rpy_matrix
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.reference.pin_model import PinReference, build_pin_reference
 

@@ -1,6 +1,6 @@
-"""soagen.numeric and soagen.numeric_closure on rolling bases, against references built here.
+"""soagen.reference's numeric and numeric_closure on rolling bases, against references built here.
 
-Nothing here uses the symbolic path (soagen.build / tree / generated). The references:
+Nothing here uses the symbolic path (soagen.codegen.build / tree / generated). The references:
 
 * a single rolling disc (``DISC``: the ``rolling_disc`` block of docs/topology.md) against
   Kane's equations derived below with ``sympy.physics.mechanics`` from the disc's
@@ -41,9 +41,9 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
-from soagen.numeric import NumericModel
-from soagen.numeric_closure import ClosedChainNumeric, so3_log
-from soagen.topology import load_topology, parse_topology
+from soagen.model.topology import load_topology, parse_topology
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
 from tests.reference import kane_cart as kc
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,7 +1,7 @@
-"""soagen.numeric / numeric_closure with tire links, a terrain and rolling resistance.
+"""soagen.reference.numeric / numeric_closure with tire links, a terrain and rolling resistance.
 
-Nothing here uses the symbolic path (soagen.build / tree / generated). The model under
-test (module doc of soagen.numeric, "Rolling bases"): prismatic, massless tire links x, y,
+Nothing here uses the symbolic path (soagen.codegen.build / tree / generated). The model under
+test (module doc of soagen.reference.numeric, "Rolling bases"): prismatic, massless tire links x, y,
 z at the ground contact G, then the wheel rolling without slip on the last tire link;
 the vertical tire spring's ground end lifted by the terrain h(x, y); a rolling-resistance
 torque on the spin. The references:
@@ -36,9 +36,9 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from soagen.numeric import NumericModel
-from soagen.numeric_closure import ClosedChainNumeric, so3_log
-from soagen.topology import parse_topology
+from soagen.model.topology import parse_topology
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
 
 G = 9.81
 M_WHEEL, R_WHEEL = 15.0, 0.3

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from soagen.model.topology import TopologyError, parse_topology
 from soagen.pipeline import build_checked
-from soagen.topology import TopologyError, parse_topology
 
 PENDULUM = """name: pendulum_with_outputs
 parameters:

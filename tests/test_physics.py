@@ -18,8 +18,8 @@ import pytest
 import yaml
 from scipy.integrate import solve_ivp
 
-from soagen.build import casadi_functions
-from soagen.topology import parse_topology
+from soagen.codegen.build import casadi_functions
+from soagen.model.topology import parse_topology
 from tests.checks import energy_drift
 from tests.random_topologies import random_state, random_topology_dict
 from tests.symbolic_cache import random_model

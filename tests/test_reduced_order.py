@@ -1,8 +1,8 @@
-"""soagen.reduced_order (paper 000 section III.A) against the KKT reference.
+"""soagen.reference.reduced_order (paper 000 section III.A) against the KKT reference.
 
 The reduced-order model keeps, per grasp, only the constraint rows along the tip
 directions its arm can move in (``R_i``, the range of ``J_i``). It is compared with
-:class:`soagen.numeric_closure.ClosedChainNumeric` (every grasp welded, six rows, the load
+:class:`soagen.reference.numeric_closure.ClosedChainNumeric` (every grasp welded, six rows, the load
 a free body) at random consistent states (``project_consistent``). Measured here
 (numpy + OpenBLAS, seeds as written):
 
@@ -23,7 +23,7 @@ a free body) at random consistent states (``project_consistent``). Measured here
   solution of the kept rows only (checked to 1e-9), so the discrepancy is the model, not
   the algebra.
 
-Smoothness (module doc of ``soagen.reduced_order``): ``R`` is not unique. At a crossing of
+Smoothness (module doc of ``soagen.reference.reduced_order``): ``R`` is not unique. At a crossing of
 singular values (a platform leg's spherical middle angle through 0) the rows of ``R``
 swap, ``|dR|_F = 2.0`` for a 2e-4 rad step, while ``R^T R`` (constant there) and the
 reduced qdd (steps of 2.93e-3 on either side and across) are continuous. On a path of
@@ -45,9 +45,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from soagen.numeric_closure import ClosedChainNumeric
-from soagen.reduced_order import ArmRank, ReducedOrderModel
-from soagen.topology import load_topology, parse_topology
+from soagen.model.topology import load_topology, parse_topology
+from soagen.reference.numeric_closure import ClosedChainNumeric
+from soagen.reference.reduced_order import ArmRank, ReducedOrderModel
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 RTOL = 1e-9  # requested; reached ~1e-12 (box) and ~1e-13 (planar bar)

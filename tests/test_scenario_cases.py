@@ -1,6 +1,6 @@
 """Scenario failure paths, one table row per case (issue 14): located errors or clean stops.
 
-``LOAD`` rows must be refused by :func:`soagen.scenario.load_scenario` with one line
+``LOAD`` rows must be refused by :func:`soagen.runtime.scenario.load_scenario` with one line
 ``file:line: key: problem (fix)``; ``STOPS`` rows load, run and end early with what was
 computed written (CSV first line ``# incomplete: <reason>``, the last row where the run
 ended). Each run is bounded (small durations or limits), so none can hang. Before this
@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from soagen.model.topology import load_topology
 from soagen.pipeline import generate
-from soagen.runtime import GeneratedModel, Limits, OutputGrid, load_model, simulate
-from soagen.scenario import (
+from soagen.runtime.model import GeneratedModel, Limits, OutputGrid, load_model, simulate
+from soagen.runtime.scenario import (
     Run,
     ScenarioError,
     load_scenario,
@@ -30,7 +31,6 @@ from soagen.scenario import (
     run,
     write_outputs,
 )
-from soagen.topology import load_topology
 from tests.conftest import EXAMPLES, GENERATED
 
 SPRING_ENDS_MEET = """\

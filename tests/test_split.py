@@ -1,4 +1,4 @@
-"""Splitting large functions into C pieces (soagen.split): the same numbers, to the bit."""
+"""Splitting large functions into C pieces (soagen.codegen.split): the same numbers, to the bit."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from soagen.build import build_model, operation_count
 from soagen.cli import main
+from soagen.codegen.build import build_model, operation_count
+from soagen.codegen.split import split_function
+from soagen.model.topology import load_topology, parse_topology
 from soagen.pipeline import generate
-from soagen.runtime import FastFunction, compile_fast_library, load_model
-from soagen.split import split_function
-from soagen.topology import load_topology, parse_topology
+from soagen.runtime.model import FastFunction, compile_fast_library, load_model
 from tests.conftest import EXAMPLES
 
 BOUNCER = """

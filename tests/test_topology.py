@@ -21,8 +21,8 @@ import jsonschema
 import pytest
 
 from soagen import cli
-from soagen.schema import SCHEMA
-from soagen.topology import Topology, TopologyError, load_topology, parse_topology
+from soagen.model.schema import SCHEMA
+from soagen.model.topology import Topology, TopologyError, load_topology, parse_topology
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "topology.md"
@@ -420,7 +420,7 @@ def test_every_function_and_operator_of_the_docs_evaluates() -> None:
         "+ sqrt(4)/2 - atan2(0, 1) - 1"
     )
     topology = parse_topology(text, "robot.yaml")
-    from soagen.expressions import evaluate_float
+    from soagen.model.expressions import evaluate_float
 
     assert evaluate_float(topology.arms[0].links[0].mass, topology.parameter_defaults) == (
         pytest.approx(1.0)

@@ -5,7 +5,7 @@ values replaced by wrong types, NaN, huge, negative or unicode values, nested ga
 entries duplicated, values shared through YAML aliases or made cyclic), dumped back to
 YAML and then mutated as text (lines duplicated, deleted or cut, characters inserted).
 Whatever comes out, the loader must either accept it or raise one
-:class:`~soagen.topology.TopologyError` whose text is one line naming the file (and a
+:class:`~soagen.model.topology.TopologyError` whose text is one line naming the file (and a
 line); any other exception is a bug. A smaller property runs ``soagen generate`` on
 mutations: status 0 with a complete model folder, or status 2 with nothing written.
 """
@@ -27,8 +27,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from soagen import cli
-from soagen.expressions import evaluate_float
-from soagen.topology import Topology, TopologyError, parse_topology
+from soagen.model.expressions import evaluate_float
+from soagen.model.topology import Topology, TopologyError, parse_topology
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = {p.name: p.read_text(encoding="utf-8") for p in sorted(ROOT.glob("examples/*.yaml"))}

@@ -2,7 +2,7 @@
 
 Per random topology (1-3 arms, 1-7 links, every joint type, oblique axes, full inertias,
 parameters in expressions) and random states, the CasADi functions built by soagen
-(tree.py over the SX algebra) must agree with soagen.numeric (independent numpy
+(tree.py over the SX algebra) must agree with soagen.reference.numeric (independent numpy
 Featherstone code) and with Pinocchio on M, C, qdd (both forward-dynamics forms), the
 tip Jacobian and the tip velocities. Largest relative error seen: ~1e-13 (tolerance 1e-9,
 as the issue asks).
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from soagen.numeric import NumericModel
+from soagen.reference.numeric import NumericModel
 from tests.random_topologies import random_state, random_topology_dict
 from tests.reference.pin_model import build_pin_reference
 from tests.symbolic_cache import random_model

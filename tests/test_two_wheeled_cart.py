@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from soagen.build import BuiltModel, build_model
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.model.topology import load_topology
 from soagen.pipeline import generate
-from soagen.runtime import load_model
-from soagen.scenario import load_scenario, run
-from soagen.topology import load_topology
+from soagen.runtime.model import load_model
+from soagen.runtime.scenario import load_scenario, run
 from tests.checks import rel_err, spread, worst, worst_rel
 from tests.conftest import EXAMPLES, GENERATED
 from tests.reference import kane_cart
@@ -156,7 +156,7 @@ def test_energy_rate_equals_input_power_along_scenario_a() -> None:
 
 
 def test_csv_has_every_named_output(tmp_path: Path) -> None:
-    from soagen.scenario import write_outputs
+    from soagen.runtime.scenario import write_outputs
 
     _, result = _scenario_run("A")
     csv_path, png = write_outputs(result, tmp_path)

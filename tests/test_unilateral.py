@@ -15,11 +15,11 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from soagen import tree as td
-from soagen.algebra import SymPy
-from soagen.build import build_model, symbolic_model
-from soagen.numeric import NumericModel
-from soagen.topology import TopologyError, parse_topology
+from soagen.codegen.build import build_model, symbolic_model
+from soagen.dynamics import tree as td
+from soagen.dynamics.algebra import SymPy
+from soagen.model.topology import TopologyError, parse_topology
+from soagen.reference.numeric import NumericModel
 
 BLOCK = """
 name: block

@@ -35,9 +35,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from soagen import cli
-from soagen.build import casadi_functions
-from soagen.topology import Link, Topology, TopologyError, load_topology, parse_topology
-from soagen.urdf import arm_yaml, import_command, matrix_rpy, read_urdf_arm, rpy_matrix
+from soagen.codegen.build import casadi_functions
+from soagen.model.topology import Link, Topology, TopologyError, load_topology, parse_topology
+from soagen.model.urdf import arm_yaml, import_command, matrix_rpy, read_urdf_arm, rpy_matrix
 from tests.conftest import EXAMPLES, ROOT
 
 DATA = ROOT / "tests" / "data" / "urdf"
@@ -168,9 +168,9 @@ def test_urdf_arm_equals_pinocchio(robot: str) -> None:
 
 def test_the_check_sees_a_missing_merge(monkeypatch: pytest.MonkeyPatch) -> None:
     """With the welded links dropped (only each body's first part), Pinocchio disagrees."""
-    import soagen.urdf
+    import soagen.model.urdf
 
-    monkeypatch.setattr(soagen.urdf, "_combine", lambda parts: parts[0])
+    monkeypatch.setattr(soagen.model.urdf, "_combine", lambda parts: parts[0])
     topology = parse_topology(topology_text("panda"), str(DATA / "broken.yaml"))
     with pytest.raises(AssertionError, match="panda: M differs from Pinocchio by"):
         compare("panda", casadi_functions(topology), PinArm("panda"), topology.nv, seed=1)

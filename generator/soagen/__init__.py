@@ -1,9 +1,12 @@
 """soagen: Spatial Operator Algebra equation generator for multibody dynamics.
 
-The pipeline, one module a stage: :mod:`soagen.topology` (parse, validate) ->
-:mod:`soagen.spatial`, :mod:`soagen.joints` (operators) -> :mod:`soagen.tree` (tree
-dynamics) -> :mod:`soagen.build` (named CasADi Functions) -> :mod:`soagen.emit` (files)
--> :mod:`soagen.cli`. :mod:`soagen.numeric` is the independent numpy solution.
+The pipeline, one package a stage (docs/design.md): :mod:`soagen.model` (parse and
+validate a topology file) -> :mod:`soagen.dynamics` (spatial operators, tree dynamics,
+constraints) -> :mod:`soagen.codegen` (named CasADi Functions, files, C) ->
+:mod:`soagen.runtime` (load, compile, simulate); :mod:`soagen.reference` holds the
+independent numpy solutions, :mod:`soagen.validate` compares the two, and
+:mod:`soagen.pipeline` and :mod:`soagen.cli` sit on top. :mod:`soagen.numerics` is the
+small shared numerics under them all.
 """
 
 __version__ = "0.1.0"

@@ -21,8 +21,8 @@ from pathlib import Path
 from types import FrameType
 
 from soagen import __version__
-from soagen.schema import SCHEMA
-from soagen.topology import Topology, TopologyError, load_topology
+from soagen.model.schema import SCHEMA
+from soagen.model.topology import Topology, TopologyError, load_topology
 
 
 class Terminated(BaseException):
@@ -60,7 +60,7 @@ def _stop_line(command: str, signum: int) -> str:
 
 
 def _watchdog(command: str, signum: int) -> None:
-    from soagen.emit import remove_temporaries
+    from soagen.codegen.emit import remove_temporaries
 
     remove_temporaries()
     _report_once(_stop_line(command, signum))
@@ -199,7 +199,7 @@ def info_table(topology: Topology) -> str:
 
 def closure_summary(topology: Topology) -> str:
     """Rank analysis of the closure rows, DOF counts, and kinematically deficient arms."""
-    from soagen.emit import dof_counts
+    from soagen.codegen.emit import dof_counts
     from soagen.pipeline import build_checked
 
     built = build_checked(topology)
@@ -297,7 +297,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     topology = load_topology(args.topology)
     built = build_checked(topology)
     result = validate(topology, built, states=args.states, duration=args.duration)
-    reference = "soagen.numeric_closure (KKT)" if topology.loads else "soagen.numeric"
+    reference = (
+        "soagen.reference.numeric_closure (KKT)" if topology.loads else "soagen.reference.numeric"
+    )
     print(
         f"{topology.name}: generated model vs {reference}, {args.states} random consistent "
         f"states and a {args.duration} s trajectory"
@@ -311,10 +313,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     import tempfile
 
-    from soagen.emit import temporary_folder
+    from soagen.codegen.emit import temporary_folder
     from soagen.pipeline import generate
-    from soagen.runtime import load_model
-    from soagen.scenario import ScenarioError, describe, load_scenario, run, write_outputs
+    from soagen.runtime.model import load_model
+    from soagen.runtime.scenario import ScenarioError, describe, load_scenario, run, write_outputs
 
     out = Path(args.out)
     with (
@@ -401,7 +403,7 @@ def parser() -> argparse.ArgumentParser:
     v.set_defaults(run=cmd_validate)
     m = sub.add_parser("simulate", help="integrate a model under a scenario: CSV and PNG")
     m.add_argument("topology")
-    m.add_argument("--scenario", required=True, help="scenario YAML (see soagen.scenario)")
+    m.add_argument("--scenario", required=True, help="scenario YAML (see soagen.runtime.scenario)")
     m.add_argument("--out", required=True, help="output folder")
     m.set_defaults(run=cmd_simulate)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
@@ -420,7 +422,7 @@ def _quiet_stdout() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``soagen`` console script."""
-    from soagen.emit import OutputError
+    from soagen.codegen.emit import OutputError
 
     args = parser().parse_args(argv)
     try:

@@ -6,11 +6,11 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from soagen.analysis import ClosureError
-from soagen.build import BuiltModel, build_model
-from soagen.emit import check_output_dir, replace_dir_atomically, write_model_files
-from soagen.equations import MAX_SYMPY_DOF, eom_files
-from soagen.topology import Topology, TopologyError, load_topology
+from soagen.codegen.build import BuiltModel, build_model
+from soagen.codegen.emit import check_output_dir, replace_dir_atomically, write_model_files
+from soagen.codegen.equations import MAX_SYMPY_DOF, eom_files
+from soagen.dynamics.analysis import ClosureError
+from soagen.model.topology import Topology, TopologyError, load_topology
 
 MAX_MODEL_NAME = 100
 """Longest model name: it starts every file name (``<name>_<function>.casadi``), and file
@@ -61,7 +61,7 @@ def generate(
     ``split_above`` > 0: functions of more operations go into C as pieces of at most that
     many (faster compilation of large models, slower calls: docs/benchmarks.md).
     ``out_dir`` must be new, empty, or (with ``force``) a previous model folder
-    (:func:`soagen.emit.check_output_dir`): checked before any work, and again at the end.
+    (:func:`soagen.codegen.emit.check_output_dir`): checked before any work, and again at the end.
     """
     topology = load_topology(topology_file)
     check_model_name(topology)

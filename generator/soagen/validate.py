@@ -1,6 +1,7 @@
 """Compare a generated model with the independent numerical solution of the same system.
 
-Trees: soagen.numeric (numpy Featherstone). Closed chains: soagen.numeric_closure (a KKT
+Trees: soagen.reference.numeric (numpy Featherstone). Closed chains:
+soagen.reference.numeric_closure (a KKT
 least-squares solve over all joints with each load as a free body). Neither shares code
 with the symbolic path beyond the parsed topology. Checked at random consistent states
 and along a simulated trajectory of the generated ``ode``.
@@ -24,12 +25,9 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from soagen.build import BuiltModel
-from soagen.expressions import evaluate_float
-from soagen.numeric import NumericModel
-from soagen.numeric_closure import AssemblyError, ClosedChainNumeric
-from soagen.runtime import ClosureProjection, rk4_step
-from soagen.topology import (
+from soagen.codegen.build import BuiltModel
+from soagen.model.expressions import evaluate_float
+from soagen.model.topology import (
     Attachment,
     ForceElement,
     Grasp,
@@ -39,6 +37,9 @@ from soagen.topology import (
     Placement,
     Topology,
 )
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import AssemblyError, ClosedChainNumeric
+from soagen.runtime.model import ClosureProjection, rk4_step
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -183,7 +184,7 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
     first grasp's link. Numbers only (parameters at their defaults): this is
     reference-side code for comparisons.
     """
-    from soagen.numeric import rpy_matrix
+    from soagen.reference.numeric import rpy_matrix
 
     env = topology.parameter_defaults
     arms = list(topology.arms)

@@ -1,7 +1,7 @@
 """A Pinocchio model of a soagen topology: the external reference for the numeric model.
 
-Built directly from the parsed :class:`~soagen.topology.Topology` (it does not use
-``soagen.numeric``):
+Built directly from the parsed :class:`~soagen.model.topology.Topology` (it does not use
+``soagen.reference.numeric``):
 
 * revolute / prismatic joints -> ``JointModelRevoluteUnaligned`` / ``PrismaticUnaligned``
   with the topology's axis in the joint frame;
@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from soagen.expressions import evaluate_float
-from soagen.topology import Link, Placement, Topology
+from soagen.model.expressions import evaluate_float
+from soagen.model.topology import Link, Placement, Topology
 
 _SPHERICAL_AXIS = {"x": pin.JointModelRX, "y": pin.JointModelRY, "z": pin.JointModelRZ}
 

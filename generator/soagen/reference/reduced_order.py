@@ -1,10 +1,10 @@
 """Reduced-order (null-space / SVD) closed-chain dynamics: paper 000, section III.A.
 
-A numerical alternative (numpy only) to :class:`soagen.numeric_closure.ClosedChainNumeric`
+A numerical alternative (numpy only) to :class:`soagen.reference.numeric_closure.ClosedChainNumeric`
 for cooperating arms whose tips cannot move in all six directions (kinematically
 deficient arms, or arms at a singular configuration). It reuses the reference's
-kinematics and load quantities (:class:`~soagen.numeric.NumericModel` and
-:class:`~soagen.numeric_closure.ClosedChainNumeric`), so a comparison of the two tests
+kinematics and load quantities (:class:`~soagen.reference.numeric.NumericModel` and
+:class:`~soagen.reference.numeric_closure.ClosedChainNumeric`), so a comparison of the two tests
 the *method*, not the kinematics.
 
 Reduced tip space (paper eqs. 11-13)
@@ -114,8 +114,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from soagen.numeric_closure import ClosedChainNumeric
-from soagen.topology import Topology
+from soagen.model.topology import Topology
+from soagen.reference.numeric_closure import ClosedChainNumeric
 
 __all__ = ["DEFAULT_SV_TOL", "ArmRank", "ReducedOrderModel"]
 
@@ -150,9 +150,9 @@ class ArmRank:
 class ReducedOrderModel:
     """Reduced-order (SVD) forward dynamics of a :class:`Topology` with loads.
 
-    ``params`` overrides parameter defaults as in :class:`~soagen.numeric.NumericModel`;
+    ``params`` overrides parameter defaults as in :class:`~soagen.reference.numeric.NumericModel`;
     ``sv_tol`` is the relative singular-value threshold of the tip Jacobians. Coordinates
-    and conventions are those of :class:`~soagen.numeric_closure.ClosedChainNumeric`
+    and conventions are those of :class:`~soagen.reference.numeric_closure.ClosedChainNumeric`
     (``self.closure``): ``q``, ``qd`` (nv, pseudo joints welded), load accelerations
     ``[domega/dt; a_com]`` per load (world, COM), grasp wrenches ``[torque; force]`` per
     grasp at the tip point (world), applied by the tip to the load. Every grasp must be

@@ -1,7 +1,8 @@
 """Plain-numpy numerical solution of closed chains: arms whose tips hold loads.
 
 An independent check on the symbolic closed-chain path: it shares only the parsed
-:class:`~soagen.topology.Topology` with it and reuses :class:`soagen.numeric.NumericModel`
+:class:`~soagen.model.topology.Topology` with it and reuses
+:class:`soagen.reference.numeric.NumericModel`
 (the numpy tree-dynamics reference) for everything about the arms.
 
 Model
@@ -80,7 +81,7 @@ states (:meth:`ClosedChainNumeric.project_consistent`) every grasp gives the sam
 
 Rolling bases
 -------------
-Arms on rolling contacts (see :mod:`soagen.numeric`, "Rolling bases") add the contact
+Arms on rolling contacts (see :mod:`soagen.reference.numeric`, "Rolling bases") add the contact
 points' ground coordinates to the configuration: every ``q`` here has ``nq`` entries (the
 ``nv`` joints, then ``(x, y)`` per contact, arm order), while ``qd``, ``qdd`` and the
 constraint Jacobians' velocity columns stay ``nv``. The velocity constraints are those of
@@ -92,7 +93,7 @@ is its derivative over all ``nq`` entries (the tree's configuration Jacobian), s
 moves the contacts too (minimum-norm Newton steps over all of q).
 
 Tire links (prismatic links between the contact and the wheel, with a terrain under the
-tire spring and a rolling resistance on the spin; :mod:`soagen.numeric`) are joints of the
+tire spring and a rolling resistance on the spin; :mod:`soagen.reference.numeric`) are joints of the
 arms like any other: their coordinates are in q and qd, their forces in the tree's
 ``joint_forces``, and the contacts' (x, y) columns of the closure Jacobian come from the
 first tire link. Nothing here changes for them.
@@ -119,10 +120,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from soagen.expressions import Scalar, evaluate_float
-from soagen.numeric import NumericModel, rpy_matrix, skew
+from soagen.model.expressions import Scalar, evaluate_float
+from soagen.model.topology import Topology
 from soagen.numerics import damped_gauss_newton
-from soagen.topology import Topology
+from soagen.reference.numeric import NumericModel, rpy_matrix, skew
 
 __all__ = ["DEFAULT_RCOND", "GRASP_ROWS", "ClosedChainNumeric", "so3_log"]
 

@@ -16,9 +16,10 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from soagen import tree as td
-from soagen.algebra import Algebra, CasadiSX, Mat, pick
-from soagen.analysis import (
+from soagen.codegen.split import split_function
+from soagen.dynamics import tree as td
+from soagen.dynamics.algebra import Algebra, CasadiSX, Mat, pick
+from soagen.dynamics.analysis import (
     RANK_TOL,
     Partition,
     RankReport,
@@ -27,7 +28,7 @@ from soagen.analysis import (
     choose_partition,
     closure_rank,
 )
-from soagen.constraints import (
+from soagen.dynamics.constraints import (
     base_wrenches,
     closure_operators,
     constrained_forward_dynamics,
@@ -36,10 +37,9 @@ from soagen.constraints import (
     tip_constraint_wrenches,
     with_pseudo_locks,
 )
-from soagen.expressions import Expr
-from soagen.forces import element_joint_forces, element_point_forces, element_potential
-from soagen.split import split_function
-from soagen.topology import Topology
+from soagen.dynamics.forces import element_joint_forces, element_point_forces, element_potential
+from soagen.model.expressions import Expr
+from soagen.model.topology import Topology
 
 Progress = Callable[[str], None]
 
@@ -397,7 +397,7 @@ def build_model(
     """Build every function of :data:`FUNCTION_SPECS` that applies, with CasADi SX.
 
     ``split_above`` > 0 cuts each SX function of more operations into a chain of pieces
-    of at most that many (:func:`soagen.split.split_function`): the same arithmetic in
+    of at most that many (:func:`soagen.codegen.split.split_function`): the same arithmetic in
     smaller C functions, which gcc compiles faster once a function is several pieces
     long, at some call overhead.
     """

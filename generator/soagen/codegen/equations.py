@@ -10,10 +10,10 @@ from collections.abc import Callable
 
 import sympy as sp
 
-from soagen import tree as td
-from soagen.algebra import SymPy
-from soagen.build import applied_forces, symbolic_model
-from soagen.topology import Topology
+from soagen.codegen.build import applied_forces, symbolic_model
+from soagen.dynamics import tree as td
+from soagen.dynamics.algebra import SymPy
+from soagen.model.topology import Topology
 
 MAX_SYMPY_DOF = 4
 """Above this, simplification takes minutes and the equations are unreadable anyway."""

@@ -47,10 +47,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from soagen.topology import TopologyError
+from soagen.model.topology import TopologyError
 
 if TYPE_CHECKING:
-    from soagen.topology import _Located
+    from soagen.model.topology import _Located
 
 URDF_ARM_KEYS: dict[str, str] = {
     "name": "arm name, unique in the model",

@@ -41,9 +41,9 @@ from typing import Any
 
 import casadi as ca
 
-from soagen.build import BuiltModel, FunctionSpec
-from soagen.split import MAX_PIECE_INSTRUCTIONS, split_function
-from soagen.topology import Topology
+from soagen.codegen.build import BuiltModel, FunctionSpec
+from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS, split_function
+from soagen.model.topology import Topology
 
 Progress = Callable[[str], None]
 
@@ -84,7 +84,8 @@ def ode_jacobian(ode: ca.Function, name: str, split_above: int = 0) -> ca.Functi
 
     ``ode`` is expanded to one SX graph; A_c = d xdot / dx and B_c = d xdot / du (dense
     outputs) come from one ``ca.jacobian`` of xdot in [x; u]. ``split_above`` > 0 cuts the
-    function into pieces of at most that many operations (:func:`soagen.split.split_function`).
+    function into pieces of at most that many operations
+    (:func:`soagen.codegen.split.split_function`).
     """
     sx = ode.expand() if not ode.is_a("SXFunction") else ode
     x, u, p = _symbols(ode, ca.SX.sym)
@@ -279,9 +280,9 @@ def add_mpc_functions(
     """Add :func:`mpc_functions` of step ``h`` (s) to ``built.functions``; describe them.
 
     They are then written with the model's other functions (``.casadi``, C, model.json,
-    :func:`soagen.emit.write_model_files` with the returned description). The Jacobians
+    :func:`soagen.codegen.emit.write_model_files` with the returned description). The Jacobians
     are cut into C pieces of ``built.split_above`` operations, or of
-    :data:`soagen.split.MAX_PIECE_INSTRUCTIONS` if the model's functions are not cut: the
+    :data:`soagen.codegen.split.MAX_PIECE_INSTRUCTIONS` if the model's functions are not cut: the
     cart's ``step_jac`` then compiles in 33 s of CPU at gcc -O1 instead of 67 s, its calls
     15 % slower (measured on a loaded machine; -O2 compiles slower and runs no faster).
     """

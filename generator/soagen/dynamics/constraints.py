@@ -27,9 +27,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, pick
-from soagen.forces import Point
-from soagen.spatial import (
+from soagen.dynamics.algebra import Algebra, Mat, Sym, pick
+from soagen.dynamics.forces import Point
+from soagen.dynamics.spatial import (
     bias_force,
     cross,
     dot,
@@ -38,8 +38,7 @@ from soagen.spatial import (
     phi_times,
     spatial_inertia,
 )
-from soagen.topology import Attachment, Grasp
-from soagen.tree import (
+from soagen.dynamics.tree import (
     ArmOperators,
     LinkOperators,
     LoadOperators,
@@ -49,6 +48,7 @@ from soagen.tree import (
     link_forces,
     tip_jacobian,
 )
+from soagen.model.topology import Attachment, Grasp
 
 COMPONENTS = ("wx", "wy", "wz", "vx", "vy", "vz")
 GRASP_ROWS = {

@@ -1,7 +1,7 @@
 """Plain-numpy numerical solution of a topology's tree dynamics (the reference model).
 
 This module is an independent check on the symbolic pipeline: it shares only the parsed
-:class:`~soagen.topology.Topology` with it and follows Featherstone, *Rigid Body Dynamics
+:class:`~soagen.model.topology.Topology` with it and follows Featherstone, *Rigid Body Dynamics
 Algorithms* (2008) in body coordinates — 6D Plücker transforms, the recursive
 Newton-Euler algorithm (RNEA) for inverse dynamics and the composite-rigid-body algorithm
 (CRBA) for the mass matrix.
@@ -100,8 +100,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from soagen.expressions import Expr, Scalar, evaluate_float
-from soagen.topology import Attachment, ForceElement, Link, Placement, Topology
+from soagen.model.expressions import Expr, Scalar, evaluate_float
+from soagen.model.topology import Attachment, ForceElement, Link, Placement, Topology
 
 __all__ = ["NumericModel", "plucker", "rot_axis", "rpy_matrix"]
 

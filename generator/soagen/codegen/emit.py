@@ -27,9 +27,9 @@ import casadi as ca
 import jinja2
 
 from soagen import __version__
-from soagen.analysis import RankReport
-from soagen.build import FUNCTION_SPECS, BuiltModel, operation_count
-from soagen.topology import Topology
+from soagen.codegen.build import FUNCTION_SPECS, BuiltModel, operation_count
+from soagen.dynamics.analysis import RankReport
+from soagen.model.topology import Topology
 
 
 def template_root() -> Traversable:
@@ -42,7 +42,8 @@ def template_root() -> Traversable:
     try:
         return importlib.resources.files("soagen.templates")
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[2] / "templates"
+        package = Path(str(importlib.resources.files("soagen")))  # generator/soagen
+        return package.parents[1] / "templates"
 
 
 def _load_template(name: str) -> str:

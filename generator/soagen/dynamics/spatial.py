@@ -1,4 +1,4 @@
-"""Spatial vectors and operators of the seed papers, over :mod:`soagen.algebra`.
+"""Spatial vectors and operators of the seed papers, over :mod:`soagen.dynamics.algebra`.
 
 Conventions (paper 000 §II-A, README §Notation): every vector is expressed in world
 axes (the papers' basis-free form); a spatial velocity is V = [omega; v] with v the
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from soagen.algebra import Algebra, Mat, Sym
+from soagen.dynamics.algebra import Algebra, Mat, Sym
 
 
 def skew(alg: Algebra, p: Mat) -> Mat:

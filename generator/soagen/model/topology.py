@@ -3,7 +3,7 @@
 Every problem is reported as one :class:`TopologyError` whose text reads
 ``file:line: what is wrong (how to fix)``; the CLI prints it and exits with status 2.
 YAML is read node by node so that every value keeps its line; structure is checked
-against :data:`soagen.schema.SCHEMA`; meaning (names, references, physical plausibility of
+against :data:`soagen.model.schema.SCHEMA`; meaning (names, references, physical plausibility of
 masses and inertias at the parameters' default values) here. docs/topology.md is the
 reference of the format.
 
@@ -28,7 +28,7 @@ import jsonschema
 import numpy as np
 import yaml
 
-from soagen.expressions import (
+from soagen.model.expressions import (
     CONSTANTS,
     FUNCTIONS,
     MATH_FUNCTIONS,
@@ -40,7 +40,7 @@ from soagen.expressions import (
     show,
     value_and_gradient,
 )
-from soagen.schema import SCHEMA
+from soagen.model.schema import SCHEMA
 
 Vec3 = tuple[Scalar, Scalar, Scalar]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -1602,7 +1602,7 @@ def parse_topology(text: str, file: str = "<string>") -> Topology:
     Raises :class:`TopologyError` for every problem, never another exception.
     """
     data, doc = load_yaml(text, file)
-    from soagen.urdf import expand_urdf_arms  # imports TopologyError from here
+    from soagen.model.urdf import expand_urdf_arms  # imports TopologyError from here
 
     data = expand_urdf_arms(data, doc)  # URDF arm entries -> the YAML arm form (docs)
     _check_structure(data, doc)

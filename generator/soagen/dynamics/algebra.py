@@ -14,7 +14,7 @@ from typing import Any, Protocol
 import casadi as ca
 import sympy as sp
 
-from soagen.expressions import Expr, Scalar
+from soagen.model.expressions import Expr, Scalar
 
 Mat = Any
 """A back-end matrix: ``casadi.SX`` or ``sympy.Matrix``; vectors are n x 1."""

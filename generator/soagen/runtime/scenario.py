@@ -47,8 +47,9 @@ from typing import Any
 
 import numpy as np
 
-from soagen.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression, show
-from soagen.runtime import (
+from soagen.model.expressions import MATH_FUNCTIONS, ExpressionError, parse_expression, show
+from soagen.model.topology import Topology, TopologyError, check_parameter_values, load_yaml
+from soagen.runtime.model import (
     GeneratedModel,
     IntegrationStop,
     Limits,
@@ -56,7 +57,6 @@ from soagen.runtime import (
     Trajectory,
     simulate,
 )
-from soagen.topology import Topology, TopologyError, check_parameter_values, load_yaml
 
 
 class ScenarioError(ValueError):
@@ -97,7 +97,7 @@ class Scenario:
     stop: tuple[str, InputFunction] | None = None
     """(text, condition of t and the state): the run ends where it is first positive."""
     max_steps: int | None = None
-    """Most integrator steps (None: the runtime's default, see soagen.runtime.Limits)."""
+    """Most integrator steps (None: the runtime's default, see soagen.runtime.model.Limits)."""
     time_limit: float | None = None
     """Most wall-clock seconds for the integration (None: no limit)."""
     file: str = "<scenario>"
@@ -177,7 +177,7 @@ def _input_function(
     """A function of (t, x) from a scenario value; ``path`` locates it in errors.
 
     While running, a value that cannot be computed (division by zero, a math domain
-    error, an overflow, NaN) raises :class:`soagen.runtime.IntegrationStop` naming the
+    error, an overflow, NaN) raises :class:`soagen.runtime.model.IntegrationStop` naming the
     file, the key and the time.
     """
     label = ".".join(map(str, path))
@@ -611,7 +611,7 @@ def progress_printer(duration: float, every: float = 5.0) -> Callable[[float, in
 
 
 def run(model: GeneratedModel, scenario: Scenario, progress: bool = True) -> Run:
-    """Make the initial state consistent, then integrate (soagen.runtime.simulate).
+    """Make the initial state consistent, then integrate (soagen.runtime.model.simulate).
 
     Never raises for what happens while integrating: an early end (a NaN, a limit, an
     input that cannot be computed, Ctrl-C) is ``Run.incomplete`` with what was computed.

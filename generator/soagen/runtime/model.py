@@ -525,7 +525,7 @@ def _fastest(names: list[str], x: np.ndarray) -> str:
 
 def compile_fast_library(folder: str | Path, out: str | Path) -> Path:
     """Compile ``<model>.c`` with the batched entry point (templates/c_runtime/batch.c.j2)."""
-    from soagen.emit import render_template
+    from soagen.codegen.emit import render_template
 
     batch = Path(out).with_suffix(".batch.c")
     batch.write_text(render_template("c_runtime/batch.c.j2"), encoding="utf-8")

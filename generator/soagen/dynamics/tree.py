@@ -27,10 +27,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, column, scalar
-from soagen.expressions import value_and_gradient
-from soagen.joints import joint_kind
-from soagen.spatial import (
+from soagen.dynamics.algebra import Algebra, Mat, Sym, column, scalar
+from soagen.dynamics.joints import joint_kind
+from soagen.dynamics.spatial import (
     bias_force,
     cross,
     dot,
@@ -42,7 +41,18 @@ from soagen.spatial import (
     spatial_inertia,
     symmetric_difference,
 )
-from soagen.topology import Arm, Grasp, Inertia, Joint, Link, Load, Placement, Rolling, Topology
+from soagen.model.expressions import value_and_gradient
+from soagen.model.topology import (
+    Arm,
+    Grasp,
+    Inertia,
+    Joint,
+    Link,
+    Load,
+    Placement,
+    Rolling,
+    Topology,
+)
 
 
 @dataclass

@@ -18,14 +18,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym
-from soagen.spatial import ELEMENTARY, UNIT, cross, rot_axis
-from soagen.topology import Joint
+from soagen.dynamics.algebra import Algebra, Mat, Sym
+from soagen.dynamics.spatial import ELEMENTARY, UNIT, cross, rot_axis
+from soagen.model.topology import Joint
 
 
 @dataclass(frozen=True)
 class JointKind:
-    """Motion of one joint (a topology :class:`~soagen.topology.Joint`)."""
+    """Motion of one joint (a topology :class:`~soagen.model.topology.Joint`)."""
 
     joint: Joint
 

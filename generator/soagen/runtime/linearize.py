@@ -15,7 +15,7 @@ body and wheel-hop modes. So
 
 with the derivatives taken by CasADi from the generated function (no finite differences).
 Its eigenvalues are the modes: lambda = -zeta omega +- i omega sqrt(1 - zeta^2).
-Only the CasADi Functions of a model folder are used (soagen.runtime.load_model).
+Only the CasADi Functions of a model folder are used (soagen.runtime.model.load_model).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from soagen.runtime import GeneratedModel
+from soagen.runtime.model import GeneratedModel
 
 
 @dataclass(frozen=True)

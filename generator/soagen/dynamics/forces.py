@@ -14,10 +14,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from soagen.algebra import Algebra, Mat, Sym, column, scalar
-from soagen.spatial import cross, dot
-from soagen.topology import Attachment, ForceElement, Topology
-from soagen.tree import TreeOperators
+from soagen.dynamics.algebra import Algebra, Mat, Sym, column, scalar
+from soagen.dynamics.spatial import cross, dot
+from soagen.dynamics.tree import TreeOperators
+from soagen.model.topology import Attachment, ForceElement, Topology
 
 
 @dataclass
