@@ -51,11 +51,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import soagen.codegen.build as build_module
+import soagen.codegen.reactions as reactions_module
 from soagen.cli import main
 from soagen.codegen.build import BuiltModel, build_model
 from soagen.model.expressions import evaluate_float
-from soagen.model.topology import Topology, load_topology
+from soagen.model.parse import load_topology
+from soagen.model.topology import Topology
 from soagen.validate import validate
 from tests.conftest import EXAMPLES
 from tests.reference_checks import (
@@ -158,7 +159,7 @@ def grasp_moved(topology: Topology, shift: float = 0.002) -> BuiltModel:
 
 def lock_dropped(topology: Topology) -> BuiltModel:
     """The model built with the first pseudo joint's lock row zeroed (lock dropped)."""
-    original = build_module.with_pseudo_locks
+    original = reactions_module.with_pseudo_locks
 
     def without_first_lock(*args: object, **kwargs: object):  # type: ignore[no-untyped-def]
         rows = original(*args, **kwargs)
@@ -166,11 +167,11 @@ def lock_dropped(topology: Topology) -> BuiltModel:
         G[0, :] = 0
         return replace(rows, G=G)
 
-    build_module.with_pseudo_locks = without_first_lock
+    reactions_module.with_pseudo_locks = without_first_lock
     try:
         return build_model(topology)
     finally:
-        build_module.with_pseudo_locks = original
+        reactions_module.with_pseudo_locks = original
 
 
 MUTATIONS: dict[str, Callable[[Topology], BuiltModel]] = {

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import soagen.codegen.build
+import soagen.codegen.reactions
 from soagen.dynamics.analysis import _column_pivots, choose_partition, independent_rows
 from soagen.pipeline import generate
 from tests.conftest import EXAMPLES, GENERATED
@@ -58,8 +58,8 @@ def test_some_examples_are_closed_chains() -> None:
 def test_perturbed_poses_give_the_same_bytes(
     topology: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    build = soagen.codegen.build
-    monkeypatch.setattr(build, "assembler", perturbed(build.assembler, 7))
+    reactions = soagen.codegen.reactions  # where the closure's assembler is made
+    monkeypatch.setattr(reactions, "assembler", perturbed(reactions.assembler, 7))
     fresh = tmp_path / topology.stem
     generate(topology, fresh, backend=backend_of(topology.stem))
     diff = tree_diff(GENERATED / topology.stem, fresh)

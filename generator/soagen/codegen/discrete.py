@@ -41,7 +41,8 @@ from typing import Any
 
 import casadi as ca
 
-from soagen.codegen.build import BuiltModel, FunctionSpec
+from soagen.codegen.build import BuiltModel
+from soagen.codegen.specs import FunctionSpec
 from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS, split_function
 from soagen.model.topology import Topology
 

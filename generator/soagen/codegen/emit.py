@@ -27,7 +27,8 @@ import casadi as ca
 import jinja2
 
 from soagen import __version__
-from soagen.codegen.build import FUNCTION_SPECS, BuiltModel, operation_count
+from soagen.codegen.build import BuiltModel, operation_count
+from soagen.codegen.specs import FUNCTION_SPECS
 from soagen.dynamics.analysis import RankReport
 from soagen.model.topology import Topology
 

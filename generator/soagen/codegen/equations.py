@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import sympy as sp
 
-from soagen.codegen.build import applied_forces, symbolic_model
+from soagen.codegen.symbolic import applied_forces, symbolic_model
 from soagen.dynamics import tree as td
 from soagen.dynamics.algebra import SymPy
 from soagen.model.topology import Topology
