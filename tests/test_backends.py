@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from soagen.codegen.build import symbolic_model
 from soagen.codegen.equations import equations_of_motion
+from soagen.codegen.symbolic import symbolic_model
+from soagen.dynamics import joint_forces as jf
 from soagen.dynamics import tree as td
 from soagen.dynamics.algebra import SymPy
-from soagen.model.topology import load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
 from tests.conftest import EXAMPLES
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.symbolic_cache import random_model
@@ -46,7 +47,7 @@ def sympy_functions(topology, with_aba: bool = False):  # type: ignore[no-untype
     """
     alg = SymPy()
     model = symbolic_model(topology, alg)
-    T = td.joint_forces(alg, topology, model.q, model.qd, model.tau, model.env)
+    T = jf.joint_forces(alg, topology, model.q, model.qd, model.tau, model.env)
     outputs = [td.mass_matrix(alg, model.tree), td.bias_forces(alg, model.tree), T]
     if with_aba:
         outputs.append(td.forward_dynamics_aba(alg, model.tree, T))
@@ -114,7 +115,7 @@ def test_simplified_equations_match_casadi() -> None:
 def test_sympy_rolling_disc_matches_casadi() -> None:
     """A rolling base (contact points in q) over both back ends: M and C agree."""
     from soagen.codegen.build import build_model
-    from soagen.model.topology import parse_topology
+    from soagen.model.parse import parse_topology
 
     text = """
 name: rolling_disc

@@ -15,10 +15,13 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from soagen.codegen.build import build_model, symbolic_model
+from soagen.codegen.build import build_model
+from soagen.codegen.symbolic import symbolic_model
+from soagen.dynamics import joint_forces as jf
 from soagen.dynamics import tree as td
 from soagen.dynamics.algebra import SymPy
-from soagen.model.topology import TopologyError, parse_topology
+from soagen.model.parse import parse_topology
+from soagen.model.topology import TopologyError
 from soagen.reference.numeric import NumericModel
 
 BLOCK = """
@@ -64,7 +67,7 @@ def test_matches_numeric_reference_and_sympy(block) -> None:  # type: ignore[no-
     rng = np.random.default_rng(4)
     alg = SymPy()
     model = symbolic_model(topology, alg)
-    T = td.joint_forces(alg, topology, model.q_tree, model.qd_tree, model.tau, model.env)
+    T = jf.joint_forces(alg, topology, model.q_tree, model.qd_tree, model.tau, model.env)
     energy = td.potential_energy(alg, topology, model.tree, model.q_tree, model.env)
     f = sp.lambdify([list(model.q), list(model.qd), list(model.p)], [T, energy], "numpy")
     for _ in range(20):

@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from soagen.dynamics import joint_forces as jf
+from soagen.dynamics import kinematics as kin
 from soagen.dynamics import tree as td
 from soagen.dynamics.algebra import Algebra, Mat, pick
 from soagen.dynamics.forces import element_joint_forces, element_potential
@@ -31,7 +33,7 @@ class SymbolicModel:
     tau: Mat
     p: Mat
     env: dict[str, object]
-    tree: td.TreeOperators
+    tree: kin.TreeOperators
     q_tree: Mat
     qd_tree: Mat
     qdd_tree: Mat
@@ -63,7 +65,7 @@ def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
     n = len(names)
     q_t, qd_t, qdd_t = (tree_coordinates(alg, topology, x) for x in (q, qd, qdd))
     contacts = pick(alg, q, rows=range(n, q.shape[0])) if topology.contact_names else None
-    tree = td.tree_operators(alg, topology, q_t, qd_t, env, contacts)
+    tree = kin.tree_operators(alg, topology, q_t, qd_t, env, contacts)
     return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
 
 
@@ -76,8 +78,8 @@ def position_rates(model: SymbolicModel) -> Mat:
 def applied_forces(model: SymbolicModel) -> Mat:
     """T (tree coordinates): joint inputs, springs and dampers, and force elements."""
     alg, t = model.alg, model.topology
-    lifts = td.terrain_lifts(alg, model.tree, model.env)
-    T = td.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, lifts)
+    lifts = jf.terrain_lifts(alg, model.tree, model.env)
+    T = jf.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, lifts)
     return T + element_joint_forces(alg, t, model.tree, model.tau, model.env)
 
 

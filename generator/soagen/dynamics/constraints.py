@@ -29,6 +29,13 @@ from dataclasses import dataclass
 
 from soagen.dynamics.algebra import Algebra, Mat, Sym, pick
 from soagen.dynamics.forces import Point
+from soagen.dynamics.kinematics import (
+    ArmOperators,
+    LinkOperators,
+    LoadOperators,
+    TreeOperators,
+    grasp_frame,
+)
 from soagen.dynamics.spatial import (
     bias_force,
     cross,
@@ -38,16 +45,7 @@ from soagen.dynamics.spatial import (
     phi_times,
     spatial_inertia,
 )
-from soagen.dynamics.tree import (
-    ArmOperators,
-    LinkOperators,
-    LoadOperators,
-    TreeOperators,
-    grasp_frame,
-    inverse_mass_times,
-    link_forces,
-    tip_jacobian,
-)
+from soagen.dynamics.tree import inverse_mass_times, link_forces, tip_jacobian
 from soagen.model.topology import Attachment, Grasp
 
 COMPONENTS = ("wx", "wy", "wz", "vx", "vy", "vz")

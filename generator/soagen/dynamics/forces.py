@@ -15,8 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from soagen.dynamics.algebra import Algebra, Mat, Sym, column, scalar
+from soagen.dynamics.kinematics import TreeOperators
 from soagen.dynamics.spatial import cross, dot
-from soagen.dynamics.tree import TreeOperators
 from soagen.model.topology import Attachment, ForceElement, Topology
 
 
