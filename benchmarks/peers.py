@@ -48,7 +48,8 @@ sys.path.insert(0, str(ROOT))
 from timing import c_loop_ns, compile_object, generation_cost, python_ns  # noqa: E402
 
 from soagen.codegen.build import operation_count  # noqa: E402
-from soagen.model.topology import Topology, load_topology  # noqa: E402
+from soagen.model.parse import load_topology  # noqa: E402
+from soagen.model.topology import Topology  # noqa: E402
 from soagen.pipeline import generate  # noqa: E402
 from soagen.reference.numeric import NumericModel  # noqa: E402
 from soagen.reference.numeric_closure import ClosedChainNumeric  # noqa: E402

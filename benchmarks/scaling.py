@@ -34,7 +34,7 @@ from timing import c_loop_ns, python_ns  # noqa: E402
 
 from soagen.codegen.build import build_model, operation_count  # noqa: E402
 from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS  # noqa: E402
-from soagen.model.topology import parse_topology  # noqa: E402
+from soagen.model.parse import parse_topology  # noqa: E402
 
 AXES = ([0, 0, 1], [0, 1, 0], [1, 0, 0])
 

@@ -35,7 +35,7 @@ from timing import ROOT, c_loop_ns, compile_object, generation_cost, python_ns
 
 from soagen.codegen.build import operation_count
 from soagen.codegen.emit import render_template
-from soagen.model.topology import load_topology
+from soagen.model.parse import load_topology
 from soagen.pipeline import generate
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.runtime.model import ClosureProjection, FastFunction, load_model

@@ -7,7 +7,8 @@ from functools import cache
 import casadi as ca
 
 from soagen.codegen.build import casadi_functions
-from soagen.model.topology import Topology, parse_topology
+from soagen.model.parse import parse_topology
+from soagen.model.topology import Topology
 from tests.random_topologies import random_topology_yaml
 
 

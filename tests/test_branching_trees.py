@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from soagen.codegen.build import casadi_functions
-from soagen.model.topology import load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric import NumericModel
 from tests.conftest import EXAMPLES
 from tests.random_topologies import random_state, random_topology_dict

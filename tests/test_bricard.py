@@ -27,7 +27,8 @@ from scipy.spatial.transform import Rotation
 
 from soagen.cli import main
 from soagen.codegen.build import BuiltModel, build_model
-from soagen.model.topology import Topology, parse_topology
+from soagen.model.parse import parse_topology
+from soagen.model.topology import Topology
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.validate import validate
 

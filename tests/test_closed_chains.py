@@ -21,7 +21,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from soagen.codegen.build import BuiltModel, build_model
-from soagen.model.topology import Topology, load_topology
+from soagen.model.parse import load_topology
+from soagen.model.topology import Topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from tests.checks import assert_close, energy_drift, largest
@@ -205,7 +206,7 @@ def test_docs_closed_chain_examples_build() -> None:
     """Every docs/topology.md example with loads or pseudo joints builds and validates."""
     import re
 
-    from soagen.model.topology import parse_topology
+    from soagen.model.parse import parse_topology
     from soagen.validate import validate
 
     docs = (Path(__file__).resolve().parents[1] / "docs" / "topology.md").read_text()
@@ -224,7 +225,7 @@ def test_a_grasp_flipped_by_180_degrees_is_reported() -> None:
     import yaml
 
     from soagen.dynamics.analysis import ClosureError
-    from soagen.model.topology import parse_topology
+    from soagen.model.parse import parse_topology
 
     data = yaml.safe_load((EXAMPLES / "two_arms_box.yaml").read_text())
     data["loads"][0]["grasps"][1]["rpy"] = [float(np.pi), 0, 0]

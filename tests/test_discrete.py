@@ -28,7 +28,8 @@ from soagen.codegen.discrete import (
     rk4_step_jacobian,
     state_function,
 )
-from soagen.model.topology import Topology, load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
+from soagen.model.topology import Topology
 from tests.conftest import EXAMPLES
 
 H = 0.05  # s, the stage step

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from soagen.codegen.build import build_model
-from soagen.model.topology import parse_topology
+from soagen.model.parse import parse_topology
 from soagen.reference.numeric import NumericModel
 from tests.test_closed_chains import consistent_states
 

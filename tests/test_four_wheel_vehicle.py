@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from soagen.model.topology import parse_topology
+from soagen.model.parse import parse_topology
 from soagen.pipeline import build_checked
 from soagen.runtime.model import GeneratedModel, load_model
 from soagen.runtime.scenario import input_values, load_scenario, run

@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 
 from soagen.codegen.build import BuiltModel, build_model
-from soagen.model.topology import Topology, load_topology
+from soagen.model.parse import load_topology
+from soagen.model.topology import Topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.validate import indeterminate_masks

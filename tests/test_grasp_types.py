@@ -36,7 +36,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from soagen.model.topology import Topology, load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
+from soagen.model.topology import Topology
 from soagen.reference.numeric_closure import GRASP_ROWS, ClosedChainNumeric
 from tests.reference.pin_model import build_pin_closed_chain
 

@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from soagen.cli import main
-from soagen.model.topology import TopologyError, load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
+from soagen.model.topology import TopologyError
 from soagen.pipeline import generate
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.runtime.model import GeneratedModel, load_model, simulate

@@ -26,7 +26,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from soagen.model.topology import Topology, load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
+from soagen.model.topology import Topology
 from soagen.reference.numeric import NumericModel, rot_axis
 from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
 from tests.random_topologies import random_state, random_topology_yaml

@@ -19,7 +19,8 @@ import pytest
 import yaml
 
 from soagen.model.expressions import evaluate_float
-from soagen.model.topology import Attachment, Topology, parse_topology
+from soagen.model.parse import parse_topology
+from soagen.model.topology import Attachment, Topology
 from soagen.reference.numeric import NumericModel, rpy_matrix
 from tests.random_topologies import random_state, random_topology_dict
 

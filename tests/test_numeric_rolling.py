@@ -41,7 +41,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from sympy.physics import mechanics as me
 
-from soagen.model.topology import load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
 from tests.reference import kane_cart as kc

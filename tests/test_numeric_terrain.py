@@ -36,7 +36,7 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from soagen.model.topology import parse_topology
+from soagen.model.parse import parse_topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from soagen.model.topology import TopologyError, parse_topology
+from soagen.model.parse import parse_topology
+from soagen.model.topology import TopologyError
 from soagen.pipeline import build_checked
 
 PENDULUM = """name: pendulum_with_outputs

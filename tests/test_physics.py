@@ -19,7 +19,7 @@ import yaml
 from scipy.integrate import solve_ivp
 
 from soagen.codegen.build import casadi_functions
-from soagen.model.topology import parse_topology
+from soagen.model.parse import parse_topology
 from tests.checks import energy_drift
 from tests.random_topologies import random_state, random_topology_dict
 from tests.symbolic_cache import random_model

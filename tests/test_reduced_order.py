@@ -45,7 +45,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from soagen.model.topology import load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.reference.reduced_order import ArmRank, ReducedOrderModel
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from soagen.model.topology import load_topology
+from soagen.model.parse import load_topology
 from soagen.pipeline import generate
 from soagen.runtime.model import GeneratedModel, Limits, OutputGrid, load_model, simulate
 from soagen.runtime.scenario import (

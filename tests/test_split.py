@@ -12,7 +12,7 @@ import pytest
 from soagen.cli import main
 from soagen.codegen.build import build_model, operation_count
 from soagen.codegen.split import split_function
-from soagen.model.topology import load_topology, parse_topology
+from soagen.model.parse import load_topology, parse_topology
 from soagen.pipeline import generate
 from soagen.runtime.model import FastFunction, compile_fast_library, load_model
 from tests.conftest import EXAMPLES

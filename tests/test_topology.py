@@ -21,8 +21,9 @@ import jsonschema
 import pytest
 
 from soagen import cli
+from soagen.model.parse import load_topology, parse_topology
 from soagen.model.schema import SCHEMA
-from soagen.model.topology import Topology, TopologyError, load_topology, parse_topology
+from soagen.model.topology import Topology, TopologyError
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "topology.md"

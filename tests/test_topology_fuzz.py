@@ -28,7 +28,8 @@ from hypothesis import strategies as st
 
 from soagen import cli
 from soagen.model.expressions import evaluate_float
-from soagen.model.topology import Topology, TopologyError, parse_topology
+from soagen.model.parse import parse_topology
+from soagen.model.topology import Topology, TopologyError
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = {p.name: p.read_text(encoding="utf-8") for p in sorted(ROOT.glob("examples/*.yaml"))}

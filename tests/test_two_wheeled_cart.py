@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from soagen.codegen.build import BuiltModel, build_model
-from soagen.model.topology import load_topology
+from soagen.model.parse import load_topology
 from soagen.pipeline import generate
 from soagen.runtime.model import load_model
 from soagen.runtime.scenario import load_scenario, run

@@ -36,8 +36,10 @@ from hypothesis import strategies as st
 
 from soagen import cli
 from soagen.codegen.build import casadi_functions
-from soagen.model.topology import Link, Topology, TopologyError, load_topology, parse_topology
-from soagen.model.urdf import arm_yaml, import_command, matrix_rpy, read_urdf_arm, rpy_matrix
+from soagen.model.parse import load_topology, parse_topology
+from soagen.model.topology import Link, Topology, TopologyError
+from soagen.model.urdf import arm_yaml, import_command, read_urdf_arm
+from soagen.model.urdf_chain import matrix_rpy, rpy_matrix
 from tests.conftest import EXAMPLES, ROOT
 
 DATA = ROOT / "tests" / "data" / "urdf"
@@ -168,9 +170,9 @@ def test_urdf_arm_equals_pinocchio(robot: str) -> None:
 
 def test_the_check_sees_a_missing_merge(monkeypatch: pytest.MonkeyPatch) -> None:
     """With the welded links dropped (only each body's first part), Pinocchio disagrees."""
-    import soagen.model.urdf
+    import soagen.model.urdf_chain
 
-    monkeypatch.setattr(soagen.model.urdf, "_combine", lambda parts: parts[0])
+    monkeypatch.setattr(soagen.model.urdf_chain, "_combine", lambda parts: parts[0])
     topology = parse_topology(topology_text("panda"), str(DATA / "broken.yaml"))
     with pytest.raises(AssertionError, match="panda: M differs from Pinocchio by"):
         compare("panda", casadi_functions(topology), PinArm("panda"), topology.nv, seed=1)

@@ -21,8 +21,9 @@ from pathlib import Path
 from types import FrameType
 
 from soagen import __version__
+from soagen.model.parse import load_topology
 from soagen.model.schema import SCHEMA
-from soagen.model.topology import Topology, TopologyError, load_topology
+from soagen.model.topology import Topology, TopologyError
 
 
 class Terminated(BaseException):

@@ -10,7 +10,8 @@ from soagen.codegen.build import BuiltModel, build_model
 from soagen.codegen.emit import check_output_dir, replace_dir_atomically, write_model_files
 from soagen.codegen.equations import MAX_SYMPY_DOF, eom_files
 from soagen.dynamics.analysis import ClosureError
-from soagen.model.topology import Topology, TopologyError, load_topology
+from soagen.model.parse import load_topology
+from soagen.model.topology import Topology, TopologyError
 
 MAX_MODEL_NAME = 100
 """Longest model name: it starts every file name (``<name>_<function>.casadi``), and file

@@ -13,7 +13,7 @@ import ast
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 FUNCTION_ARITY: dict[str, int] = {
     "sin": 1,
@@ -193,7 +193,7 @@ class _Context:
 
 def _eval(node: ast.expr, ctx: _Context) -> Any:
     if isinstance(node, ast.Constant):
-        return ctx.constant(float(node.value))
+        return ctx.constant(float(cast("int | float", node.value)))  # _check_node checked it
     if isinstance(node, ast.Name):
         if node.id == "pi":
             return ctx.functions.get("pi", lambda: ctx.constant(math.pi))()

@@ -1,4 +1,4 @@
-"""JSON Schema of the topology file (structure only; meaning is checked in topology.py).
+"""JSON Schema of the topology file (structure only; builder.py and checks.py check meaning).
 
 ``soagen schema`` prints it, so that editors can offer completion and checking (e.g. the
 YAML language server with ``# yaml-language-server: $schema=topology.schema.json``); the
@@ -22,7 +22,7 @@ _SCALAR = {
     "description": "a number, a parameter name, or an arithmetic expression of parameters",
 }
 _VEC3 = {"type": "array", "items": _SCALAR, "minItems": 3, "maxItems": 3}
-_PLACEMENT = {
+_PLACEMENT: dict[str, Any] = {
     "type": "object",
     "additionalProperties": False,
     "properties": {
@@ -99,7 +99,7 @@ _LINK = {
         "inertia": _INERTIA,
     },
 }
-_ARM = {
+_ARM: dict[str, Any] = {
     "type": "object",
     "additionalProperties": False,
     "required": ["name", "links"],
