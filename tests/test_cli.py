@@ -162,3 +162,20 @@ def test_force_replaces_a_previous_model_through_a_link(tmp_path: Path, capsys) 
     assert json.loads((model / "model.json").read_text())["name"] == "seven_link_arm"
     assert not list(model.glob("double_pendulum*"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "model"]
+
+
+def test_simulate_replaces_a_previous_run_only_with_force(tmp_path: Path) -> None:
+    """A run folder carries run.json; --force replaces such a folder and nothing else."""
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("duration: 0.05\ninitial: {q: {upper: 0.3}}\n")
+    topology, out = str(EXAMPLES / "double_pendulum.yaml"), tmp_path / "run"
+    argv = ["simulate", topology, "--scenario", str(scenario), "--out", str(out)]
+    assert main(argv) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert info["model"] == "double_pendulum" and info["incomplete"] is None
+    assert set(info["files"]) <= {"trajectory.csv", "trajectory.png"}
+    first = (out / "trajectory.csv").read_bytes()
+    assert main(argv) == 2  # a previous run: refused without --force, left as it was
+    assert (out / "trajectory.csv").read_bytes() == first
+    assert main([*argv, "--force"]) == 0
+    assert (out / "trajectory.csv").read_bytes() == first  # the same run, the same bytes

@@ -127,6 +127,27 @@ def long_scenario(work: Path) -> None:
     (work / "long_run.yaml").write_text(text)
 
 
+def short_scenario(work: Path) -> None:
+    (work / "s.yaml").write_text("duration: 0.05\ninitial: {q: {upper: 0.3}}\n")
+
+
+def user_folder_and_scenario(work: Path) -> None:
+    user_folder(work)
+    short_scenario(work)
+
+
+def previous_run(work: Path) -> None:
+    short_scenario(work)
+    subprocess.run([*SOAGEN, "simulate", PENDULUM, "--scenario", str(work / "s.yaml"),
+                    "--out", str(work / "out")], check=True, capture_output=True,
+                   timeout=TIMEOUT)  # fmt: skip
+
+
+def previous_run_and_user_file(work: Path) -> None:
+    previous_run(work)
+    (work / "out" / "notes.txt").write_text("mine\n")
+
+
 CASES = [
     Case("out: a folder of the user's", user_folder,
          ("generate", PENDULUM, "--out", "out"), "holds no soagen model", 2),
@@ -148,6 +169,15 @@ CASES = [
          ("generate", "long.yaml", "--out", "m"), "too long for its file names", 2),
     Case("simulate with a 300-character model name", long_name,
          ("simulate", "long.yaml", "--scenario", "s.yaml", "--out", "o"), "too long", 2),
+    Case("simulate into a folder of the user's", user_folder_and_scenario,
+         ("simulate", PENDULUM, "--scenario", "s.yaml", "--out", "out", "--force"),
+         "holds no soagen run", 2),
+    Case("simulate into a previous run, no --force", previous_run,
+         ("simulate", PENDULUM, "--scenario", "s.yaml", "--out", "out"),
+         "give --force to replace it", 2),
+    Case("simulate into a previous run with a user's file", previous_run_and_user_file,
+         ("simulate", PENDULUM, "--scenario", "s.yaml", "--out", "out", "--force"),
+         "did not write (notes.txt)", 2),
     Case("schema into a closed pipe", nothing, ("schema",), "", 141, shell=True),
     Case("Ctrl-C while building", chain_file, ("generate", "chain.yaml", "--out", "m"),
          "interrupted", 130, signal.SIGINT, "bias forces"),

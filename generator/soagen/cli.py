@@ -61,7 +61,7 @@ def _stop_line(command: str, signum: int) -> str:
 
 
 def _watchdog(command: str, signum: int) -> None:
-    from soagen.codegen.emit import remove_temporaries
+    from soagen.folders import remove_temporaries
 
     remove_temporaries()
     _report_once(_stop_line(command, signum))
@@ -312,14 +312,27 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """Generate into a temporary folder, run the scenario, swap the run folder into place.
+
+    The output folder is checked before any work (a user's folder is never written); an
+    early end writes what was computed (CSV marked incomplete) and exits 1 with its reason,
+    Ctrl-C does the same with exit 130.
+    """
     import tempfile
 
-    from soagen.codegen.emit import temporary_folder
+    from soagen.folders import (
+        RUN_FOLDER,
+        check_output_dir,
+        replace_dir_atomically,
+        temporary_folder,
+    )
     from soagen.pipeline import generate
     from soagen.runtime.model import load_model
-    from soagen.runtime.scenario import ScenarioError, describe, load_scenario, run, write_outputs
+    from soagen.runtime.outputs import describe, write_outputs
+    from soagen.runtime.scenario import run
+    from soagen.runtime.scenario_file import ScenarioError, load_scenario
 
-    out = Path(args.out)
+    out = check_output_dir(Path(args.out), args.force, RUN_FOLDER)
     with (
         tempfile.TemporaryDirectory(prefix="soagen-simulate-") as tmp,
         temporary_folder(Path(tmp)),
@@ -327,13 +340,26 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         generate(args.topology, Path(tmp) / "model", progress=_progress(None))
         model = load_model(Path(tmp) / "model")
         try:
-            scenario = load_scenario(args.scenario, model)
+            scenario = load_scenario(args.scenario, model, load_topology(args.topology))
         except ScenarioError as exc:
             print(f"soagen: {exc}", file=sys.stderr)
             return 2
         result = run(model, scenario)
-        csv_path, png = write_outputs(result, out)
-        print(describe(result, {"csv": csv_path, "png": png}))
+        written: dict[str, Path | None] = {}
+
+        def fill(folder: Path) -> None:
+            csv_path, png = write_outputs(result, folder, reraise_interrupt=False)
+            written["csv"] = out / csv_path.name
+            written["png"] = out / png.name if png else None
+
+        replace_dir_atomically(out, fill, args.force, RUN_FOLDER)
+        print(describe(result, written))
+    if result.interrupted:
+        print(f"soagen: interrupted: wrote {out} up to there (marked incomplete)", file=sys.stderr)
+        return 130
+    if result.incomplete:
+        print(f"soagen: the run ended early: {result.incomplete}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -404,8 +430,11 @@ def parser() -> argparse.ArgumentParser:
     v.set_defaults(run=cmd_validate)
     m = sub.add_parser("simulate", help="integrate a model under a scenario: CSV and PNG")
     m.add_argument("topology")
-    m.add_argument("--scenario", required=True, help="scenario YAML (see soagen.runtime.scenario)")
-    m.add_argument("--out", required=True, help="output folder")
+    m.add_argument("--scenario", required=True, help="scenario YAML (see docs/scenarios.md)")
+    m.add_argument("--out", required=True, help="output folder (new, empty, or a previous run)")
+    m.add_argument(
+        "--force", action="store_true", help="replace a previous run in --out (nothing else)"
+    )
     m.set_defaults(run=cmd_simulate)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
     s.set_defaults(run=cmd_schema)
@@ -423,7 +452,7 @@ def _quiet_stdout() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``soagen`` console script."""
-    from soagen.codegen.emit import OutputError
+    from soagen.folders import OutputError
 
     args = parser().parse_args(argv)
     try:

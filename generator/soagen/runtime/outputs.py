@@ -7,6 +7,7 @@ ended early is marked (``# incomplete: <reason>``) and written up to where it en
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import sys
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from soagen import __version__
 from soagen.runtime.columns import bodies, output_columns, output_row
 from soagen.runtime.integrate import IntegrationStop
 from soagen.runtime.scenario import Run
@@ -72,6 +74,7 @@ def write_outputs(
     panels = run_.scenario.plots
     title = f"INCOMPLETE: {run_.incomplete}" if run_.incomplete else None
     png = _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels, title)
+    write_run_signature(run_, out_dir, [csv_path, *([png] if png else [])])
     if run_.interrupted and reraise_interrupt:
         print(f"soagen simulate: {run_.incomplete}; wrote {csv_path} up to there (marked "
               "incomplete)", file=sys.stderr, flush=True)  # fmt: skip
@@ -242,3 +245,21 @@ def _derived(expr: Any, values: Mapping[str, float]) -> float:
         return _evaluate(expr, values)
     except (ArithmeticError, ValueError):
         return math.nan
+
+
+def write_run_signature(run_: Run, out_dir: Path, files: list[Path]) -> None:
+    """``run.json``: what the folder holds, by which soagen (the run folder's signature).
+
+    ``soagen simulate --force`` replaces a folder only if it carries this signature and
+    nothing but the files listed (soagen.folders.RUN_FOLDER). No times, no absolute
+    paths: the same run gives the same bytes.
+    """
+    info = {
+        "soagen_version": __version__,
+        "model": run_.model.info["name"],
+        "scenario": Path(run_.scenario.file).name,
+        "incomplete": run_.incomplete,
+        "files": sorted(path.name for path in files),
+    }
+    text = json.dumps(info, indent=2, sort_keys=True) + "\n"
+    (out_dir / "run.json").write_text(text, encoding="utf-8")
