@@ -190,7 +190,7 @@ WELD_SOFTNESS = 'solref="0.002 1" solimp="0.9999 0.9999 0.001"'
 def mjcf(topology: Topology) -> str:
     """An MJCF model of a tree or rigid-grasp closed chain (weld equalities), at defaults."""
     from soagen.model.expressions import evaluate_float
-    from soagen.reference.numeric import rpy_matrix
+    from soagen.reference.spatial_np import rpy_matrix
 
     env = topology.parameter_defaults
 

@@ -38,7 +38,8 @@ import pytest
 
 from soagen.model.parse import load_topology, parse_topology
 from soagen.model.topology import Topology
-from soagen.reference.numeric_closure import GRASP_ROWS, ClosedChainNumeric
+from soagen.reference.grasps import GRASP_ROWS
+from soagen.reference.numeric_closure import ClosedChainNumeric
 from tests.reference.pin_model import build_pin_closed_chain
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

@@ -28,8 +28,9 @@ from scipy.integrate import solve_ivp
 
 from soagen.model.parse import load_topology, parse_topology
 from soagen.model.topology import Topology
-from soagen.reference.numeric import NumericModel, rot_axis
-from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
+from soagen.reference.numeric import NumericModel
+from soagen.reference.numeric_closure import ClosedChainNumeric
+from soagen.reference.spatial_np import rot_axis, so3_log
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.reference.pin_model import (
     PinClosedChain,

@@ -21,7 +21,8 @@ import yaml
 from soagen.model.expressions import evaluate_float
 from soagen.model.parse import parse_topology
 from soagen.model.topology import Attachment, Topology
-from soagen.reference.numeric import NumericModel, rpy_matrix
+from soagen.reference.numeric import NumericModel
+from soagen.reference.spatial_np import rpy_matrix
 from tests.random_topologies import random_state, random_topology_dict
 
 SEEDS = range(12)

@@ -10,7 +10,8 @@ import pytest
 
 from soagen.model.parse import load_topology, parse_topology
 from soagen.model.topology import Topology
-from soagen.reference.numeric import NumericModel, rot_axis, rpy_matrix
+from soagen.reference.numeric import NumericModel
+from soagen.reference.spatial_np import rot_axis, rpy_matrix
 from tests.random_topologies import random_state, random_topology_yaml
 from tests.reference.pin_model import PinReference, build_pin_reference
 

@@ -43,7 +43,8 @@ from sympy.physics import mechanics as me
 
 from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric import NumericModel
-from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
+from soagen.reference.numeric_closure import ClosedChainNumeric
+from soagen.reference.spatial_np import so3_log
 from tests.reference import kane_cart as kc
 
 ROOT = Path(__file__).resolve().parents[1]

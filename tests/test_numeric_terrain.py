@@ -38,7 +38,8 @@ from scipy.integrate import solve_ivp
 
 from soagen.model.parse import parse_topology
 from soagen.reference.numeric import NumericModel
-from soagen.reference.numeric_closure import ClosedChainNumeric, so3_log
+from soagen.reference.numeric_closure import ClosedChainNumeric
+from soagen.reference.spatial_np import so3_log
 
 G = 9.81
 M_WHEEL, R_WHEEL = 15.0, 0.3

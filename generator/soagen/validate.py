@@ -37,8 +37,9 @@ from soagen.model.topology import (
     Placement,
     Topology,
 )
+from soagen.reference.closure_kinematics import AssemblyError
 from soagen.reference.numeric import NumericModel
-from soagen.reference.numeric_closure import AssemblyError, ClosedChainNumeric
+from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.runtime.model import ClosureProjection, rk4_step
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -184,7 +185,7 @@ def loads_welded_to_carriers(topology: Topology) -> Topology:
     first grasp's link. Numbers only (parameters at their defaults): this is
     reference-side code for comparisons.
     """
-    from soagen.reference.numeric import rpy_matrix
+    from soagen.reference.spatial_np import rpy_matrix
 
     env = topology.parameter_defaults
     arms = list(topology.arms)

@@ -110,76 +110,32 @@ self-stress changes the contact forces, so which combinations are determinate. W
 massless tire links between the ground and the wheels the contact forces are the tire
 joints' spring-damper forces, which no self-stress changes: all are determinate (for
 the two-wheeled cart on x, y, z tire links ``G`` has full rank, no self-stress at all).
+
+Modules
+-------
+:class:`ClosedChainNumeric` is the top of a chain of layers, one module each:
+:class:`~soagen.reference.grasps.ClosureLoads` (the tree, the evaluated loads and grasps,
+the loads' poses, twists and inertia),
+:class:`~soagen.reference.closure_kinematics.ClosureKinematics` (the grasp constraints,
+the closure residual and its Jacobian, the assembly of consistent states) and this module
+(the KKT dynamics, the grasp wrenches, the reactions at the bases, the ground and the
+pseudo joints, energy).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-from soagen.model.expressions import Scalar, evaluate_float
-from soagen.model.topology import Topology
-from soagen.numerics import damped_gauss_newton
-from soagen.reference.numeric import NumericModel, rpy_matrix, skew
+from soagen.reference.closure_kinematics import ClosureKinematics, svd_rank
+from soagen.reference.numeric import NumericModel
+from soagen.reference.spatial_np import transport
 
-__all__ = ["DEFAULT_RCOND", "GRASP_ROWS", "ClosedChainNumeric", "so3_log"]
-
-DEFAULT_RCOND = 1e-10
-"""Relative singular-value cut-off of the constraint Jacobians (see the module doc)."""
-
-GRASP_ROWS: dict[str, int] = {"rigid": 6, "ball": 3, "revolute": 5}
-"""Constraint rows (velocity and closure) of a grasp of each type."""
-
-
-# --------------------------------------------------------------------------- SO(3) helpers
-
-
-def so3_log(r: np.ndarray) -> np.ndarray:
-    """Rotation vector ``phi`` (rad) with ``expm(skew(phi)) == r``, for any angle in [0, pi]."""
-    w = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])  # sin(t) a
-    cos = min(1.0, max(-1.0, 0.5 * (float(np.trace(r)) - 1.0)))
-    sin = float(np.linalg.norm(w))
-    theta = math.atan2(sin, cos)
-    if cos > -0.9:  # sin(theta) is well away from zero unless theta ~ 0, where theta/sin -> 1
-        return w if sin < 1e-300 else (theta / sin) * w
-    # near pi: the axis from the symmetric part (R + R^T)/2 = cos 1 + (1 - cos) a a^T
-    outer = (0.5 * (r + r.T) - cos * np.eye(3)) / (1.0 - cos)
-    k = int(np.argmax(np.diag(outer)))
-    axis = outer[:, k] / math.sqrt(outer[k, k])
-    if axis @ w < 0.0:
-        axis = -axis
-    return theta * axis
-
-
-def _right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
-    """``J_r^-1(phi)``: ``log(R exp(skew(e))) = phi + J_r^-1(phi) e + O(e^2)``."""
-    theta = float(np.linalg.norm(phi))
-    k = skew(phi)
-    if theta < 1e-4:
-        coeff = 1.0 / 12.0 + theta**2 / 720.0
-    else:
-        coeff = 1.0 / theta**2 - (1.0 + math.cos(theta)) / (2.0 * theta * math.sin(theta))
-    return np.eye(3) + 0.5 * k + coeff * (k @ k)
-
-
-def _transport(r: np.ndarray) -> np.ndarray:
-    """Twist transport ``[[1, 0], [-skew(r), 1]]`` to a point displaced by ``r`` (m)."""
-    x = np.eye(6)
-    x[3:, :3] = -skew(r)
-    return x
+__all__ = ["ClosedChainNumeric"]
 
 
 # --------------------------------------------------------------------------- linear algebra
-
-
-def _svd_rank(a: np.ndarray, rcond: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Full SVD ``a = u diag(s) vt`` and the numerical rank at relative cut-off ``rcond``."""
-    u, s, vt = np.linalg.svd(a, full_matrices=True)
-    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0.0 else 0
-    return u, s, vt, rank
 
 
 def _solve_constrained(
@@ -193,7 +149,7 @@ def _solve_constrained(
     n = m.shape[0]
     if g.shape[0] == 0:
         return np.linalg.solve(m, f), np.zeros(0)
-    u, s, vt, rank = _svd_rank(g, rcond)
+    u, s, vt, rank = svd_rank(g, rcond)
     ur, sr, vr, basis = u[:, :rank], s[:rank], vt[:rank].T, vt[rank:].T
     a = vr @ (-(ur.T @ gamma) / sr)
     if rank < n:
@@ -204,55 +160,7 @@ def _solve_constrained(
     return a, lam
 
 
-# --------------------------------------------------------------------------- model data
-
-
-@dataclass(frozen=True)
-class _Grasp:
-    """One grasp with its values evaluated: which load, which arm tip, where on the load."""
-
-    load: int
-    arm: int  # index into topology.arms (= NumericModel.tips)
-    rotation: np.ndarray  # R_LT: tip frame axes in load axes
-    position: np.ndarray  # p_LT: tip origin in the load frame (m)
-    kind: str = "rigid"  # rigid | ball | revolute
-
-    @property
-    def n_rows(self) -> int:
-        """Number of constraint rows (see :data:`GRASP_ROWS`)."""
-        return GRASP_ROWS[self.kind]
-
-    def selection(self, r_wl: np.ndarray) -> np.ndarray:
-        """``P`` (n_rows x 6): this grasp's rows of ``[omega; v]`` (world), load at ``R_WL``."""
-        if self.kind == "rigid":
-            return np.eye(6)
-        p = np.zeros((self.n_rows, 6))
-        p[-3:, 3:] = np.eye(3)
-        if self.kind == "revolute":
-            p[:2, :3] = (r_wl @ self.rotation[:, :2]).T  # b_x, b_y of the grasp frame
-        return p
-
-
-@dataclass(frozen=True)
-class _Load:
-    """One load with its values evaluated; ``grasps`` index ``ClosedChainNumeric.grasps``."""
-
-    name: str
-    mass: float  # kg
-    com: np.ndarray  # m, load frame
-    inertia: np.ndarray  # kg m^2, about the COM, load axes
-    grasps: tuple[int, ...]
-
-
-def _floats(values: Sequence[Scalar], env: Mapping[str, float]) -> np.ndarray:
-    return np.array([evaluate_float(v, env) for v in values], dtype=float)
-
-
-class AssemblyError(RuntimeError):
-    """No start assembled the closure (see :meth:`ClosedChainNumeric.assemble`)."""
-
-
-class ClosedChainNumeric:
+class ClosedChainNumeric(ClosureKinematics):
     """Numerical dynamics of a :class:`Topology` whose loads close kinematic loops.
 
     ``params`` overrides parameter defaults as in :class:`NumericModel` (``self.tree``).
@@ -269,236 +177,6 @@ class ClosedChainNumeric:
     slice of :meth:`closure_residual` / :meth:`velocity_constraint` (``n_closure`` in all;
     empty for a load's first grasp).
     """
-
-    def __init__(
-        self,
-        topology: Topology,
-        params: Mapping[str, float] | None = None,
-        rcond: float = DEFAULT_RCOND,
-    ) -> None:
-        self.tree = NumericModel(topology, params)
-        self._released: NumericModel | None = None
-        self.topology = topology
-        self.rcond = rcond
-        self.nv: int = self.tree.nv
-        self.nq: int = self.tree.nq
-        """Entries of q: the joints, then (x, y) of every rolling contact (``nq >= nv``)."""
-        env = self.tree.params
-        arm_index = {arm.name: a for a, arm in enumerate(topology.arms)}
-        self.grasps: list[_Grasp] = []
-        self.loads: list[_Load] = []
-        for l_index, load in enumerate(topology.loads):
-            indices = []
-            for g_index, grasp in enumerate(load.grasps):
-                kind = grasp.kind
-                if kind not in GRASP_ROWS:
-                    raise ValueError(f"load {load.name!r}: unknown grasp type {kind!r}")
-                if g_index == 0 and kind != "rigid":
-                    raise ValueError(f"load {load.name!r}: the first grasp must be rigid")
-                indices.append(len(self.grasps))
-                self.grasps.append(
-                    _Grasp(
-                        load=l_index,
-                        arm=arm_index[grasp.arm],
-                        rotation=rpy_matrix(*_floats(grasp.rpy, env)),
-                        position=_floats(grasp.position, env),
-                        kind=kind,
-                    )
-                )
-            inertia = np.array([_floats(row, env) for row in load.inertia.rows()])
-            self.loads.append(
-                _Load(
-                    name=load.name,
-                    mass=evaluate_float(load.mass, env),
-                    com=_floats(load.com, env),
-                    inertia=inertia,
-                    grasps=tuple(indices),
-                )
-            )
-        self.n_load_coords: int = 6 * len(self.loads)
-        first = {load.grasps[0] for load in self.loads}
-        rows: list[slice] = []
-        closure: list[slice] = []
-        row = closure_row = 0
-        for i, grasp in enumerate(self.grasps):
-            rows.append(slice(row, row + grasp.n_rows))
-            row += grasp.n_rows
-            n = 0 if i in first else grasp.n_rows
-            closure.append(slice(closure_row, closure_row + n))
-            closure_row += n
-        self.grasp_rows: tuple[slice, ...] = tuple(rows)
-        self.closure_rows: tuple[slice, ...] = tuple(closure)
-        self.n_constraints: int = row
-        self.n_closure: int = closure_row
-
-    # ------------------------------------------------------------------ helpers
-
-    def _tip_kinematics(self, q: object) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
-        """Tip poses (world ``R``, ``p``) and the stacked tip Jacobian ``(n_arms, 6, nv)``."""
-        poses = self.tree.tip_poses(q)
-        jac = self.tree.tip_jacobian(q).reshape(len(poses), 6, self.nv)
-        return poses, jac
-
-    def _load_poses(
-        self, tips: list[tuple[np.ndarray, np.ndarray]]
-    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Per load ``(R_WL, p_WL, p_com)`` (world, m) from its first grasp's tip pose."""
-        out = []
-        for load in self.loads:
-            first = self.grasps[load.grasps[0]]
-            r_t, p_t = tips[first.arm]
-            r_wl = r_t @ first.rotation.T
-            p_wl = p_t - r_wl @ first.position
-            out.append((r_wl, p_wl, p_wl + r_wl @ load.com))
-        return out
-
-    def _load_twists(
-        self, tips: list[tuple[np.ndarray, np.ndarray]], tip_twists: np.ndarray
-    ) -> np.ndarray:
-        """Per load ``V_c = X_1^-1 V_T1`` ``(n_loads, 6)`` from its first grasp's tip twist."""
-        out = np.zeros((len(self.loads), 6))
-        for k, (load, (_, _, p_com)) in enumerate(
-            zip(self.loads, self._load_poses(tips), strict=True)
-        ):
-            first = self.grasps[load.grasps[0]]
-            omega, v_tip = tip_twists[first.arm, :3], tip_twists[first.arm, 3:]
-            out[k, :3] = omega
-            out[k, 3:] = v_tip + np.cross(omega, p_com - tips[first.arm][1])
-        return out
-
-    def _split(self, state: object, name: str) -> np.ndarray:
-        return self.tree._vector(state, name)
-
-    def _positions(self, q: object, name: str = "q") -> np.ndarray:
-        return self.tree._positions(q, name)
-
-    # ------------------------------------------------------------------ load kinematics
-
-    def load_poses(self, q: object) -> list[tuple[np.ndarray, np.ndarray]]:
-        """World pose ``(R_WL, p_WL)`` (m) of every load frame L, from its first grasp."""
-        return [(r, p) for r, p, _ in self._load_poses(self.tree.tip_poses(q))]
-
-    def load_velocities(self, q: object, qd: object) -> np.ndarray:
-        """``V_c`` per load ``(n_loads, 6)``: ``[omega; v_com]`` (rad/s, m/s), world axes.
-
-        Taken from each load's first grasp (the tip twist transported to the COM).
-        """
-        return self._load_twists(self.tree.tip_poses(q), self.tree.tip_velocities(q, qd))
-
-    def load_mass_matrix(self, q: object) -> np.ndarray:
-        """``M_c`` (6 n_loads square): per load ``diag(I_W, m 1)`` (kg m^2, kg)."""
-        m_c = np.zeros((self.n_load_coords, self.n_load_coords))
-        for k, (load, (r_wl, _, _)) in enumerate(
-            zip(self.loads, self._load_poses(self.tree.tip_poses(q)), strict=True)
-        ):
-            m_c[6 * k : 6 * k + 3, 6 * k : 6 * k + 3] = r_wl @ load.inertia @ r_wl.T
-            m_c[6 * k + 3 : 6 * k + 6, 6 * k + 3 : 6 * k + 6] = load.mass * np.eye(3)
-        return m_c
-
-    def load_bias_forces(self, q: object, qd: object) -> np.ndarray:
-        """``b_c`` (6 n_loads): per load ``[omega x I_W omega; -m g]`` (N m, N), world, COM."""
-        m_c = self.load_mass_matrix(q)
-        v_c = self.load_velocities(q, qd)
-        b_c = np.zeros(self.n_load_coords)
-        for k, load in enumerate(self.loads):
-            omega = v_c[k, :3]
-            b_c[6 * k : 6 * k + 3] = np.cross(
-                omega, m_c[6 * k : 6 * k + 3, 6 * k : 6 * k + 3] @ omega
-            )
-            b_c[6 * k + 3 : 6 * k + 6] = -load.mass * self.tree.gravity
-        return b_c
-
-    # ------------------------------------------------------------------ constraints
-
-    def _selections(self, tips: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
-        """``P_i`` of every grasp (see :meth:`constraint_selection`)."""
-        loads = self._load_poses(tips)
-        return [grasp.selection(loads[grasp.load][0]) for grasp in self.grasps]
-
-    def grasp_selections(self, q: object) -> list[np.ndarray]:
-        """``P_i`` (``n_i x 6``) per grasp: its constraint rows of ``[omega; v]`` (world).
-
-        Identity (rigid), ``[0, 1]`` (ball), ``[b_x^T, 0; b_y^T, 0; 0, 1]`` (revolute, with
-        the grasp frame's x and y axes in world axes). The rows are orthonormal.
-        """
-        return self._selections(self.tree.tip_poses(q))
-
-    def constraint_selection(self, q: object) -> np.ndarray:
-        """``S = blockdiag(P_i)`` (n_constraints x 6 n_grasps).
-
-        ``G = S G_6`` (``G_6``: every grasp rigid); multipliers ``lambda`` map to the
-        6-vector grasp wrenches ``S^T lambda``, and ``S S^T = 1``.
-        """
-        s = np.zeros((self.n_constraints, 6 * len(self.grasps)))
-        for i, p in enumerate(self.grasp_selections(q)):
-            s[self.grasp_rows[i], 6 * i : 6 * i + 6] = p
-        return s
-
-    def constraint_jacobian(self, q: object) -> np.ndarray:
-        """``G = [G_q, G_c]`` (n_constraints x (nv + 6 n_loads)) acting on ``[qd; V_c]``.
-
-        Rows of grasp ``i`` (``grasp_rows[i]``): ``P_i (J_i qd - X_i V_c)``, the kept rows of
-        the tip twist minus the load twist at the tip point, ``[omega; v]`` in world axes
-        (rad/s, m/s).
-        """
-        tips, jac = self._tip_kinematics(q)
-        loads = self._load_poses(tips)
-        g = np.zeros((self.n_constraints, self.nv + self.n_load_coords))
-        for i, (grasp, p) in enumerate(zip(self.grasps, self._selections(tips), strict=True)):
-            rows = self.grasp_rows[i]
-            g[rows, : self.nv] = p @ jac[grasp.arm]
-            cols = slice(self.nv + 6 * grasp.load, self.nv + 6 * grasp.load + 6)
-            g[rows, cols] = -p @ _transport(tips[grasp.arm][1] - loads[grasp.load][2])
-        return g
-
-    def constraint_bias(self, q: object, qd: object) -> np.ndarray:
-        """``gamma = Gdot [qd; V_c]`` (n_constraints), with ``V_c`` from the first grasps.
-
-        Per grasp ``P_i (Jdot_i qd - [0; omega_c x (v_Ti - v_c)])`` (rad/s^2, m/s^2), plus
-        for a revolute grasp ``(omega_c x b_j) . (omega_Ti - omega_c)`` on its rows
-        ``b_j``, so that the acceleration constraint reads ``G [qdd; a_c] + gamma = 0``.
-        """
-        tips = self.tree.tip_poses(q)
-        twists = self.tree.tip_velocities(q, qd)
-        jdot_qd = self.tree.tip_bias_accelerations(q, qd)
-        v_c = self._load_twists(tips, twists)
-        gamma = np.zeros(self.n_constraints)
-        for i, (grasp, p) in enumerate(zip(self.grasps, self._selections(tips), strict=True)):
-            omega_c, v_com = v_c[grasp.load, :3], v_c[grasp.load, 3:]
-            full = jdot_qd[grasp.arm].copy()
-            full[3:] -= np.cross(omega_c, twists[grasp.arm, 3:] - v_com)
-            rows = p @ full
-            if grasp.kind == "revolute":  # d/dt b_j = omega_c x b_j
-                rows[:2] += np.cross(omega_c, p[:2, :3]) @ (twists[grasp.arm, :3] - omega_c)
-            gamma[self.grasp_rows[i]] = rows
-        return gamma
-
-    def constraint_rank(self, q: object) -> int:
-        """Numerical rank of ``G`` at the relative cut-off ``rcond``."""
-        g = self.constraint_jacobian(q)
-        return _svd_rank(g, self.rcond)[3] if g.size else 0
-
-    def self_stresses(self, q: object) -> np.ndarray:
-        """Orthonormal basis (6 n_grasps x (n_constraints - rank)) of the self-stresses.
-
-        Each column is a set of 6-vector grasp wrenches ``S^T u``, ``u`` in ``null(G^T)``,
-        that loads neither the joints nor the loads (an internal squeeze of a redundant
-        closure), transmissible by every grasp's type; empty when ``G`` has full row rank.
-        """
-        g = self.constraint_jacobian(q)
-        if not g.size:
-            return np.zeros((0, 0))
-        u, _, _, rank = _svd_rank(g, self.rcond)
-        return self.constraint_selection(q).T @ u[:, rank:]
-
-    def acceleration_residual(
-        self, q: object, qd: object, qdd: object, load_accelerations: object
-    ) -> np.ndarray:
-        """``G [qdd; a_c] + gamma`` (n_constraints; rad/s^2, m/s^2): zero on the dynamics."""
-        a = np.concatenate(
-            [self._split(qdd, "qdd"), np.asarray(load_accelerations, dtype=float).reshape(-1)]
-        )
-        return self.constraint_jacobian(q) @ a + self.constraint_bias(q, qd)
 
     # ------------------------------------------------------------------ dynamics
 
@@ -723,7 +401,7 @@ class ClosedChainNumeric:
         e_map = np.zeros((self.n_load_coords, self.nv))
         e_off = np.zeros(self.n_load_coords)
         lever = [tips[g.arm][1] - loads[g.load][2] for g in self.grasps]  # r_i, m
-        x_inv = [_transport(-r) for r in lever]  # X_i^-1
+        x_inv = [transport(-r) for r in lever]  # X_i^-1
         for k, load in enumerate(self.loads):
             first = load.grasps[0]
             rows = slice(6 * k, 6 * k + 6)
@@ -734,7 +412,7 @@ class ClosedChainNumeric:
         a_gamma = np.zeros(self.n_closure)
         for i in further:
             grasp, p, out = self.grasps[i], sel[i], self.closure_rows[i]
-            x_i = _transport(lever[i])
+            x_i = transport(lever[i])
             rows = slice(6 * grasp.load, 6 * grasp.load + 6)
             a_mat[out] = p @ (jac[grasp.arm] - x_i @ e_map[rows])
             a_gamma[out] = gamma[self.grasp_rows[i]] - p @ x_i @ e_off[rows]
@@ -750,149 +428,9 @@ class ClosedChainNumeric:
             rows = slice(6 * k, 6 * k + 6)
             net = m_c[rows, rows] @ alpha[rows] + b_c[rows]  # = sum_i X_i^T lambda_i
             for i in load.grasps[1:]:
-                net = net - _transport(lever[i]).T @ wrenches[i]
+                net = net - transport(lever[i]).T @ wrenches[i]
             wrenches[load.grasps[0]] = x_inv[load.grasps[0]].T @ net
         return qdd, alpha.reshape(-1, 6), self._on_load_forces_moved(q_, qd_, tau, wrenches)
-
-    # ------------------------------------------------------------------ closure
-
-    def closure_residual(self, q: object) -> np.ndarray:
-        """Position-level closure error (n_closure: ``closure_rows[i]`` per further grasp).
-
-        With the load pose from its first grasp, grasp ``i``'s desired tip pose is
-        ``R_des = R_WL R_LTi``, ``p_des = p_WL + R_WL p_LTi``; the residual is
-
-        * rigid: ``[log(R_WTi^T R_des)^vee (rad, tip-i axes); p_Ti - p_des (m, world)]``;
-        * ball: ``p_Ti - p_des``;
-        * revolute: ``[b_x . z_Ti; b_y . z_Ti; p_Ti - p_des]`` with ``b_x, b_y`` the first
-          two columns of ``R_des`` (the grasp frame's x, y) and ``z_Ti`` the tip frame's z
-          axis, in world axes (zero when the hinge axes are aligned, or anti-aligned).
-        """
-        return self._closure(q, jacobian=False)[0]
-
-    def closure_jacobian(self, q: object) -> np.ndarray:
-        """Exact ``d closure_residual / dq`` (n_closure x nq), including ``J_r^-1`` of the log.
-
-        Over all of q: with rolling arms the contacts' (x, y) columns too, from the tree's
-        configuration Jacobian :meth:`NumericModel.tip_pose_jacobian`.
-        """
-        return self._closure(q, jacobian=True)[1]
-
-    def _closure(self, q: object, jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
-        tips = self.tree.tip_poses(q)
-        nq = self.nq
-        jac = self.tree.tip_pose_jacobian(q).reshape(len(tips), 6, nq) if jacobian else None
-        loads = self._load_poses(tips)
-        res = np.zeros(self.n_closure)
-        d_res = np.zeros((self.n_closure, nq))
-        for load, (r_wl, p_wl, _) in zip(self.loads, loads, strict=True):
-            first = self.grasps[load.grasps[0]]
-            p_1 = tips[first.arm][1]
-            for i in load.grasps[1:]:
-                grasp = self.grasps[i]
-                rows = self.closure_rows[i]
-                ang, lin = slice(rows.start, rows.stop - 3), slice(rows.stop - 3, rows.stop)
-                r_i, p_i = tips[grasp.arm]
-                r_des, p_des = r_wl @ grasp.rotation, p_wl + r_wl @ grasp.position
-                res[lin] = p_i - p_des
-                if grasp.kind == "rigid":
-                    phi = so3_log(r_i.T @ r_des)
-                    res[ang] = phi
-                elif grasp.kind == "revolute":
-                    res[ang] = r_des[:, :2].T @ r_i[:, 2]
-                if jac is None:
-                    continue
-                j_1, j_i = jac[first.arm], jac[grasp.arm]
-                d_res[lin] = j_i[3:] - j_1[3:] + skew(p_des - p_1) @ j_1[:3]
-                if grasp.kind == "rigid":
-                    d_res[ang] = _right_jacobian_inverse(phi) @ r_des.T @ (j_1[:3] - j_i[:3])
-                elif grasp.kind == "revolute":
-                    # d/dt (b_j . z_i) = (b_j x z_i) . (omega_L - omega_Ti), omega_L = omega_T1
-                    axes = np.cross(r_des[:, :2].T, r_i[:, 2])
-                    d_res[ang] = axes @ (j_1[:3] - j_i[:3])
-        return res, d_res
-
-    def velocity_constraint(self, q: object) -> np.ndarray:
-        """Load-eliminated velocity constraint ``A`` (n_closure x nv): ``A qd = 0``.
-
-        Rows of a further grasp ``i`` (``closure_rows[i]``): ``P_i`` times its tip twist
-        minus the first grasp's tip twist transported to tip ``i`` (``[omega; v]``, world).
-        """
-        tips, jac = self._tip_kinematics(q)
-        sel = self._selections(tips)
-        out = np.zeros((self.n_closure, self.nv))
-        for load in self.loads:
-            first = self.grasps[load.grasps[0]]
-            for i in load.grasps[1:]:
-                grasp = self.grasps[i]
-                x = _transport(tips[grasp.arm][1] - tips[first.arm][1])
-                out[self.closure_rows[i]] = sel[i] @ (jac[grasp.arm] - x @ jac[first.arm])
-        return out
-
-    def project_consistent(
-        self,
-        q0: object,
-        qd0: object | None = None,
-        tol: float = 1e-13,
-        max_iter: int = 50,
-        restarts: int = 12,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """A consistent state near ``(q0, qd0)``.
-
-        ``q``: :meth:`assemble` (damped Gauss-Newton from ``q0``, then from seeded
-        perturbations of it) until ``max |closure_residual| <= tol``; ``qd``: the
-        orthogonal projection of ``qd0`` (zero if None) onto ``null(A)``,
-        :meth:`velocity_constraint`. Raises :class:`AssemblyError` (a ``RuntimeError``)
-        if no start assembles. ``q0`` has all ``nq`` entries: the steps move the rolling
-        contacts' (x, y) as well as the joints; ``qd0`` the ``nv`` joint rates.
-        """
-        q = self.assemble(q0, tol, max_iter, restarts)
-        qd = np.zeros(self.nv) if qd0 is None else self._split(qd0, "qd0").copy()
-        a_mat = self.velocity_constraint(q)
-        if a_mat.size:
-            qd = qd - self._pinv(a_mat) @ (a_mat @ qd)
-        return q, qd
-
-    def assemble(
-        self, q0: object, tol: float = 1e-13, max_iter: int = 50, restarts: int = 12
-    ) -> np.ndarray:
-        """Joint positions near ``q0`` with ``max |closure_residual| <= tol``.
-
-        Globalised Gauss-Newton: the minimum-norm step (pseudo-inverse of the exact
-        :meth:`closure_jacobian` at ``rcond``) with a backtracking line search on
-        ``|r|^2``; where no step length decreases it, a Levenberg-Marquardt step with a
-        growing damping. Near a closed pose the full step is taken, so convergence is
-        quadratic (overconstrained, rank-deficient loops such as a Bricard linkage
-        included). If ``q0`` does not assemble in ``max_iter`` iterations, up to
-        ``restarts`` further starts ``q0 + delta`` are tried (seeded, ``delta`` growing
-        from 0.05 to 0.6 per coordinate); if none does, :class:`AssemblyError`.
-        """
-        start = self._positions(q0, "q0").copy()
-        best = (math.inf, start)
-        rng = np.random.default_rng(0)
-        for attempt in range(restarts + 1):
-            scale = 0.05 + 0.55 * (attempt - 1) / max(1, restarts - 1) if attempt else 0.0
-            q = start + scale * rng.uniform(-1.0, 1.0, start.size)
-            q, worst = damped_gauss_newton(
-                self.closure_residual,
-                lambda x: self._closure(x, jacobian=True),
-                q,
-                tol,
-                max_iter,
-                lambda a, r: self._pinv(a) @ r,
-            )
-            if worst <= tol:
-                return q
-            best = min(best, (worst, q), key=lambda b: b[0])
-        raise AssemblyError(
-            f"the closure could not be assembled near the given pose: damped Newton from "
-            f"{restarts + 1} starts left a residual of {best[0]:.3g} (tolerance {tol:g})"
-        )
-
-    def _pinv(self, a: np.ndarray) -> np.ndarray:
-        """Pseudo-inverse with the relative cut-off ``rcond``."""
-        u, s, vt, rank = _svd_rank(a, self.rcond)
-        return vt[:rank].T @ ((u[:, :rank].T) / s[:rank, None])
 
     # ------------------------------------------------------------------ energy
 
