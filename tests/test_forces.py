@@ -126,5 +126,13 @@ def test_loads_obey_newton_with_forces_on_them() -> None:
             for end, f in zip(element.ends, forces, strict=True)
             if end.body == "pin_body"
         ]
-        total = wrenches[:, 3:].sum(axis=0) + sum(pushes) + mass * g
-        np.testing.assert_allclose(total, mass * alpha[0, 3:], rtol=1e-9, atol=1e-9)
+        forces = wrenches[:, 3:]
+        # the planar loop's out-of-plane force is split by a self-stress: NaN, as named
+        unknown = [f"F_grasp.{topology.loads[0].name}.{g.arm}.{c}"
+                   for g in topology.loads[0].grasps for c in ("fx", "fy", "fz")]  # fmt: skip
+        named = np.array([u in built.indeterminate for u in unknown]).reshape(-1, 3)
+        assert np.array_equal(np.isnan(forces), named)
+        known = ~named.any(axis=0)
+        assert known.sum() == 2  # the in-plane directions x, y
+        total = forces[:, known].sum(axis=0) + sum(pushes)[known] + mass * g[known]
+        np.testing.assert_allclose(total, mass * alpha[0, 3:][known], rtol=1e-9, atol=1e-9)

@@ -15,15 +15,19 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
 from soagen import __version__
 from soagen.model.parse import load_topology
 from soagen.model.schema import SCHEMA
 from soagen.model.topology import Topology, TopologyError
+
+if TYPE_CHECKING:  # casadi loads lazily: soagen --version and info start fast
+    import casadi as ca
 
 
 class Terminated(BaseException):
@@ -223,7 +227,7 @@ def closure_summary(topology: Topology) -> str:
     return "\n".join(lines)
 
 
-def deficient_arms(topology: Topology, functions) -> list[str]:  # type: ignore[no-untyped-def]
+def deficient_arms(topology: Topology, functions: Mapping[str, ca.Function]) -> list[str]:
     """Arms whose tip cannot move in all six directions, with pseudo-joint proposals.
 
     The directions are the left null space of the arm's tip Jacobian (real joints) at a

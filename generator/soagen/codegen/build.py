@@ -152,14 +152,15 @@ def _calling_function(
     name = f"{topology.name}_{spec.name}"
     p = ca.MX.sym("p", len(topology.parameters))
     u = ca.MX.sym("u", len(topology.input_names))
+    independent = partition.independent if partition is not None else ()
     if spec.name in ("ode", "ode_ind"):
-        n = n_q + (len(topology.state_dofs) if spec.name == "ode" else len(partition.independent))
+        n = n_q + (len(topology.state_dofs) if spec.name == "ode" else len(independent))
         x = ca.MX.sym(spec.inputs[0], n)
         q, rates = x[:n_q], x[n_q:]
         qd = rates if spec.name == "ode" else built["velocity_map"](q, p) @ rates
         qdd = callee(q, qd, u, p)
         if spec.name == "ode_ind":
-            qdd = ca.vertcat(*(qdd[k] for k in partition.independent))
+            qdd = ca.vertcat(*(qdd[k] for k in independent))
         xdot = ca.vertcat(built["position_rates"](q, qd, p), qdd)
         return ca.Function(name, [x, u, p], [xdot], list(spec.inputs), list(spec.output_names))
     q = ca.MX.sym("q", n_q)

@@ -65,7 +65,7 @@ def reaction_forces(
     """
     alg, topology, tree = model.alg, model.topology, model.tree
     external = element_point_forces(alg, topology, tree, model.tau, model.env)
-    lam = ca.SX.sym("lam", loops.lam.shape[0]) if loops else None
+    lam = ca.SX.sym("lam", loops.lam.shape[0] if loops else 0)
     F_t = None
     outputs: dict[str, Mat] = {}
     if loops:  # the particular solution (redundant rows carry none), masked below
@@ -164,12 +164,13 @@ def independent_coordinates(
     G_nominal = ca.Function("G", [model.q, model.p], [G])(q_nominal, defaults).full()
     part = choose_partition(G_nominal, topology.state_names, topology.independent)
     ind, dep = list(part.independent), list(part.dependent)
-    N_dep = -alg.solve_regular(pick(alg, G, cols=dep), pick(alg, G, cols=ind)) if dep else None
     N = ca.SX.zeros(len(topology.state_dofs), len(ind))
     for i, k in enumerate(ind):
         N[k, i] = 1
-    for i, k in enumerate(dep):
-        N[k, :] = N_dep[i, :]  # (17) qd_dep = -E_dep^-1 E_ind qd_ind
+    if dep:
+        N_dep = -alg.solve_regular(pick(alg, G, cols=dep), pick(alg, G, cols=ind))
+        for i, k in enumerate(dep):
+            N[k, :] = N_dep[i, :]  # (17) qd_dep = -E_dep^-1 E_ind qd_ind
     exprs["N"] = N
     return part
 

@@ -59,6 +59,10 @@ class Algebra(Protocol):
         """``a`` where x > 0, else ``b`` (a contact that acts only while pressed)."""
         ...
 
+    def solve_regular(self, A: Mat, b: Mat) -> Mat:
+        """A^-1 b for a square A that is regular wherever it is used (E_dep of (17))."""
+        ...
+
     def simplify(self, x: Mat) -> Mat:
         """Algebraic simplification where the back end offers it; identity for SX."""
         ...

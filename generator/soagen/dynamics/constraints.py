@@ -340,7 +340,7 @@ def base_wrenches(
     on_links = [
         (tree.index(tree.arms[at.arm].links[at.link]), at.p, f)
         for _, at, f in external
-        if at.arm is not None
+        if at.arm is not None and at.link is not None
     ]
     F = link_forces(alg, tree, qdd, F_t, on_links)
     return [F[tree.index(arm.links[0])] for arm in tree.arms]

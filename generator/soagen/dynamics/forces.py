@@ -57,7 +57,7 @@ def _on_link(alg: Algebra, tree: TreeOperators, a: int, k: int, R: Mat, origin: 
 def point_force_joint_forces(alg: Algebra, tree: TreeOperators, at: Point, f: Mat) -> Mat:
     """Joint forces (tree coordinates) of world force f at the body point ``at``."""
     T = alg.zeros(tree.nv, 1)
-    if at.arm is None:
+    if at.arm is None or at.link is None:
         return T
     for op in tree.chain(tree.arms[at.arm].links[at.link]):
         if op.H.shape[1]:

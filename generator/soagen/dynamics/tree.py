@@ -199,8 +199,9 @@ def articulated_solve(
     root = alpha_0 if alpha_0 is not None else alg.zeros(6, cols)
     for i, op in enumerate(tree.links):
         alpha = phi_times(alg, op.l, _parent_value(alphas, op, root))  # alpha^+_k
-        if arts[i].D is not None:
-            qdd_k = nu[i] - arts[i].G.T @ alpha
+        G_k = arts[i].G
+        if G_k is not None:  # a link with a joint (D, G exist together)
+            qdd_k = nu[i] - G_k.T @ alpha
             qdd[op.dofs, :] = qdd_k
             alpha = alpha + op.H @ qdd_k
         if alpha_0 is not None:

@@ -9,6 +9,7 @@ computed. Times in s, states x = [q; qd] in the model's order (model.json names.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -78,7 +79,9 @@ class Trajectory:
     rejected: int = 0
 
 
-def _dopri_step(f, t: float, x: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+def _dopri_step(
+    f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarray, h: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One Dormand-Prince step: (x at t + h, error estimate, stages K as rows)."""
     K = np.zeros((7, x.size))
     for i, (c, a) in enumerate(zip(_DP_C, _DP_A, strict=True)):
@@ -216,15 +219,15 @@ def simulate(
     model: GeneratedModel,
     x0: np.ndarray,
     t_end: float,
-    u=None,  # type: ignore[no-untyped-def]
+    u: Callable[[float, np.ndarray], np.ndarray] | None = None,
     p: list[float] | None = None,
     rtol: float = 1e-9,
     atol: float = 1e-9,
     h_max: float = 0.01,
-    stop=None,  # type: ignore[no-untyped-def]
+    stop: Callable[[float, np.ndarray], bool] | None = None,
     t_out: np.ndarray | OutputGrid | None = None,
     limits: Limits = Limits(),
-    progress=None,  # type: ignore[no-untyped-def]
+    progress: Callable[[float, int, float], None] | None = None,
 ) -> Trajectory:
     """Integrate the model's ``ode`` from x0 = [q; qd] to t_end (s), adaptive DOPRI5(4).
 

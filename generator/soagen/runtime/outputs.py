@@ -143,7 +143,7 @@ def _plot(
         ),
         (["E_kin", "E_pot", "E_total"], "energy (J)"),
     ]
-    layout = [{"x": "t", "y": c, "label": label} for c, label in panels if c]
+    layout: list[dict[str, Any]] = [{"x": "t", "y": c, "label": label} for c, label in panels if c]
     if chosen:
         layout = [{**panel, "label": ", ".join(panel["y"])} for panel in chosen]
     against_t = all(panel["x"] == "t" for panel in layout)
@@ -189,9 +189,10 @@ def describe(run_: Run, paths: Mapping[str, Path | None]) -> str:
         lines.append(f"INCOMPLETE: {run_.incomplete}")
     elif traj.stopped and run_.scenario.stop is not None:
         lines.append(f"stopped at t = {traj.t[-1]:.4f} s: {run_.scenario.stop[0]} > 0")
-    if paths.get("csv") is not None:
+    csv_path = paths.get("csv")
+    if csv_path is not None:
         derived = [*run_.model.info["names"].get("outputs", []), *run_.scenario.outputs]
-        lines += events(Path(paths["csv"]), derived)
+        lines += events(Path(csv_path), derived)
     lines += [f"wrote {p}" for p in paths.values() if p is not None]
     return "\n".join(lines)
 
