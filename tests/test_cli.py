@@ -100,7 +100,31 @@ def test_info_proposes_pseudo_joints_for_deficient_arms(capsys) -> None:  # type
     out = capsys.readouterr().out
     assert "closure: 10 rows (4 pseudo-joint locks), rank 10" in out
     assert "6 dependent, 2 independent" in out
-    assert out.count("joint: {type: pseudo, motion:") == 4  # 2 per 4-DOF arm
+    assert "kinematically deficient" not in out  # each 4-DOF arm has its 2 pseudo joints
+
+
+def test_info_proposes_only_the_pseudo_joints_an_arm_lacks(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Without its pseudo joints each 4-DOF arm lacks 2; the planar five-bar lacks 1.
+
+    The five-bar's out-of-plane directions are redundant rows (no arm moves in them):
+    no pseudo joint is proposed there, only the in-plane direction its 2R arm lacks.
+    """
+    text = (EXAMPLES / "two_arms_bar.yaml").read_text()
+    data = yaml.safe_load(text)
+    for arm in data["arms"]:  # each pseudo joint fixed at its zero: the same geometry
+        for link in arm["links"]:
+            if link["joint"]["type"] == "pseudo":
+                link["joint"] = {"type": "fixed"}
+    bare = tmp_path / "bare.yaml"
+    bare.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert main(["info", str(bare)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("joint: {type: pseudo, motion:") == 4  # 2 per arm
+    assert out.count("needs 2 more pseudo joint(s) there (it has 0)") == 2
+    assert main(["info", str(EXAMPLES / "five_bar.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("joint: {type: pseudo, motion:") == 1
+    assert "arm 'left' is kinematically deficient" in out
 
 
 @pytest.mark.parametrize("example", sorted(EXAMPLES.glob("*.yaml")), ids=lambda p: p.stem)

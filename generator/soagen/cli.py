@@ -26,8 +26,9 @@ from soagen.model.parse import load_topology
 from soagen.model.schema import SCHEMA
 from soagen.model.topology import Topology, TopologyError
 
-if TYPE_CHECKING:  # casadi loads lazily: soagen --version and info start fast
+if TYPE_CHECKING:  # casadi and numpy load lazily: soagen --version starts fast
     import casadi as ca
+    import numpy as np
 
 
 class Terminated(BaseException):
@@ -228,11 +229,15 @@ def closure_summary(topology: Topology) -> str:
 
 
 def deficient_arms(topology: Topology, functions: Mapping[str, ca.Function]) -> list[str]:
-    """Arms whose tip cannot move in all six directions, with pseudo-joint proposals.
+    """Arms that lack tip directions the paper's per-arm method needs, with proposals.
 
-    The directions are the left null space of the arm's tip Jacobian (real joints) at a
-    random configuration near zero, written in the last link's axes: an angular direction
-    proposes a revolute pseudo joint about it, a linear one a prismatic pseudo joint.
+    At a random configuration near zero: a direction no arm's tip can move in (the left
+    null space of all the tip Jacobians together, e.g. out of the plane of a planar
+    mechanism) is one the closure never needs (its rows are redundant). The others that
+    an arm's real joints cannot reach (its own left null space, less those) each need a
+    pseudo joint, less the pseudo joints the arm already has. Proposals are the unit axes
+    of the arm's last link (angular: a revolute pseudo joint, linear: prismatic) nearest
+    to those directions, ties taken in the order wx, wy, wz, vx, vy, vz.
     """
     import numpy as np
 
@@ -240,35 +245,82 @@ def deficient_arms(topology: Topology, functions: Mapping[str, ca.Function]) -> 
     q = np.random.default_rng(0).uniform(-0.3, 0.3, len(topology.position_names))
     J = functions["jacobian"](q, p).full()
     R_links = functions["kinematics"](q, np.zeros(len(topology.state_dofs)), p)[1].full()
+    tips = [J[6 * i : 6 * i + 6] for i in range(len(topology.arms))]
+    common = _left_null_space(np.hstack(tips))
     out, first = [], 0
-    for i, arm in enumerate(topology.arms):
-        J_i = J[6 * i : 6 * i + 6]
-        u, sv, _ = np.linalg.svd(J_i)
-        rank = int((sv > 1e-9 * max(1.0, sv.max())).sum())
-        pseudo = sum(1 for link in arm.links if link.joint.kind == "pseudo")
+    for arm, J_i in zip(topology.arms, tips, strict=True):
         last = first + len(arm.links) - 1
         first += len(arm.links)
-        if rank == 6:
+        pseudo = sum(1 for link in arm.links if link.joint.kind == "pseudo")
+        missing = _left_null_space(J_i)
+        missing = _orthonormal(missing - common @ (common.T @ missing))
+        needed = missing.shape[1] - pseudo
+        if needed <= 0:
             continue
-        have = f"; it has {pseudo}" if pseudo else ""
-        out.append(
-            f"arm {arm.name!r} is kinematically deficient (real joints' tip Jacobian rank "
-            f"{rank} < 6): the paper's per-arm method needs {6 - rank} pseudo joint(s) "
-            f"there{have}; soagen's closure solve works without them. Unreachable tip "
-            "directions, as pseudo joints in the last link's axes:"
-        )
         R = R_links[:, 3 * last : 3 * last + 3]
-        for k in range(rank, 6):
-            w, v = u[:3, k], u[3:, k]
-            motion, axis = (
-                ("revolute", w) if np.linalg.norm(w) >= np.linalg.norm(v) else ("prismatic", v)
-            )
-            local = R.T @ axis / np.linalg.norm(axis)
+        out.append(
+            f"arm {arm.name!r} is kinematically deficient: its real joints cannot move its tip "
+            f"in {missing.shape[1]} direction(s) the closure constrains, so the paper's per-arm "
+            f"method needs {needed} more pseudo joint(s) there (it has {pseudo}); soagen's "
+            "closure solve works without them. Proposals, in the last link's axes:"
+        )
+        for k, (motion, axis) in enumerate(_nearest_unit_axes(missing, R, needed)):
             out.append(
-                f"  - {{name: {arm.name}_p{k - rank + 1}, joint: {{type: pseudo, motion: "
-                f"{motion}, axis: [{', '.join(f'{c:.3f}' for c in local)}]}}, mass: 0}}"
+                f"  - {{name: {arm.name}_p{k + 1}, joint: {{type: pseudo, motion: {motion}, "
+                f"axis: [{', '.join(f'{c:g}' for c in axis)}]}}, mass: 0}}"
             )
     return out
+
+
+def _left_null_space(A: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Orthonormal columns spanning {y : A^T y = 0} (rank cut at ``tol`` relative)."""
+    import numpy as np
+
+    u, sv, _ = np.linalg.svd(A)
+    rank = int((sv > tol * max(1.0, float(sv.max(initial=0.0)))).sum())
+    return u[:, rank:]
+
+
+def _orthonormal(V: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """An orthonormal basis of the columns of V (numerically zero ones dropped)."""
+    import numpy as np
+
+    if not V.size:
+        return V
+    u, sv, _ = np.linalg.svd(V, full_matrices=False)
+    return u[:, : int((sv > tol).sum())]
+
+
+def _nearest_unit_axes(
+    S: np.ndarray, R: np.ndarray, count: int
+) -> list[tuple[str, tuple[float, ...]]]:
+    """``count`` link-frame unit axes with the largest projections on span(S), greedily.
+
+    Each chosen axis' projection is removed before the next choice, so the proposals
+    cover different directions; projections within 1e-7 tie and go in axis order.
+    """
+    import numpy as np
+
+    from soagen.dynamics.analysis import first_of_largest
+
+    candidates = []  # (motion, local axis, world 6-vector)
+    for motion, block in (("revolute", 0), ("prismatic", 3)):
+        for e in np.eye(3):
+            world = np.zeros(6)
+            world[block : block + 3] = R @ e
+            candidates.append((motion, tuple(float(c) for c in e), world))
+    chosen: list[tuple[str, tuple[float, ...]]] = []
+    basis = S.copy()
+    for _ in range(count):
+        norms = {k: float(np.linalg.norm(basis.T @ c[2])) for k, c in enumerate(candidates)}
+        k = first_of_largest(norms)
+        motion, axis, world = candidates.pop(k)
+        chosen.append((motion, axis))
+        d = basis @ (basis.T @ world)
+        if np.linalg.norm(d) > 1e-12:
+            d = d / np.linalg.norm(d)
+            basis = _orthonormal(basis - np.outer(d, d @ basis))
+    return chosen
 
 
 def cmd_info(args: argparse.Namespace) -> int:
