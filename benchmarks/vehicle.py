@@ -38,7 +38,8 @@ from soagen.codegen.emit import render_template
 from soagen.model.parse import load_topology
 from soagen.pipeline import generate
 from soagen.reference.numeric_closure import ClosedChainNumeric
-from soagen.runtime.model import ClosureProjection, FastFunction, load_model
+from soagen.runtime.integrate import ClosureProjection
+from soagen.runtime.model import FastFunction, load_model
 
 TOPOLOGY = ROOT / "examples" / "four_wheel_vehicle.yaml"
 

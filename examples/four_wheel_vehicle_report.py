@@ -16,9 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from soagen.numerics import gauss_newton
+from soagen.runtime.columns import euler_zyx
+from soagen.runtime.integrate import ClosureProjection
 from soagen.runtime.linearize import linearise, modes
-from soagen.runtime.model import ClosureProjection, GeneratedModel, load_model
-from soagen.runtime.scenario import euler_zyx, load_scenario, run
+from soagen.runtime.model import GeneratedModel, load_model
+from soagen.runtime.scenario import run
+from soagen.runtime.scenario_file import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"

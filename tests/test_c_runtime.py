@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 from soagen.pipeline import generate
-from soagen.runtime.model import load_model, simulate
+from soagen.runtime.integrate import simulate
+from soagen.runtime.model import load_model
 from tests.conftest import EXAMPLES
 
 

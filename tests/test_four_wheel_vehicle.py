@@ -20,7 +20,8 @@ import pytest
 from soagen.model.parse import parse_topology
 from soagen.pipeline import build_checked
 from soagen.runtime.model import GeneratedModel, load_model
-from soagen.runtime.scenario import input_values, load_scenario, run
+from soagen.runtime.scenario import run
+from soagen.runtime.scenario_file import input_values, load_scenario
 from soagen.validate import Comparison, compare_state, loads_welded_to_carriers, validate
 from tests.checks import largest
 
@@ -227,7 +228,7 @@ def test_manoeuvres_report_the_lift_off_and_stop_at_the_roll_over(
     (The no-slip tires turn the vehicle kinematically, so both manoeuvres roll it over:
     docs/four_wheel_vehicle.md. Times as measured, to 0.05 s.)
     """
-    from soagen.runtime.scenario import airborne_intervals, describe, write_outputs
+    from soagen.runtime.outputs import airborne_intervals, describe, write_outputs
 
     scenario = load_scenario(SCENARIOS / f"four_wheel_vehicle_{name}.yaml", model)
     result = run(model, scenario)
@@ -252,7 +253,7 @@ def test_v2_bumps_keep_every_wheel_on_the_ground_at_speed(
     model: GeneratedModel, tmp_path: Path
 ) -> None:
     """The whole of V2 (5 s): loads 1904-4763 N, speed held at 10 m/s to 0.6 %."""
-    from soagen.runtime.scenario import write_outputs
+    from soagen.runtime.outputs import write_outputs
 
     result = run(model, load_scenario(SCENARIOS / "four_wheel_vehicle_V2.yaml", model))
     table = np.genfromtxt(write_outputs(result, tmp_path)[0], delimiter=",", names=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from soagen.codegen.emit import replace_dir_atomically
+from soagen.folders import replace_dir_atomically
 from soagen.pipeline import generate
 from tests.conftest import EXAMPLES, GENERATED
 

@@ -13,7 +13,8 @@ from soagen.model.parse import load_topology, parse_topology
 from soagen.model.topology import TopologyError
 from soagen.pipeline import generate
 from soagen.reference.numeric_closure import ClosedChainNumeric
-from soagen.runtime.model import GeneratedModel, load_model, simulate
+from soagen.runtime.integrate import simulate
+from soagen.runtime.model import GeneratedModel, load_model
 from tests.checks import energy_drift, largest
 from tests.conftest import EXAMPLES
 from tests.test_closed_chains import CLOSED, consistent_states, model

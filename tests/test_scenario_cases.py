@@ -1,6 +1,6 @@
 """Scenario failure paths, one table row per case (issue 14): located errors or clean stops.
 
-``LOAD`` rows must be refused by :func:`soagen.runtime.scenario.load_scenario` with one line
+``LOAD`` rows must be refused by :func:`soagen.runtime.scenario_file.load_scenario` with one line
 ``file:line: key: problem (fix)``; ``STOPS`` rows load, run and end early with what was
 computed written (CSV first line ``# incomplete: <reason>``, the last row where the run
 ended). Each run is bounded (small durations or limits), so none can hang. Before this
@@ -22,15 +22,11 @@ import pytest
 
 from soagen.model.parse import load_topology
 from soagen.pipeline import generate
-from soagen.runtime.model import GeneratedModel, Limits, OutputGrid, load_model, simulate
-from soagen.runtime.scenario import (
-    Run,
-    ScenarioError,
-    load_scenario,
-    read_trajectory,
-    run,
-    write_outputs,
-)
+from soagen.runtime.integrate import Limits, OutputGrid, simulate
+from soagen.runtime.model import GeneratedModel, load_model
+from soagen.runtime.outputs import read_trajectory, write_outputs
+from soagen.runtime.scenario import Run, run
+from soagen.runtime.scenario_file import ScenarioError, load_scenario
 from tests.conftest import EXAMPLES, GENERATED
 
 SPRING_ENDS_MEET = """\

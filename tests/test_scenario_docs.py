@@ -1,7 +1,7 @@
 """docs/scenarios.md: every example loads and runs on its model; every key is described.
 
 Each ```yaml block of the page starts with ``# model: <generated model>``; it is loaded
-with :func:`soagen.runtime.scenario.load_scenario` against ``generated/<model>`` and run to its
+with :func:`soagen.runtime.scenario_file.load_scenario` against ``generated/<model>`` and run to its
 end (complete: none of the examples ends early). The page's error lines are the real
 messages, and every key the loader accepts has a row in its table.
 """
@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from soagen.runtime.model import load_model
-from soagen.runtime.scenario import SCENARIO_KEYS, ScenarioError, load_scenario, run
+from soagen.runtime.scenario import run
+from soagen.runtime.scenario_file import SCENARIO_KEYS, ScenarioError, load_scenario
 from tests.conftest import GENERATED, ROOT
 
 DOCS = ROOT / "docs" / "scenarios.md"

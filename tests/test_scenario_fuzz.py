@@ -4,8 +4,9 @@ Each scenario in examples/scenarios/ is loaded as plain data and mutated (keys d
 renamed, values replaced by wrong types, NaN, huge, zero, negative values, by expressions
 that fail while running such as ``1/(t-t)``, ``sqrt(-1-t)``, ``10**(50*t)`` or a huge
 feedback gain, by tables turning NaN), dumped back to YAML and then mutated as text.
-Whatever comes out, :func:`~soagen.runtime.scenario.load_scenario` must either raise one
-:class:`~soagen.runtime.scenario.ScenarioError` whose text is one line naming the file, or give a
+Whatever comes out, :func:`~soagen.runtime.scenario_file.load_scenario` must either raise
+one :class:`~soagen.runtime.scenario_file.ScenarioError` whose text is one line naming the
+file, or give a
 scenario that runs: the run (its duration cut to at most 0.05 s, 0.5 s of wall clock and
 1500 steps, so nothing can hang) ends complete or with a one-line reason, and its CSV is
 written (first line ``# incomplete: ...`` for an early end). Any other exception is a bug.
@@ -28,13 +29,9 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from soagen.runtime.model import GeneratedModel, load_model
-from soagen.runtime.scenario import (
-    ScenarioError,
-    load_scenario,
-    read_trajectory,
-    run,
-    write_outputs,
-)
+from soagen.runtime.outputs import read_trajectory, write_outputs
+from soagen.runtime.scenario import run
+from soagen.runtime.scenario_file import ScenarioError, load_scenario
 from tests.conftest import EXAMPLES, GENERATED
 
 SCENARIOS = {

@@ -70,7 +70,9 @@ def test_rows_between_steps_match_the_kane_cart(tmp_path: Path) -> None:
     1e-10; with the former linear interpolation of accepted steps it was 2.3e-4.
     """
     from soagen.runtime.model import load_model
-    from soagen.runtime.scenario import load_scenario, read_trajectory, run, write_outputs
+    from soagen.runtime.outputs import read_trajectory, write_outputs
+    from soagen.runtime.scenario import run
+    from soagen.runtime.scenario_file import load_scenario
     from tests.conftest import GENERATED
     from tests.reference import kane_cart
 
@@ -116,7 +118,8 @@ def test_closed_chain_rows_match_a_tight_solution(tmp_path: Path) -> None:
     from scipy.integrate import solve_ivp
 
     from soagen.runtime.model import load_model
-    from soagen.runtime.scenario import input_values, load_scenario, run
+    from soagen.runtime.scenario import run
+    from soagen.runtime.scenario_file import input_values, load_scenario
     from tests.conftest import GENERATED
 
     model = load_model(GENERATED / "five_bar")
@@ -144,7 +147,9 @@ def test_closed_chain_rows_match_a_tight_solution(tmp_path: Path) -> None:
 def test_end_time_is_a_row_and_numbers_round_trip(tmp_path: Path) -> None:
     """0.007 into 0.03: rows 0, 0.007, ..., 0.028 and 0.03; CSV text parses back exactly."""
     from soagen.runtime.model import load_model
-    from soagen.runtime.scenario import load_scenario, read_trajectory, run, write_outputs
+    from soagen.runtime.outputs import read_trajectory, write_outputs
+    from soagen.runtime.scenario import run
+    from soagen.runtime.scenario_file import load_scenario
     from tests.conftest import GENERATED
 
     model = load_model(GENERATED / "seven_link_arm")

@@ -18,6 +18,7 @@ import io
 import json
 import math
 import re
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -208,7 +209,8 @@ def mildly_mutated_example(draw: st.DrawFn) -> tuple[str, str]:
     name = draw(st.sampled_from(sorted(EXAMPLES)))
     data: Any = yaml.safe_load(EXAMPLES[name])
     paths = _paths(data)
-    op = draw(st.sampled_from(["scale", "delete", "append"]))
+    has_links = any("links" in arm for arm in data["arms"])  # a URDF arm has none
+    op = draw(st.sampled_from(["scale", "delete", "append"] if has_links else ["scale", "delete"]))
     if op == "scale":
         numbers = [p for p in paths if p and type(_get(data, p)) in (int, float)]
         path = draw(st.sampled_from(numbers))
@@ -218,7 +220,7 @@ def mildly_mutated_example(draw: st.DrawFn) -> tuple[str, str]:
         path = draw(st.sampled_from(optional))
         del _get(data, path[:-1])[path[-1]]
     else:
-        links = data["arms"][0]["links"]
+        links = next(arm["links"] for arm in data["arms"] if "links" in arm)
         extra = copy.deepcopy(links[draw(st.integers(0, len(links) - 1))])
         extra["name"] = "extra_link"
         extra["joint"].pop("name", None)
@@ -289,7 +291,7 @@ def text_mutation(draw: st.DrawFn, text: str) -> str:
 
 def test_the_examples_themselves_are_valid() -> None:
     for name, text in EXAMPLES.items():
-        assert isinstance(check_outcome(text, name), Topology)
+        assert isinstance(check_outcome(text, str(ROOT / "examples" / name)), Topology)
 
 
 @settings(max_examples=15, **SETTINGS)
@@ -300,6 +302,7 @@ def test_cli_generate_on_mutations(example: tuple[str, str]) -> None:
         source = Path(tmp) / "input" / name
         source.parent.mkdir()
         source.write_text(text, encoding="utf-8")
+        shutil.copytree(ROOT / "examples" / "urdf", source.parent / "urdf")  # URDF arms
         parent = Path(tmp) / "models"
         parent.mkdir()
         out = parent / "model"

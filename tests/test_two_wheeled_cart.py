@@ -26,7 +26,8 @@ from soagen.codegen.build import BuiltModel, build_model
 from soagen.model.parse import load_topology
 from soagen.pipeline import generate
 from soagen.runtime.model import load_model
-from soagen.runtime.scenario import load_scenario, run
+from soagen.runtime.scenario import run
+from soagen.runtime.scenario_file import load_scenario
 from tests.checks import rel_err, spread, worst, worst_rel
 from tests.conftest import EXAMPLES, GENERATED
 from tests.reference import kane_cart
@@ -156,7 +157,7 @@ def test_energy_rate_equals_input_power_along_scenario_a() -> None:
 
 
 def test_csv_has_every_named_output(tmp_path: Path) -> None:
-    from soagen.runtime.scenario import write_outputs
+    from soagen.runtime.outputs import write_outputs
 
     _, result = _scenario_run("A")
     csv_path, png = write_outputs(result, tmp_path)

@@ -7,9 +7,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 from soagen.codegen.build import BuiltModel, build_model
-from soagen.codegen.emit import check_output_dir, replace_dir_atomically, write_model_files
+from soagen.codegen.emit import write_model_files
 from soagen.codegen.equations import MAX_SYMPY_DOF, eom_files
 from soagen.dynamics.analysis import ClosureError
+from soagen.folders import check_output_dir, replace_dir_atomically
 from soagen.model.parse import load_topology
 from soagen.model.topology import Topology, TopologyError
 
@@ -62,7 +63,7 @@ def generate(
     ``split_above`` > 0: functions of more operations go into C as pieces of at most that
     many (faster compilation of large models, slower calls: docs/benchmarks.md).
     ``out_dir`` must be new, empty, or (with ``force``) a previous model folder
-    (:func:`soagen.codegen.emit.check_output_dir`): checked before any work, and again at the end.
+    (:func:`soagen.folders.check_output_dir`): checked before any work, and again at the end.
     """
     topology = load_topology(topology_file)
     check_model_name(topology)

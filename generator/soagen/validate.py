@@ -40,7 +40,8 @@ from soagen.model.topology import (
 from soagen.reference.closure_kinematics import AssemblyError
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
-from soagen.runtime.model import ClosureProjection, rk4_step
+from soagen.runtime.integrate import ClosureProjection
+from soagen.runtime.model import rk4_step
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
