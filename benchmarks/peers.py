@@ -112,7 +112,7 @@ def pinocchio_call(topology: Topology, s: State) -> Callable[[], object] | None:
     """pin.aba or pin.constraintDynamics at state s, or None (no Pinocchio model)."""
     import pinocchio as pin
 
-    from tests.reference.pin_model import build_pin_closed_chain, build_pin_reference
+    from tests.peers.pin_model import build_pin_closed_chain, build_pin_reference
 
     if topology.contact_names:
         return None
@@ -147,7 +147,7 @@ def build_pinocchio_loop(tmp: Path) -> Path | None:
 
 def pinocchio_cpp_ns(topology: Topology, s: State, exe: Path, tmp: Path) -> float | None:
     """Median ns of pinocchio::aba / constraintDynamics in a C++ loop (benchmarks/pinloop.cpp)."""
-    from tests.reference.pin_model import build_pin_closed_chain, build_pin_reference
+    from tests.peers.pin_model import build_pin_closed_chain, build_pin_reference
 
     if topology.contact_names:
         return None
@@ -415,7 +415,7 @@ def run_system(
         qdd = np.asarray(fd(s.q, s.qd, s.tau, p)).ravel()
         mj_error = float(np.linalg.norm(mj[1].qacc - qdd) / np.linalg.norm(qdd))
     if name == "two_wheeled_cart":
-        from tests.reference import kane_cart
+        from tests.peers import kane_cart
 
         kane_cart._derive.cache_clear()  # time the derivation itself
         t0 = time.perf_counter()

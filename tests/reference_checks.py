@@ -25,7 +25,7 @@ from soagen.model.topology import Topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from tests.checks import energy_drift, rel_err, worst, worst_rel
-from tests.reference import kane_cart
+from tests.peers import kane_cart
 
 State = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -62,7 +62,7 @@ def kkt_error(topology: Topology, built: BuiltModel, seed: int = 0, n: int = 4) 
 
 def pinocchio_error(topology: Topology, built: BuiltModel, seed: int = 0, n: int = 4) -> float:
     """Worst relative difference of the generated qdd from Pinocchio's loop dynamics."""
-    from tests.reference.pin_model import build_pin_closed_chain
+    from tests.peers.pin_model import build_pin_closed_chain
 
     F, p, pin_ref = built.functions, defaults(topology), build_pin_closed_chain(topology)
     errors = []

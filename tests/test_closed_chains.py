@@ -27,7 +27,7 @@ from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from tests.checks import assert_close, energy_drift, largest
 from tests.conftest import EXAMPLES
-from tests.reference.pin_model import build_pin_closed_chain
+from tests.peers.pin_model import build_pin_closed_chain
 
 CLOSED = [
     "five_bar",

@@ -1,6 +1,6 @@
 """The two-wheeled cart (docs/two_wheeled_cart.md) against an independent Kane model.
 
-tests/reference/kane_cart.py derives the same cart with sympy.physics.mechanics (Kane's
+tests/peers/kane_cart.py derives the same cart with sympy.physics.mechanics (Kane's
 method, nonholonomic rolling constraints) from the specification alone; its
 model_coordinates maps a physical state to the generated model's coordinates (heading
 psi, camber 0, spin phi_i, hub_i = phi_i - theta per wheel, then the contact points).
@@ -30,7 +30,7 @@ from soagen.runtime.scenario import run
 from soagen.runtime.scenario_file import load_scenario
 from tests.checks import rel_err, spread, worst, worst_rel
 from tests.conftest import EXAMPLES, GENERATED
-from tests.reference import kane_cart
+from tests.peers import kane_cart
 from tests.reference_checks import kane_cart_error
 
 SCENARIOS = EXAMPLES / "scenarios"

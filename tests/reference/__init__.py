@@ -1,0 +1,1 @@
+"""Tests of soagen.reference, the independent numerical solutions."""

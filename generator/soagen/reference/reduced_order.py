@@ -104,7 +104,7 @@ orthogonal) and continuous while the rank is constant. In floating point the SVD
 is also the better one: with it ``Lambda_r = S_r V_r^T M^-1 V_r S_r`` is graded, and a
 rotated basis ``Q R_i`` reproduces the dynamics only to about
 ``1e-14 (s_max / s_min)^2`` (measured). These are the paper's objections to SVD-based
-methods, quantified in ``tests/test_reduced_order.py``.
+methods, quantified in ``tests/reference/test_reduced_order.py``.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ Nothing here uses the symbolic path (soagen.codegen.build / tree / generated). T
   spinning upright in place: zero accelerations and normal force m g; the contact material
   point accelerating at ``r s^2`` towards the centre);
 * the two-wheeled cart (examples/two_wheeled_cart.yaml) through ClosedChainNumeric against
-  the independent Kane model tests/reference/kane_cart.py, with the state mapping of
+  the independent Kane model tests/peers/kane_cart.py, with the state mapping of
   :func:`kane_cart.model_coordinates`;
 * kinematic identities: the configuration Jacobian against finite differences of the
   poses, the velocity Jacobian against it times the rate map, the bias accelerations
@@ -45,9 +45,9 @@ from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.reference.spatial_np import so3_log
-from tests.reference import kane_cart as kc
+from tests.peers import kane_cart as kc
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 G = 9.81
 DISC_MASS, DISC_RADIUS = 2.0, 0.3
 DISC_INERTIA = (0.045, 0.09, 0.045)  # thin disc m r^2 / 4 (diameters), m r^2 / 2 (axle)

@@ -9,7 +9,7 @@ Two closed chains, written below as topology YAML:
   self-stresses), the welded closure rank 3 of 6 (redundant).
 
 Pinocchio carries each load on its first grasp's arm (a fixed placement) and closes the
-further grasps with ``CONTACT_6D`` constraints (``tests.reference.pin_model``). Its
+further grasps with ``CONTACT_6D`` constraints (``tests.peers.pin_model``). Its
 minimum-norm multipliers therefore minimise the norm of the further grasps' wrenches only
 (``ClosedChainNumeric.forward_dynamics_welded``), while ``forward_dynamics`` minimises
 over all grasps; the two differ by a self-stress when ``G`` is rank deficient.
@@ -31,12 +31,12 @@ from soagen.model.topology import Topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.reference.spatial_np import rot_axis, so3_log
-from tests.random_topologies import random_state, random_topology_yaml
-from tests.reference.pin_model import (
+from tests.peers.pin_model import (
     PinClosedChain,
     build_pin_closed_chain,
     build_pin_reference,
 )
+from tests.random_topologies import random_state, random_topology_yaml
 
 RTOL = 1e-10  # requested 1e-8; reached ~1e-14 on both chains
 N_STATES = 10
@@ -435,7 +435,7 @@ def test_closure_jacobian_newton_and_projection(name: str) -> None:
 
 
 def test_tree_without_loads_is_the_tree() -> None:
-    path = Path(__file__).resolve().parents[1] / "examples" / "seven_link_arm.yaml"
+    path = Path(__file__).resolve().parents[2] / "examples" / "seven_link_arm.yaml"
     topology = load_topology(path)
     chain, tree = ClosedChainNumeric(topology), NumericModel(topology)
     q, qd, tau = random_state(topology, np.random.default_rng(17))
@@ -484,7 +484,7 @@ def test_single_grasp_is_a_tree_with_the_load_attached() -> None:
 
 EXAMPLES_WITH_LOADS = [
     path
-    for path in sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.yaml"))
+    for path in sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.yaml"))
     if "loads:" in path.read_text(encoding="utf-8")
     and "rolling:" not in path.read_text(encoding="utf-8")  # Pinocchio has no rolling contact
 ]

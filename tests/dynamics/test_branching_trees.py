@@ -15,8 +15,8 @@ from soagen.codegen.build import casadi_functions
 from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric import NumericModel
 from tests.conftest import EXAMPLES
+from tests.peers.pin_model import build_pin_reference
 from tests.random_topologies import random_state, random_topology_dict
-from tests.reference.pin_model import build_pin_reference
 
 
 def close(actual: np.ndarray, expected: np.ndarray, what: str) -> None:

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from soagen.reference.numeric import NumericModel
+from tests.peers.pin_model import build_pin_reference
 from tests.random_topologies import random_state, random_topology_dict
-from tests.reference.pin_model import build_pin_reference
 from tests.symbolic_cache import random_model
 
 SEEDS = range(24)

@@ -1,6 +1,6 @@
 """generated/ holds the output of every example and must equal a fresh generation.
 
-Run ``pytest tests/test_generated_is_fresh.py --update-generated`` after a change that
+Run ``pytest tests/codegen/test_generated_is_fresh.py --update-generated`` after a change that
 alters generated code; the backend of each folder is read from its own model.json.
 """
 

@@ -49,7 +49,7 @@ from soagen.model.parse import load_topology, parse_topology
 from soagen.reference.numeric_closure import ClosedChainNumeric
 from soagen.reference.reduced_order import ArmRank, ReducedOrderModel
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 RTOL = 1e-9  # requested; reached ~1e-12 (box) and ~1e-13 (planar bar)
 N_STATES = 6
 

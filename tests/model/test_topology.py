@@ -25,7 +25,7 @@ from soagen.model.parse import load_topology, parse_topology
 from soagen.model.schema import SCHEMA
 from soagen.model.topology import Topology, TopologyError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs" / "topology.md"
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
 

@@ -19,7 +19,7 @@ Each non-rigid grasp is checked against the same mechanism written with rigid gr
 
 States are made consistent on the rigid original (``project_consistent``) and mapped to
 the modified mechanism by dropping the removed joints' coordinates. Pinocchio
-(``tests.reference.pin_model.build_pin_closed_chain``) models a ball grasp as a
+(``tests.peers.pin_model.build_pin_closed_chain``) models a ball grasp as a
 ``CONTACT_3D`` constraint and a revolute grasp as two ``CONTACT_3D`` points on the hinge
 axis. Reached: qdd of the common joints original vs modified ~1e-14 relative (asserted
 1e-9), KKT vs Pinocchio ~1e-13 (asserted 1e-9).
@@ -40,9 +40,9 @@ from soagen.model.parse import load_topology, parse_topology
 from soagen.model.topology import Topology
 from soagen.reference.grasps import GRASP_ROWS
 from soagen.reference.numeric_closure import ClosedChainNumeric
-from tests.reference.pin_model import build_pin_closed_chain
+from tests.peers.pin_model import build_pin_closed_chain
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 RTOL = 1e-9
 
 # --------------------------------------------------------------------------- topologies

@@ -12,13 +12,13 @@ from soagen.model.parse import load_topology, parse_topology
 from soagen.model.topology import Topology
 from soagen.reference.numeric import NumericModel
 from soagen.reference.spatial_np import rot_axis, rpy_matrix
+from tests.peers.pin_model import PinReference, build_pin_reference
 from tests.random_topologies import random_state, random_topology_yaml
-from tests.reference.pin_model import PinReference, build_pin_reference
 
 SEEDS = range(30)
 EXAMPLES = [  # Pinocchio has no rolling contact: the cart is checked against Kane's method
     path
-    for path in sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.yaml"))
+    for path in sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.yaml"))
     if "rolling:" not in path.read_text(encoding="utf-8")
 ]
 RTOL = 1e-9

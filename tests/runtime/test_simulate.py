@@ -64,7 +64,7 @@ def test_bad_scenarios_are_one_line_errors(tmp_path: Path, capsys) -> None:  # t
 def test_rows_between_steps_match_the_kane_cart(tmp_path: Path) -> None:
     """Cart scenario A: CSV rows (mostly between steps) against the Kane reference.
 
-    The reference is tests/reference/kane_cart.py (DOP853, rtol 1e-12) at the row times.
+    The reference is tests/peers/kane_cart.py (DOP853, rtol 1e-12) at the row times.
 
     Measured here: 7.6e-10 (rad, m) worst over pose and spins at the scenario's rtol
     1e-10; with the former linear interpolation of accepted steps it was 2.3e-4.
@@ -74,7 +74,7 @@ def test_rows_between_steps_match_the_kane_cart(tmp_path: Path) -> None:
     from soagen.runtime.scenario import run
     from soagen.runtime.scenario_file import load_scenario
     from tests.conftest import GENERATED
-    from tests.reference import kane_cart
+    from tests.peers import kane_cart
 
     model = load_model(GENERATED / "two_wheeled_cart")
     result = run(model, load_scenario(SCENARIOS / "two_wheeled_cart_A.yaml", model))

@@ -21,8 +21,8 @@ import pytest
 import soagen.codegen.reactions
 from soagen.dynamics.analysis import _column_pivots, choose_partition, independent_rows
 from soagen.pipeline import generate
+from tests.codegen.test_generated_is_fresh import backend_of, tree_diff
 from tests.conftest import EXAMPLES, GENERATED
-from tests.test_generated_is_fresh import backend_of, tree_diff
 
 PERTURBATION = 1e-12
 """Relative size of the round-off imitated here (measured machine-to-machine: ~1e-15)."""

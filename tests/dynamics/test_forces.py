@@ -20,7 +20,7 @@ from soagen.model.parse import parse_topology
 from soagen.reference.numeric import NumericModel
 from tests.test_closed_chains import consistent_states
 
-DATA = Path(__file__).parent / "data" / "sprung_five_bar.yaml"
+DATA = Path(__file__).parents[1] / "data" / "sprung_five_bar.yaml"
 
 
 def load(drop: tuple[str, ...] = ()):  # type: ignore[no-untyped-def]

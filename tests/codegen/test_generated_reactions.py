@@ -1,6 +1,6 @@
 """Generated reactions against references: revolute grasps, base wrenches, self-stresses.
 
-* Revolute grasps (tests/test_grasp_types.py's five_bar_revolute and spatial_revolute,
+* Revolute grasps (tests/dynamics/test_grasp_types.py's five_bar_revolute and spatial_revolute,
   there checked on the numeric reference only): the generated qdd and grasp wrenches
   against soagen.reference.numeric_closure's KKT solution (wrenches with the load welded to its
   first grasp, as the model carries it); reached 2e-13 (tol 1e-9).
@@ -41,7 +41,7 @@ def example(name: str) -> tuple[Topology, BuiltModel]:
 @cache
 def revolute(name: str) -> tuple[Topology, BuiltModel, list[tuple[np.ndarray, ...]]]:
     """A revolute-grasp topology of test_grasp_types, its model and 4 consistent states."""
-    from tests.test_grasp_types import pair
+    from tests.dynamics.test_grasp_types import pair
 
     mechanism = pair(name)
     topology = mechanism.modified
@@ -105,7 +105,7 @@ def test_tree_base_wrench_is_pinocchios_first_joint_force() -> None:
     """The double pendulum's base wrench = pin.rnea's force through joint 1 (tol 1e-12)."""
     import pinocchio as pin
 
-    from tests.reference.pin_model import build_pin_reference
+    from tests.peers.pin_model import build_pin_reference
 
     topology, built = example("double_pendulum")
     F, p = built.functions, defaults(topology)

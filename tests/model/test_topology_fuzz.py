@@ -32,7 +32,7 @@ from soagen.model.expressions import evaluate_float
 from soagen.model.parse import parse_topology
 from soagen.model.topology import Topology, TopologyError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = {p.name: p.read_text(encoding="utf-8") for p in sorted(ROOT.glob("examples/*.yaml"))}
 FUNCTIONS = (
     "ode", "fd", "id", "mass_matrix", "bias", "joint_forces", "jacobian", "kinematics", "energy",

@@ -1,4 +1,4 @@
-"""Physical checks of the independent Kane's-method cart model (``tests/reference/kane_cart.py``).
+"""Physical checks of the independent Kane's-method cart model (``tests/peers/kane_cart.py``).
 
 These test the reference alone, against statics, energy, symmetry, a hand-derived planar
 model and momentum balances computed here with plain numpy kinematics.
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_simpson
 
-from tests.reference import kane_cart as kc
+from tests.peers import kane_cart as kc
 
 H_DEFAULT = 0.2
 M_TOTAL = kc.M_BODY + 2 * kc.M_WHEEL
