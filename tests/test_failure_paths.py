@@ -200,8 +200,9 @@ CASES = [
 def run_case(case: Case, work: Path, tmpdir: Path) -> tuple[int, str, float]:
     """Run the command; return (status, stderr, seconds from the signal to the exit)."""
     env = {**os.environ, "TMPDIR": str(tmpdir)}
-    if case.shell:  # the reader stops after one line
-        command = " ".join(SOAGEN) + " schema | head -1 >/dev/null; exit ${PIPESTATUS[0]}"
+    if case.shell:  # the reader is gone before soagen writes (its start takes far longer):
+        # `head -1` raced, as the 34 kB schema fits in the pipe's buffer before head exits
+        command = " ".join(SOAGEN) + " schema | true; exit ${PIPESTATUS[0]}"
         run = subprocess.run(["bash", "-c", command], cwd=work, env=env,
                              capture_output=True, text=True, timeout=TIMEOUT)  # fmt: skip
         return run.returncode, run.stderr, 0.0

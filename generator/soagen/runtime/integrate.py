@@ -96,6 +96,17 @@ def dense_state(x: np.ndarray, K: np.ndarray, h: float, theta: float) -> np.ndar
     return x + h * ((K.T @ _DP_P) @ np.cumprod(np.full(4, theta)))
 
 
+def _values(result: Any) -> np.ndarray:
+    """A CasADi call's numbers; an evaluation that SIGINT cut short is KeyboardInterrupt.
+
+    CasADi returns None, or a DM whose ``full()`` is None, when a signal interrupts it.
+    """
+    values = result.full() if result is not None else None
+    if values is None:
+        raise KeyboardInterrupt
+    return np.asarray(values)
+
+
 class ClosureProjection:
     """Holds a closed chain on its constraint manifold between integration steps.
 
@@ -113,12 +124,12 @@ class ClosureProjection:
 
     def _rj(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, dr = self.residual_and_jacobian(q)
-        return r.full().ravel(), dr.full()
+        return _values(r).ravel(), _values(dr)
 
     def __call__(self, x: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, float]:
         n = self.n_q
         q, moved, _ = gauss_newton(self._rj, x[:n], tol, 20)
-        G, qd = self.G(q).full(), x[n:].copy()
+        G, qd = _values(self.G(q)), x[n:].copy()
         qd -= np.linalg.lstsq(G, G @ qd, rcond=RANK_RCOND)[0]
         return np.concatenate([q, qd]), moved
 
@@ -271,10 +282,7 @@ def simulate(
 
     def f(t: float, x: np.ndarray) -> np.ndarray:
         ut = np.asarray(u(t, x), dtype=float)
-        out = ode(x, ut, p)
-        if out is None:  # CasADi's evaluation was interrupted (SIGINT)
-            raise KeyboardInterrupt
-        xdot = out.full().ravel()
+        xdot = _values(ode(x, ut, p)).ravel()
         if not np.all(np.isfinite(xdot)):
             raise _Bad(t, x, ut, xdot)
         return xdot
@@ -403,6 +411,10 @@ def simulate(
     except (ArithmeticError, ValueError) as exc:
         reason = f"{at(t)}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
     except KeyboardInterrupt:
+        reason, interrupted = f"{at(t)}: interrupted (Ctrl-C)", True
+    except SystemError:  # the interrupt raised inside a CasADi call, surfacing as this
+        if not sigint.received:
+            raise
         reason, interrupted = f"{at(t)}: interrupted (Ctrl-C)", True
     finally:
         sigint.restore()
