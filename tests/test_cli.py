@@ -203,3 +203,16 @@ def test_simulate_replaces_a_previous_run_only_with_force(tmp_path: Path) -> Non
     assert (out / "trajectory.csv").read_bytes() == first
     assert main([*argv, "--force"]) == 0
     assert (out / "trajectory.csv").read_bytes() == first  # the same run, the same bytes
+
+
+def test_import_prints_a_urdf_chain_as_a_yaml_arm(capsys) -> None:  # type: ignore[no-untyped-def]
+    """Soagen import: the Panda's chain as an arm that a topology file reads back."""
+    urdf = Path(__file__).parent / "data" / "urdf" / "panda.urdf"
+    assert main(["import", str(urdf), "--root", "panda_link0", "--tip", "panda_hand"]) == 0
+    arm = yaml.safe_load(capsys.readouterr().out)
+    arm = arm[0] if isinstance(arm, list) else arm
+    joints = [link["joint"]["type"] for link in arm["links"]]
+    assert joints.count("revolute") == 7  # the fingers are off the chain, merged
+    assert main(["import", str(urdf), "--tip", "no_such_link"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no_such_link" in err

@@ -25,6 +25,7 @@ from soagen import __version__
 from soagen.model.parse import load_topology
 from soagen.model.schema import SCHEMA
 from soagen.model.topology import Topology, TopologyError
+from soagen.model.urdf import add_import_arguments, cmd_import
 
 if TYPE_CHECKING:  # casadi and numpy load lazily: soagen --version starts fast
     import casadi as ca
@@ -514,6 +515,9 @@ def parser() -> argparse.ArgumentParser:
     m.set_defaults(run=cmd_simulate)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
     s.set_defaults(run=cmd_schema)
+    i = sub.add_parser("import", help="print a URDF chain (root -> tip link) as a topology arm")
+    add_import_arguments(i)
+    i.set_defaults(run=cmd_import)
     return ap
 
 

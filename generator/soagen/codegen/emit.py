@@ -23,10 +23,10 @@ import jinja2
 
 from soagen import __version__
 from soagen.codegen.build import BuiltModel, operation_count
+from soagen.codegen.discrete import MpcStages
 from soagen.codegen.specs import FUNCTION_SPECS
 from soagen.dynamics.analysis import RankReport
 from soagen.model.topology import Topology
-from soagen.codegen.discrete import MpcStages
 
 
 def template_root() -> Traversable:
