@@ -65,7 +65,8 @@ def generate(
     many (faster compilation of large models, slower calls: docs/benchmarks.md).
     ``out_dir`` must be new, empty, or (with ``force``) a previous model folder
     (:func:`soagen.folders.check_output_dir`): checked before any work, and again at the end.
-    ``mpc_step`` (s): also the MPC stage functions of that RK4 step (:mod:`soagen.codegen.discrete`).
+    ``mpc_step`` (s): also the MPC stage functions of that RK4 step
+    (:mod:`soagen.codegen.discrete`).
     """
     topology = load_topology(topology_file)
     check_model_name(topology)
