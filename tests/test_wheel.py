@@ -9,6 +9,7 @@ not the editable install's.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -45,14 +46,17 @@ def test_wheel_install_generates_the_cart(tmp_path: Path) -> None:
                     str(wheel)], check=True, capture_output=True, timeout=120)  # fmt: skip
     work = tmp_path / "work"
     work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # only the venv's paths
     where = subprocess.run([str(python), "-c", "import soagen; print(soagen.__file__)"],
-                           cwd=work, check=True, capture_output=True, text=True)  # fmt: skip
+                           cwd=work, env=env, check=True, capture_output=True,
+                           text=True)  # fmt: skip
     assert Path(where.stdout.strip()).is_relative_to(venv), where.stdout
     out = work / "cart"
     run = subprocess.run([str(venv / "bin" / "soagen"), "generate",
                           str(EXAMPLES / "two_wheeled_cart.yaml"), "--out", str(out),
                           "--target", "c-runtime", "--quiet"],
-                         cwd=work, capture_output=True, text=True, timeout=120)  # fmt: skip
+                         cwd=work, env=env, capture_output=True, text=True,
+                         timeout=120)  # fmt: skip
     assert run.returncode == 0, run.stderr
     info = json.loads((out / "model.json").read_text())
     assert info["name"] == "two_wheeled_cart"
