@@ -3,7 +3,7 @@
 Shared by ``mpc_rti_two_wheeled_cart.py`` and ``mpc_rti_two_arms_box.py``; uses nothing of
 soagen, only a folder written by ``soagen generate TOPOLOGY --mpc-step H`` (model.json,
 the ``.casadi`` files and the C source). Its C is compiled once into ``lib<model>.so``
-beside the source (gcc ``-O1``), and the stage function ``<model>_step_jac(x, u, p) ->
+beside the source (gcc ``-O1 -march=native``), and the stage function ``<model>_step_jac(x, u, p) ->
 (x_next, A, B)`` (one RK4 step of h and its exact Jacobians) is called from that library
 through ``casadi.external``.
 
@@ -32,9 +32,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-COMPILE_FLAGS = ("-O1", "-fPIC", "-shared")
-"""gcc flags of the library: -O2 took 40 % longer on the cart's stage functions and ran
-them no faster."""
+COMPILE_FLAGS = ("-O1", "-march=native", "-fPIC", "-shared")
+"""gcc flags of the library (built where it runs): -O2 took 40-60 % longer on the cart's
+stage functions and ran them no faster; -march=native gains about 5 %."""
 PROXIMAL = 1e-6
 """Weight of |w - w_iterate|^2 added to the Gauss-Newton Hessian (no bias at convergence)."""
 

@@ -1,4 +1,4 @@
-r"""Real-time MPC of the 3-RPS platform tracking a heave-and-tilt motion: SQP-RTI, 50 Hz.
+r"""Real-time MPC of the 3-RPS platform tracking a heave-and-tilt motion: SQP-RTI, 25 Hz.
 
     soagen generate examples/three_leg_platform.yaml --mpc-step 0.05 \
         --out out/mpc/three_leg_platform
@@ -15,10 +15,11 @@ nonlinear in q; its Gauss-Newton Jacobian comes from the folder's ``kinematics``
 (CasADi's virtual machine). The plant is the full ``ode`` (all 30 joint states) by RK4
 at 2 ms. Uses nothing of soagen.
 
-Why 50 Hz and 0.5 s: the reference moves at 0.5 Hz and the platform's closed-loop motions
-are a few Hz, so 50 Hz samples them ten times over and 0.5 s covers a quarter period of
-the reference; one RTI iteration (40 calls of the 18-state Jacobian, a QP of 10 stages
-with 3 inputs) fits well inside the 20 ms.
+Why 25 Hz and 0.5 s: the reference moves at 0.5 Hz and the platform's closed-loop motions
+are a few Hz, so 25 Hz samples the reference 50 times a period and the horizon covers a
+quarter period; one RTI iteration (40 calls of the 18-state Jacobian of 275 000
+operations, a QP of 10 stages with 3 inputs) takes 7-18 ms on this machine, so 50 Hz
+(20 ms) would leave no margin and 25 Hz (40 ms) leaves half.
 
 (The two-arm box and the three-arm load, the systems first meant for this example, hold
 their load with every arm at full reach: q = 0 is their only assembly and a singular one,
@@ -37,9 +38,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpc_rti_core import RTI, ModelFolder, Residual, rk4_plant, summary
 
-CONTROL_DT = 0.02  # s: 50 Hz
+CONTROL_DT = 0.04  # s: 25 Hz
 HORIZON = 10  # stages of the exported step (0.05 s): 0.5 s ahead
-PLANT_SUBSTEPS = 10  # RK4 steps of 2 ms per control interval
+PLANT_SUBSTEPS = 20  # RK4 steps of 2 ms per control interval
 FORCE_MAX = 100.0  # N per leg
 HEAVE, ROLL, FREQUENCY = 0.03, 0.1, 0.5  # m, rad, Hz
 RAMP = 0.5  # s over which the motion's amplitude grows from 0
