@@ -5,7 +5,7 @@
 1. Generates the cart with the MPC stage functions (``soagen generate
    examples/two_wheeled_cart.yaml --out out/mpc/two_wheeled_cart --mpc-step 0.1``) unless
    that folder is there, and times gcc on the stage functions alone (``step_jac`` and the
-   ``ode_jac`` it calls, one C file, -O1 as the example) and on the whole model library
+   ``ode_jac`` it calls, one C file, the example's gcc flags) and on the whole model library
    the example loads.
 2. Runs examples/mpc_two_wheeled_cart.py (Opti + IPOPT on generated/two_wheeled_cart) and
    examples/mpc_rti_two_wheeled_cart.py for the same closed-loop time, one after the
@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT / "examples"))
 import mpc_rti_three_leg_platform as platform_rti  # noqa: E402
 import mpc_rti_two_wheeled_cart as cart_rti  # noqa: E402
 import mpc_two_wheeled_cart as cart_ipopt  # noqa: E402
+from mpc_rti_core import COMPILE_FLAGS  # noqa: E402
 
 OUT = ROOT / "out" / "mpc"
 CART_STEP, PLATFORM_STEP = 0.1, 0.05  # s: the stage steps the two controllers are tuned for
@@ -51,7 +52,7 @@ def generate(topology: str, folder: Path, step: float) -> float:
 
 
 def stage_compile_seconds(folder: Path) -> dict[str, float]:
-    """Seconds of gcc -O1 on the stage functions alone (step_jac and ode_jac, one C file)."""
+    """Seconds of gcc (the example's flags) on step_jac and the ode_jac it calls alone."""
     info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
     step_jac = ca.Function.load(str(folder / info["functions"]["step_jac"]["file"]))
     ode_jac = ca.Function.load(str(folder / info["functions"]["ode_jac"]["file"]))
@@ -61,14 +62,18 @@ def stage_compile_seconds(folder: Path) -> dict[str, float]:
         cg.generate(tmp + os.sep)
         start = time.perf_counter()
         before = os.times()
-        subprocess.run(["gcc", "-O1", "-fPIC", "-shared", f"{tmp}/stages.c", "-o",
-                        f"{tmp}/stages.so"], check=True)  # fmt: skip
+        subprocess.run(["gcc", *COMPILE_FLAGS, f"{tmp}/stages.c", "-o", f"{tmp}/stages.so"],
+                       check=True)  # fmt: skip
         after = os.times()
     return {
         "wall_s": time.perf_counter() - start,
         "cpu_s": (after.children_user - before.children_user)
         + (after.children_system - before.children_system),
-        "ode_jac_instructions": int(ode_jac.n_instructions()),
+        "ode_jac_instructions": sum(
+            int(f.n_instructions())
+            for f in [ode_jac, *ode_jac.find_functions(-1)]
+            if f.is_a("SXFunction")
+        ),
     }
 
 
@@ -103,15 +108,20 @@ def main() -> None:
     result["generate_s"] = generate("two_wheeled_cart.yaml", cart, CART_STEP)
     result["stage_compile"] = stage_compile_seconds(cart)
     result["library_compile_s"] = library_compile_seconds(cart)
-    print(f"stage functions: gcc -O1 {result['stage_compile']}; whole library "
+    print(f"stage functions: gcc {result['stage_compile']}; whole library "
           f"{result['library_compile_s']:.1f} s", flush=True)  # fmt: skip
     ipopt = cart_ipopt.run(ROOT / "generated" / "two_wheeled_cart", args.duration)
     result["ipopt"] = {**figures(ipopt["solve_s"]), **cart_errors(ipopt)}
     print("IPOPT", result["ipopt"], flush=True)
     rti, controller, _ = cart_rti.run(cart, args.duration)
     stats = controller.stats
+    cpu = np.array(stats.cpu_s)
     result["rti"] = {**figures(rti["solve_s"]), **cart_errors(rti),
+                     "cpu_median_ms": float(np.median(cpu) * 1e3),
+                     "cpu_max_ms": float(np.max(cpu) * 1e3),
+                     "cold_start_ms": float(rti["cold_start_s"]) * 1e3,
                      "qp_iterations_median": float(np.median(stats.qp_iterations)),
+                     "qp_failures": stats.qp_failures,
                      "bound_violation": float(np.max(stats.bound_violation))}  # fmt: skip
     print("RTI", result["rti"], flush=True)
     result["ratio_median"] = result["ipopt"]["median_ms"] / result["rti"]["median_ms"]
@@ -120,11 +130,13 @@ def main() -> None:
         folder = OUT / "three_leg_platform"
         result["platform_generate_s"] = generate("three_leg_platform.yaml", folder, PLATFORM_STEP)
         result["platform_stage_compile"] = stage_compile_seconds(folder)
-        log, controller, _ = platform_rti.run(folder, 4.0)
+        log, controller, model = platform_rti.run(folder, 4.0)
         height, roll = platform_rti.tracking_errors(log)
         violation = float(np.max(controller.stats.bound_violation))
         result["platform"] = {**figures(log["solve_s"]), "height_mm": height * 1e3,
-                              "roll_rad": roll, "bound_violation": violation}  # fmt: skip
+                              "roll_rad": roll, "bound_violation": violation,
+                              "qp_failures": controller.stats.qp_failures,
+                              "library_compile_s": model.compile_s}  # fmt: skip
         print("platform", result["platform"], flush=True)
     result["load_after"] = os.getloadavg()
     OUT.mkdir(parents=True, exist_ok=True)

@@ -1,10 +1,11 @@
 """The MPC stage functions of soagen.discrete (issue 17), against independent computations.
 
 - ``step`` against RK4 written out here in numpy on numeric calls of the model's
-  ``ode_ind`` / ``ode`` (agree to 1e-12 relative, measured 0 to 4e-16);
-- ``step_jac``'s A, B against central finite differences of that numpy step (1e-6;
-  measured 2e-9 to 4e-10) and against CasADi's own ``jacobian`` of the RK4 step expanded
-  into one SX graph (1e-12; measured 1e-15 to 3e-15);
+  ``ode_ind`` / ``ode`` (1e-12 relative; measured 0: the same operations in the same order);
+- ``step_jac``'s A, B against central finite differences (step 1e-6) of that numpy step
+  (1e-6; measured 1.6e-11 cart, 1.0e-10 pendulum, 3.8e-10 two-arm box) and against
+  CasADi's own ``jacobian`` of the RK4 step expanded into one SX graph (1e-12; measured
+  7.8e-16 cart, 1.4e-16 pendulum);
 - ``outputs_jac`` against the model's ``outputs`` and finite differences (a tree with
   derived outputs);
 - the RTI controller of examples/mpc_rti_two_wheeled_cart.py, short, in a fresh
@@ -13,8 +14,12 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from collections.abc import Callable
 from functools import cache
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -24,7 +29,6 @@ from soagen.build import BuiltModel, build_model
 from soagen.discrete import (
     discrete_specs,
     mpc_functions,
-    rk4_step,
     rk4_step_jacobian,
     state_function,
 )
@@ -166,7 +170,7 @@ def test_step_jacobians_match_casadi_jacobian_of_the_expanded_step(name: str) ->
     x_s = ca.SX.sym("x", ode.size1_in(0))
     u_s = ca.SX.sym("u", ode.size1_in(1))
     p = [par.default for par in topology.parameters]
-    x_next = rk4_step(ode, H, "expanded")(x_s, u_s, p)
+    x_next = numpy_rk4(lambda z: ode(z, u_s, p), x_s, H)  # the formula again, on SX
     jac = ca.Function(
         "expanded_jacobian", [x_s, u_s], [ca.jacobian(x_next, x_s), ca.jacobian(x_next, u_s)]
     )
@@ -227,14 +231,42 @@ def test_outputs_and_their_jacobians() -> None:
     assert relative(np.hstack([C, D]), fd) <= 1e-7
 
 
-def test_closed_chain_outputs_see_the_dependent_velocities() -> None:
-    """For ode_ind models outputs_jac evaluates qd = N(q) qd_ind (velocity_map)."""
+def test_specs_of_a_model_without_outputs() -> None:
+    """The cart has no derived outputs: no outputs_jac; the specs name x_ind and h."""
     topology, built, _ = model("two_wheeled_cart")
-    assert "outputs_jac" not in mpc_functions(built, topology, H)  # the cart has no outputs
+    assert "outputs_jac" not in mpc_functions(built, topology, H)
     specs = {s.name: s for s in discrete_specs(built, topology, H)}
     assert set(specs) == {"ode_jac", "step", "step_jac"}
     assert specs["step"].inputs == ("x_ind", "u", "p")
     assert "h = 0.05 s" in specs["step"].doc
+
+
+def test_closed_chain_outputs_see_the_dependent_velocities() -> None:
+    """For an ode_ind model, outputs_jac evaluates the outputs at qd = N(q) qd_ind.
+
+    The five-bar with an output of a dependent joint's rate: y = outputs(q, N qd_ind)
+    with N from velocity_map (1e-14), and C = dy/dx_ind against central differences.
+    """
+    text = (EXAMPLES / "five_bar.yaml").read_text(encoding="utf-8")
+    topology = parse_topology(text + '\noutputs:\n  rate: "left_lower_d + 0.5 * pin"\n', "f.yaml")
+    built = build_model(topology)
+    stages = mpc_functions(built, topology, H)
+    x, u = np.zeros(7), np.array([0.3, -0.2])
+    n_q = 5
+    x[n_q:] = [0.7, -0.4]  # the independent rates (right_upper, pin)
+    y, C, _ = (np.asarray(v) for v in stages["outputs_jac"](x, u, []))
+    N = np.asarray(built.functions["velocity_map"](x[:n_q], []))
+    qd = N @ x[n_q:]
+    y_ref = numeric(built.functions["outputs"])(x[:n_q], qd, u, [])
+    assert abs(y[0, 0] - (qd[1] + 0.5 * x[4])) <= 1e-14 and relative(y.ravel(), y_ref) <= 1e-14
+    assert abs(qd[1]) > 0.1  # a dependent rate that really moves
+
+    def y_of(z: np.ndarray) -> float:
+        qd_z = np.asarray(built.functions["velocity_map"](z[:n_q], [])) @ z[n_q:]
+        return float(numeric(built.functions["outputs"])(z[:n_q], qd_z, u, [])[0])
+
+    fd = np.array([(y_of(x + e) - y_of(x - e)) / 2e-6 for e in 1e-6 * np.eye(7)])
+    assert relative(C.ravel(), fd) <= 1e-7
 
 
 @pytest.mark.parametrize("h", [0.0, -0.01, float("nan")])
@@ -256,3 +288,89 @@ def test_stage_function_sizes_and_names() -> None:
     # step_jac holds no copy of the Jacobian: it calls ode_jac (four times)
     assert not f.is_a("SXFunction")
     assert [g.name() for g in f.find_functions(1)] == ["two_wheeled_cart_ode_jac"]
+
+
+CLOSED_LOOP = """
+import json, sys
+sys.path.insert(0, {examples!r})
+import numpy as np
+from pathlib import Path
+import mpc_rti_two_wheeled_cart as mpc
+log, rti, model = mpc.run(Path({folder!r}), {duration!r}, compiled=False)
+assert "soagen" not in sys.modules, "the RTI example imported soagen"
+out = {{k: np.asarray(v).tolist() for k, v in log.items()}}
+out["bound_violation"] = rti.stats.bound_violation
+out["qp_failures"] = rti.stats.qp_failures
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def cart_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The cart generated with the MPC functions of step 0.1 s (the example's tuning)."""
+    from soagen.pipeline import generate
+
+    folder = tmp_path_factory.mktemp("mpc") / "two_wheeled_cart"
+    generate(EXAMPLES / "two_wheeled_cart.yaml", folder, mpc_step=0.1)
+    return folder
+
+
+def test_model_folder_lists_the_stage_functions(cart_folder: Path) -> None:
+    """model.json: the mpc entry and each stage function with its doc, sizes and calls."""
+    info = json.loads((cart_folder / "model.json").read_text(encoding="utf-8"))
+    assert info["mpc"] == {"step": 0.1, "method": "rk4", "source": "ode_ind", "state": "x_ind",
+                           "functions": ["ode_jac", "step", "step_jac"],
+                           "split_above": 12000}  # fmt: skip
+    for name in ("ode_jac", "step", "step_jac"):
+        entry = info["functions"][name]
+        assert entry["c_name"] == f"two_wheeled_cart_{name}"
+        assert (cart_folder / entry["file"]).is_file()
+        assert entry["doc"] and entry["instructions"] > 0
+    assert info["functions"]["step_jac"]["outputs"] == {"x_next": [15, 1], "A": [15, 15],
+                                                        "B": [15, 2]}  # fmt: skip
+    assert info["functions"]["step_jac"]["calls"] == "ode_jac"
+    header = (cart_folder / "two_wheeled_cart.h").read_text(encoding="utf-8")
+    assert "int two_wheeled_cart_step_jac(" in header
+    loaded = ca.Function.load(str(cart_folder / "two_wheeled_cart_step_jac.casadi"))
+    _, built, _ = model("two_wheeled_cart")
+    x, u = consistent_state("two_wheeled_cart", np.random.default_rng(RNG_SEED + 4))
+    ode = numeric(state_function(built))
+    expected = numpy_rk4(lambda z: ode(z, u, [0.2]), x, 0.1)
+    assert relative(np.asarray(loaded(x, u, [0.2])[0]).ravel(), expected) <= 1e-12
+
+
+def test_rti_example_balances_and_drives_the_cart_without_soagen(cart_folder: Path) -> None:
+    """The RTI example's 5 s closed loop reaches the target, without soagen.
+
+    examples/mpc_rti_two_wheeled_cart.py in CasADi's virtual machine (no gcc), in a fresh
+    interpreter that never imports soagen: final errors within the IPOPT example's (0.004
+    cm, 1e-5 rad, 6e-4 rad; measured 2.4e-4 cm, 2.8e-6 rad, 3.0e-5 rad), every input
+    within |tau| <= 4 N m, every QP converged.
+    """
+    script = CLOSED_LOOP.format(examples=str(EXAMPLES), folder=str(cart_folder), duration=5.0)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          check=True, timeout=600)  # fmt: skip
+    log = json.loads(done.stdout.strip().splitlines()[-1])
+    assert len(log["solve_s"]) == 250
+    tau = np.array(log["tau1"] + log["tau2"])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= 4.0 + 1e-9)
+    assert np.all(np.array(log["bound_violation"]) <= 1e-9)
+    assert log["qp_failures"] == 0
+    x_error = abs(log["x"][-1] - 1.0)
+    heading_error = abs(log["heading"][-1] - 0.5)
+    pitch = abs(log["pitch"][-1])
+    assert np.isfinite([x_error, heading_error, pitch]).all()
+    assert x_error <= 0.004e-2 and heading_error <= 1e-5 and pitch <= 6e-4
+    assert np.max(log["pitch"]) < 0.6  # balanced throughout (it peaks near 0.55 rad)
+
+
+@pytest.mark.parametrize("value", ["0", "-0.1", "nan", "inf", "abc"])
+def test_cli_refuses_a_step_that_is_not_a_positive_number(value: str) -> None:
+    """``soagen generate --mpc-step`` takes a positive finite number of seconds (exit 2)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "soagen.cli", "generate", str(EXAMPLES / "five_bar.yaml"),
+         "--out", "unused", "--mpc-step", value],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert "--mpc-step" in done.stderr and not Path("unused").exists()

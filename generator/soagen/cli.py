@@ -149,6 +149,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         target=args.target,
         split_above=args.split_above,
         force=args.force,
+        mpc_step=args.mpc_step,
     )
     info = json.loads((out.resolve() / "model.json").read_text(encoding="utf-8"))
     dof = info["dof"]
@@ -350,6 +351,17 @@ def _operations(text: str) -> int:
     return value
 
 
+def _step_seconds(text: str) -> float:
+    """A step in seconds for --mpc-step: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"the step must be a positive number of seconds: {text}")
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="soagen",
@@ -386,6 +398,14 @@ def parser() -> argparse.ArgumentParser:
         metavar="OPS",
         help="write functions of more than OPS operations as C pieces of at most OPS "
         "(the largest models compile up to 2x faster, calls cost 15-50%% more; 0: never)",
+    )
+    g.add_argument(
+        "--mpc-step",
+        type=_step_seconds,
+        default=None,
+        metavar="H",
+        help="also write MPC stage functions: one RK4 step of H seconds of ode_ind (ode for "
+        "trees) with its exact Jacobians, and the derived outputs' Jacobians (docs/mpc.md)",
     )
     g.set_defaults(run=cmd_generate)
     i = sub.add_parser("info", help="print a table of arms, joints and DOF")

@@ -29,6 +29,7 @@ import jinja2
 from soagen import __version__
 from soagen.analysis import RankReport
 from soagen.build import FUNCTION_SPECS, BuiltModel, operation_count
+from soagen.discrete import MpcStages
 from soagen.topology import Topology
 
 
@@ -95,14 +96,21 @@ def closure_description(report: RankReport | None) -> dict[str, Any] | None:
     }
 
 
-def model_description(topology: Topology, built: BuiltModel, backend: str) -> dict[str, Any]:
-    """The content of model.json: names and sizes of every input and output, DOF counts."""
+def model_description(
+    topology: Topology, built: BuiltModel, backend: str, mpc: MpcStages | None = None
+) -> dict[str, Any]:
+    """The content of model.json: names and sizes of every input and output, DOF counts.
+
+    With ``mpc`` (``soagen generate --mpc-step``) also the MPC stage functions and an
+    ``mpc`` entry (step, method, state).
+    """
     names = topology.state_names
     all_names = topology.dof_names
     functions = built.functions
     specs = [spec for spec in FUNCTION_SPECS if spec.name in functions and spec.applies(topology)]
+    specs += list(mpc.specs) if mpc else []
     dof = dof_counts(topology, built.closure)
-    return {
+    description = {
         "closure": closure_description(built.closure),
         "partition": None
         if built.partition is None
@@ -161,6 +169,9 @@ def model_description(topology: Topology, built: BuiltModel, backend: str) -> di
             for spec in specs
         },
     }
+    if mpc:
+        description["mpc"] = mpc.description()
+    return description
 
 
 def write_model_files(
@@ -171,10 +182,12 @@ def write_model_files(
     backend: str = "casadi",
     target: str = "model",
     progress: Callable[[str], None] | None = None,
+    mpc: MpcStages | None = None,
 ) -> None:
     """Write every file of the model into the (new, empty) ``folder``.
 
-    ``progress`` is told of each function as it is saved and added to the C code.
+    ``progress`` is told of each function as it is saved and added to the C code; ``mpc``
+    describes the MPC stage functions in ``built.functions`` (:mod:`soagen.discrete`).
     """
     say = progress or (lambda _msg: None)
     functions = built.functions
@@ -186,7 +199,7 @@ def write_model_files(
     say(f"write {topology.name}.c and {topology.name}.h")
     cg.generate(str(folder) + os.sep)
     add_work_allocation_sizes(folder / f"{topology.name}.h")
-    description = model_description(topology, built, backend)
+    description = model_description(topology, built, backend, mpc)
     _write_text(folder / "model.json", json.dumps(description, indent=2, sort_keys=True) + "\n")
     rows = [
         {"name": name, **{k: v for k, v in info.items() if k != "instructions"}}

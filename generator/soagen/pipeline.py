@@ -55,6 +55,7 @@ def generate(
     target: str = "model",
     split_above: int = 0,
     force: bool = True,
+    mpc_step: float | None = None,
 ) -> Topology:
     """Generate the model of ``topology_file`` into ``out_dir`` (replaced atomically).
 
@@ -62,6 +63,7 @@ def generate(
     many (faster compilation of large models, slower calls: docs/benchmarks.md).
     ``out_dir`` must be new, empty, or (with ``force``) a previous model folder
     (:func:`soagen.emit.check_output_dir`): checked before any work, and again at the end.
+    ``mpc_step`` (s): also the MPC stage functions of that RK4 step (:mod:`soagen.discrete`).
     """
     topology = load_topology(topology_file)
     check_model_name(topology)
@@ -82,12 +84,17 @@ def generate(
             "use --backend casadi",
         )
     built = build_checked(topology, progress, split_above)
+    mpc = None
+    if mpc_step is not None:
+        from soagen.discrete import add_mpc_functions
+
+        mpc = add_mpc_functions(built, topology, mpc_step, progress)
     extra = eom_files(topology, progress) if backend == "sympy" else {}
     if progress:
         progress(f"writing {out_dir}")
     replace_dir_atomically(
         Path(out_dir),
-        lambda tmp: write_model_files(tmp, topology, built, extra, backend, target, progress),
+        lambda tmp: write_model_files(tmp, topology, built, extra, backend, target, progress, mpc),
         force,
     )
     return topology
