@@ -55,7 +55,13 @@ from soagen.reference.numeric import NumericModel  # noqa: E402
 from soagen.reference.numeric_closure import ClosedChainNumeric  # noqa: E402
 from soagen.runtime.model import FastFunction, compile_fast_library, load_model  # noqa: E402
 
-SYSTEMS = ("seven_link_arm", "two_arms_box", "three_arms_load", "two_wheeled_cart")
+SYSTEMS = (
+    "seven_link_arm",
+    "two_arms_box",
+    "three_arms_load",
+    "two_wheeled_cart",
+    "two_pandas_box",
+)
 THROUGHPUT_KERNEL = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
