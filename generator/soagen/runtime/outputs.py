@@ -22,7 +22,7 @@ from soagen import __version__
 from soagen.runtime.columns import bodies, output_columns, output_row
 from soagen.runtime.integrate import IntegrationStop
 from soagen.runtime.scenario import Run
-from soagen.runtime.scenario_file import _evaluate, _one_line, input_values
+from soagen.runtime.scenario_file import evaluate_expression, input_values, one_line
 
 
 def write_outputs(
@@ -67,7 +67,7 @@ def write_outputs(
     csv_path = out_dir / "trajectory.csv"
     with _replaced_at_the_end(csv_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         if run_.incomplete:
-            fh.write(f"# incomplete: {_one_line(run_.incomplete)}\n")
+            fh.write(f"# incomplete: {one_line(run_.incomplete)}\n")
         writer = csv.writer(fh)
         writer.writerow(header)
         writer.writerows([[repr(v) for v in row.tolist()] for row in table])
@@ -243,7 +243,7 @@ def events(csv_path: Path, derived: list[str]) -> list[str]:
 def _derived(expr: Any, values: Mapping[str, float]) -> float:
     """A derived column's value; NaN where it has none (e.g. a division by zero)."""
     try:
-        return _evaluate(expr, values)
+        return evaluate_expression(expr, values)
     except (ArithmeticError, ValueError):
         return math.nan
 

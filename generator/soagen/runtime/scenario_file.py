@@ -88,12 +88,13 @@ class _Doc:
         line = self.located.line(path) if self.located is not None else None
         where = f"{self.file}:{line}" if line else self.file
         key = ".".join(str(k) for k in path)
-        error = ScenarioError(_one_line(f"{where}: {key + ': ' if key else ''}{problem} ({fix})"))
+        error = ScenarioError(one_line(f"{where}: {key + ': ' if key else ''}{problem} ({fix})"))
         error.line = line
         return error
 
 
-def _one_line(text: str) -> str:
+def one_line(text: str) -> str:
+    """``text`` on one line (newlines as spaces): every report is one line."""
     return " ".join(str(text).split("\n"))
 
 
@@ -131,7 +132,7 @@ def _mapping(doc: _Doc, path: tuple[Any, ...], value: Any, what: str) -> dict[st
     return value
 
 
-def _evaluate(expr: Any, env: Mapping[str, float]) -> float:
+def evaluate_expression(expr: Any, env: Mapping[str, float]) -> float:
     """A scenario expression's real value; ValueError/ArithmeticError when it has none."""
     try:
         value = expr.evaluate(env, MATH_FUNCTIONS)
@@ -182,7 +183,7 @@ def _input_function(
 
         def value(t: float, x: Mapping[str, float]) -> float:
             try:
-                out = _evaluate(expr, {**x, "t": t})
+                out = evaluate_expression(expr, {**x, "t": t})
             except (ArithmeticError, ValueError) as exc:
                 reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 raise _failure(
@@ -237,7 +238,7 @@ def _read(path: str | Path) -> tuple[Any, _Doc]:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(
-            _one_line(f"{file}: cannot read the scenario: {exc} (check the path)")
+            one_line(f"{file}: cannot read the scenario: {exc} (check the path)")
         ) from None
     if not text.strip():
         return {}, _Doc(file, None)
