@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from soagen.cli import main
+from tests.checks import worst
 from tests.conftest import EXAMPLES
 
 SCENARIOS = EXAMPLES / "scenarios"
@@ -102,7 +103,9 @@ def test_rows_between_steps_match_the_kane_cart(tmp_path: Path) -> None:
     }
     errors = {n: float(np.max(np.abs(v - ref[n]) / np.maximum(1.0, np.abs(ref[n]))))
               for n, v in ours.items()}  # fmt: skip
-    assert max(errors.values()) < 2e-8, errors  # seen 7.6e-10 (pose), 7.3e-9 (spin rates)
+    assert worst(errors.values()) < 2e-8, (
+        errors
+    )  # NaN-safe; seen 7.6e-10 (pose), 7.3e-9 (spin rates)
     energy = float(np.max(np.abs(col("E_total") - ref["energy"])))
     assert energy < 1e-7, energy  # seen 2.6e-8 J (4e-3 J with linear interpolation)
 
