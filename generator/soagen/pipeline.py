@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -13,30 +12,6 @@ from soagen.dynamics.analysis import ClosureError
 from soagen.folders import check_output_dir, replace_dir_atomically
 from soagen.model.parse import load_topology
 from soagen.model.topology import Topology, TopologyError
-
-MAX_MODEL_NAME = 100
-"""Longest model name: it starts every file name (``<name>_<function>.casadi``), and file
-systems allow 255 bytes."""
-
-
-def check_model_name(topology: Topology) -> None:
-    """A model name too long for its file names is the topology's one-line error."""
-    if len(topology.name) <= MAX_MODEL_NAME:
-        return
-    line = None
-    try:
-        text = Path(topology.source).read_text(encoding="utf-8")
-        line = next(
-            (i for i, t in enumerate(text.splitlines(), 1) if re.match(r"name\s*:", t)), None
-        )
-    except OSError:
-        pass
-    raise TopologyError(
-        topology.source,
-        line,
-        f"model name of {len(topology.name)} characters is too long for its file names",
-        f"shorten it to at most {MAX_MODEL_NAME} characters",
-    )
 
 
 def build_checked(
@@ -69,7 +44,6 @@ def generate(
     (:mod:`soagen.codegen.discrete`).
     """
     topology = load_topology(topology_file)
-    check_model_name(topology)
     check_output_dir(Path(out_dir), force)
     if backend == "sympy" and topology.closed:
         raise TopologyError(

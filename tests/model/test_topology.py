@@ -749,3 +749,13 @@ def test_the_first_structure_error_in_line_order_is_reported() -> None:
     with pytest.raises(TopologyError) as info:
         parse_topology(text, "f.yaml")
     assert info.value.line == 9, str(info.value)
+
+
+def test_a_model_name_too_long_for_file_names_is_a_located_error() -> None:
+    """101 characters: refused where the name is written, for every command alike."""
+    text = (ROOT / "examples" / "double_pendulum.yaml").read_text()
+    line = text.splitlines().index("name: double_pendulum") + 1
+    with pytest.raises(TopologyError) as info:
+        parse_topology(text.replace("name: double_pendulum", "name: " + "n" * 101), "p.yaml")
+    assert info.value.line == line and "101 characters is too long" in info.value.problem
+    assert parse_topology(text.replace("name: double_pendulum", "name: " + "n" * 100), "p.yaml")

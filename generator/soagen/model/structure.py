@@ -31,6 +31,11 @@ _EXPECTED = {
 }
 
 
+MAX_MODEL_NAME = 100
+"""Longest model name: it starts every file name (``<name>_<function>.casadi``), and file
+systems allow 255 bytes."""
+
+
 def _expected(types: Any) -> str:
     names = types if isinstance(types, list) else [types]
     if sorted(names) == ["number", "string"]:
@@ -162,3 +167,9 @@ def _check_names(data: Mapping[str, Any], doc: _Located) -> None:
                 f"{_where(path)}: {show(name)} is not a valid name",
                 "use ASCII letters, digits and _, not starting with a digit",
             )
+    if isinstance(data.get("name"), str) and len(data["name"]) > MAX_MODEL_NAME:
+        raise doc.error(
+            ("name",),
+            f"model name of {len(data['name'])} characters is too long for its file names",
+            f"shorten it to at most {MAX_MODEL_NAME} characters",
+        )
