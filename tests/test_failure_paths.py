@@ -51,6 +51,18 @@ def chain(n: int) -> str:
     return f"name: chain_{n}\narms:\n  - name: arm\n    links:\n{links}"
 
 
+def processes_in(folder: Path) -> list[int]:
+    """Processes whose working directory is ``folder`` (a child left running), Linux only."""
+    pids = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            if Path(os.readlink(proc / "cwd")) == folder:
+                pids.append(int(proc.name))
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return pids
+
+
 def snapshot(folder: Path) -> dict[str, bytes | None]:
     """Every entry below ``folder`` (files with their bytes, folders and links as None)."""
     out: dict[str, bytes | None] = {}
@@ -77,6 +89,8 @@ class Case:
     shell: bool = False
     partial: str = ""
     """An output folder the command may write what it computed into, marked incomplete."""
+    command: tuple[str, ...] = SOAGEN
+    """The program run with ``argv`` (``GIL_SOAGEN``: soagen with a call holding the GIL)."""
 
 
 def nothing(_work: Path) -> None:
@@ -125,6 +139,41 @@ def long_scenario(work: Path) -> None:
     text = (EXAMPLES / "scenarios" / "two_wheeled_cart_A.yaml").read_text()
     text = text.replace("duration: 1.5", "duration: 1000").replace("1e-10", "1e-12")
     (work / "long_run.yaml").write_text(text)
+
+
+GIL_HOLDER = """
+import sys
+from pathlib import Path
+
+import soagen.pipeline
+from soagen import cli
+
+
+def write_model_files(tmp, topology, built, extra, backend, target, progress, mpc):
+    (Path(tmp) / "gil.marker").touch()
+    if progress:
+        progress("write: one call that holds the GIL")
+    # hours in one C loop that holds the GIL and never looks at signals (sum of ints), as a
+    # CasADi save or C generation of a large function can
+    sum(range(10**13))
+
+
+soagen.pipeline.write_model_files = write_model_files
+sys.exit(cli.main(sys.argv[1:]))
+"""
+"""soagen whose writing stage is one C call that holds Python's GIL for minutes: no signal
+handler or watchdog thread of that process can run meanwhile (soagen.isolate)."""
+
+GIL_SOAGEN = (sys.executable, "gil_soagen.py")
+
+
+def gil_holder(work: Path) -> None:
+    (work / "gil_soagen.py").write_text(GIL_HOLDER)
+
+
+def gil_holder_and_scenario(work: Path) -> None:
+    gil_holder(work)
+    short_scenario(work)
 
 
 def short_scenario(work: Path) -> None:
@@ -187,6 +236,15 @@ CASES = [
          "interrupted", 130, signal.SIGINT, "write mass_matrix"),
     Case("SIGTERM while writing", chain_file, ("generate", "chain.yaml", "--out", "m"),
          "stopped by SIGTERM", 143, signal.SIGTERM, "write fd"),
+    Case("Ctrl-C inside a call that holds the GIL", gil_holder,
+         ("generate", PENDULUM, "--out", "m"), "interrupted", 130, signal.SIGINT,
+         "holds the GIL", command=GIL_SOAGEN),
+    Case("SIGTERM inside a call that holds the GIL", gil_holder,
+         ("generate", PENDULUM, "--out", "m"), "stopped by SIGTERM", 143, signal.SIGTERM,
+         "holds the GIL", command=GIL_SOAGEN),
+    Case("simulate: Ctrl-C inside a call that holds the GIL", gil_holder_and_scenario,
+         ("simulate", PENDULUM, "--scenario", "s.yaml", "--out", "o"), "interrupted", 130,
+         signal.SIGINT, "file:soagen-simulate-*/.model-tmp-*/gil.marker", command=GIL_SOAGEN),
     Case("Ctrl-C while simulating", long_scenario,
          ("simulate", CART, "--scenario", "long_run.yaml", "--out", "o"),
          "interrupted", 130, signal.SIGINT, "file:soagen-simulate-*/model/model.json",
@@ -206,32 +264,37 @@ def run_case(case: Case, work: Path, tmpdir: Path) -> tuple[int, str, float]:
         run = subprocess.run(["bash", "-c", command], cwd=work, env=env,
                              capture_output=True, text=True, timeout=TIMEOUT)  # fmt: skip
         return run.returncode, run.stderr, 0.0
-    proc = subprocess.Popen([*SOAGEN, *case.argv], cwd=work, env=env, text=True,
+    proc = subprocess.Popen([*case.command, *case.argv], cwd=work, env=env, text=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
     assert proc.stderr is not None
-    lines: list[str] = []
-    stopped_after = 0.0
-    if case.signal is not None:
-        deadline = time.monotonic() + TIMEOUT
-        if case.signal_when.startswith("file:"):
-            pattern = case.signal_when[5:]
-            while not list(tmpdir.glob(pattern)):
-                assert proc.poll() is None and time.monotonic() < deadline, "ended early"
-                time.sleep(0.02)
-            time.sleep(0.5)  # into the integration
+    try:
+        lines: list[str] = []
+        stopped_after = 0.0
+        if case.signal is not None:
+            deadline = time.monotonic() + TIMEOUT
+            if case.signal_when.startswith("file:"):
+                pattern = case.signal_when[5:]
+                while not list(tmpdir.glob(pattern)):
+                    assert proc.poll() is None and time.monotonic() < deadline, "ended early"
+                    time.sleep(0.02)
+                time.sleep(0.5)  # into the integration
+            else:
+                while True:
+                    line = proc.stderr.readline()
+                    assert line and time.monotonic() < deadline, f"no {case.signal_when!r}"
+                    lines.append(line)
+                    if case.signal_when in line:
+                        break
+            t0 = time.monotonic()
+            proc.send_signal(case.signal)
+            rest = proc.communicate(timeout=TIMEOUT)[1]
+            stopped_after = time.monotonic() - t0
         else:
-            while True:
-                line = proc.stderr.readline()
-                assert line and time.monotonic() < deadline, f"no {case.signal_when!r}"
-                lines.append(line)
-                if case.signal_when in line:
-                    break
-        t0 = time.monotonic()
-        proc.send_signal(case.signal)
-        rest = proc.communicate(timeout=TIMEOUT)[1]
-        stopped_after = time.monotonic() - t0
-    else:
-        rest = proc.communicate(timeout=TIMEOUT)[1]
+            rest = proc.communicate(timeout=TIMEOUT)[1]
+    finally:  # a command that hangs must not outlive its row
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     lines.append(rest)
     return proc.returncode, "".join(lines), stopped_after
 
@@ -259,5 +322,9 @@ def test_failure_case(case: Case, tmp_path: Path) -> None:
         after = {k: v for k, v in after.items() if k.split("/")[0] != case.partial}
     assert after == before, "the user's files changed or something was left"
     assert list(tmpdir.iterdir()) == [], "temporary files left behind"
+    deadline = time.monotonic() + STOP_SECONDS  # a killed child is reaped by init meanwhile
+    while processes_in(work.resolve()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert processes_in(work.resolve()) == [], "a process of the command is still running"
     if case.signal is not None:
         assert stopped_after <= STOP_SECONDS, f"stopped {stopped_after:.2f} s after the signal"

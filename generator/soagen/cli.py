@@ -64,7 +64,9 @@ def _stop_line(command: str, signum: int) -> str:
 
 def _watchdog(command: str, signum: int) -> None:
     from soagen.folders import remove_temporaries
+    from soagen.isolate import kill_children
 
+    kill_children()  # first: a child must not write into a folder being removed
     remove_temporaries()
     _report_once(_stop_line(command, signum))
     os._exit(128 + signum)
@@ -153,6 +155,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         split_above=args.split_above,
         force=args.force,
         mpc_step=args.mpc_step,
+        isolated=True,
     )
     info = json.loads((out.resolve() / "model.json").read_text(encoding="utf-8"))
     dof = info["dof"]
@@ -233,7 +236,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tempfile.TemporaryDirectory(prefix="soagen-simulate-") as tmp,
         temporary_folder(Path(tmp)),
     ):
-        generate(args.topology, Path(tmp) / "model", progress=_progress(None))
+        generate(args.topology, Path(tmp) / "model", progress=_progress(None), isolated=True)
         model = load_model(Path(tmp) / "model")
         try:
             scenario = load_scenario(args.scenario, model, load_topology(args.topology))

@@ -68,6 +68,10 @@ class TopologyError(Exception):
         where = f"{self.file}:{line}" if line is not None else self.file
         super().__init__(f"{where}: {self.problem} ({self.fix})")
 
+    def __reduce__(self) -> tuple[type[TopologyError], tuple[str, int | None, str, str]]:
+        """Pickle by the constructor's arguments (the error crosses processes: soagen.isolate)."""
+        return (type(self), (self.file, self.line, self.problem, self.fix))
+
 
 @dataclass(frozen=True)
 class Joint:

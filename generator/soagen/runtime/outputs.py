@@ -37,8 +37,9 @@ def write_outputs(
     always the last row), every number written round-trip exact (``repr``). A run that
     ended early is written up to where it ended, the CSV's first line is
     ``# incomplete: <reason>`` and the plot's title says so. A run ended by Ctrl-C is
-    written, then KeyboardInterrupt is raised again (``reraise_interrupt``), so that the
-    command ends as interrupted (exit 130) with what was computed on disk.
+    written without its plot (the CSV holds it all, and drawing would delay the stop),
+    then KeyboardInterrupt is raised again (``reraise_interrupt``), so that the command
+    ends as interrupted (exit 130) with what was computed on disk.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     traj = run_.trajectory
@@ -73,7 +74,12 @@ def write_outputs(
         writer.writerows([[repr(v) for v in row.tolist()] for row in table])
     panels = run_.scenario.plots
     title = f"INCOMPLETE: {run_.incomplete}" if run_.incomplete else None
-    png = _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels, title)
+    # no plot after Ctrl-C: drawing it takes seconds on a loaded machine, the stop must not
+    png = (
+        None
+        if run_.interrupted
+        else _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels, title)
+    )
     write_run_signature(run_, out_dir, [csv_path, *([png] if png else [])])
     if run_.interrupted and reraise_interrupt:
         print(f"soagen simulate: {run_.incomplete}; wrote {csv_path} up to there (marked "
