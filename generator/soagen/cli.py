@@ -247,6 +247,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             csv_path, png = write_outputs(result, folder, reraise_interrupt=False)
             written["csv"] = out / csv_path.name
             written["png"] = out / png.name if png else None
+            if args.animate:
+                from soagen.view import write_animation
+
+                topology = load_topology(args.topology)
+                page = write_animation(folder, topology, scenario.parameters, scenario.plots)
+                written["html"] = out / page.name
 
         replace_dir_atomically(out, fill, args.force, RUN_FOLDER)
         print(describe(result, written))
@@ -256,6 +262,47 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if result.incomplete:
         print(f"soagen: the run ended early: {result.incomplete}", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Write RUN_DIR/animation.html from a run folder and the topology it was made from.
+
+    The scenario gives the parameter values and plot panels; it is checked against the
+    model (``--model``, else one generated into a temporary folder). A previous
+    animation.html is replaced only with ``--force``.
+    """
+    import tempfile
+
+    from soagen.folders import temporary_folder
+    from soagen.runtime.model import load_model
+    from soagen.runtime.scenario_file import ScenarioError, load_scenario
+    from soagen.view import AnimationError, write_animation
+    from soagen.view.page import check_run
+
+    run_dir = Path(args.run_dir)
+    page = run_dir / "animation.html"
+    try:
+        topology = load_topology(args.topology)
+        check_run(run_dir, topology)
+        if page.is_symlink() or (page.exists() and not page.is_file()):
+            raise AnimationError(f"{page}: is not a file soagen wrote (move it away)")
+        if page.exists() and not args.force:
+            raise AnimationError(f"{page}: exists (give --force to replace it)")
+        with tempfile.TemporaryDirectory(prefix="soagen-view-") as tmp, temporary_folder(Path(tmp)):
+            if args.model:
+                model = load_model(args.model)
+            else:
+                from soagen.pipeline import generate
+
+                generate(args.topology, Path(tmp) / "model", progress=_progress(None))
+                model = load_model(Path(tmp) / "model")
+            scenario = load_scenario(args.scenario, model, topology)
+        written = write_animation(run_dir, topology, scenario.parameters, scenario.plots)
+    except (AnimationError, ScenarioError) as exc:
+        print(f"soagen: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {written} ({written.stat().st_size / 1e6:.1f} MB)")
     return 0
 
 
@@ -350,7 +397,17 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument(
         "--force", action="store_true", help="replace a previous run in --out (nothing else)"
     )
+    m.add_argument(
+        "--animate", action="store_true", help="also write animation.html (docs/animation.md)"
+    )
     m.set_defaults(run=cmd_simulate)
+    w = sub.add_parser("view", help="write a run folder's animation.html (a 3-D web page)")
+    w.add_argument("run_dir", help="a run folder of soagen simulate (its --out)")
+    w.add_argument("topology", help="the topology the run was made from")
+    w.add_argument("--scenario", required=True, help="the run's scenario (parameters, plots)")
+    w.add_argument("--model", help="its model folder (default: generated into a temporary one)")
+    w.add_argument("--force", action="store_true", help="replace a previous animation.html")
+    w.set_defaults(run=cmd_view)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
     s.set_defaults(run=cmd_schema)
     i = sub.add_parser("import", help="print a URDF chain (root -> tip link) as a topology arm")

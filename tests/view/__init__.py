@@ -1,0 +1,1 @@
+"""Tests of soagen.view (the animation page)."""

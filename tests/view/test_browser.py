@@ -1,0 +1,216 @@
+"""animation.html in a real browser: headless Chromium (the system's) driven by Playwright.
+
+The page must load with no console error and no network request, hold one frame per CSV
+row (or the documented decimation), place every solid where the CSV's pose puts it (read
+back from the scene's traces, against scipy's ZYX rotation: 1e-9 m), play, and render a
+scene that is not blank. Without a browser these tests are skipped with the reason, except
+where SOAGEN_REQUIRE_BROWSER=1 (CI's .ci/run), which turns the skip into a failure.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from soagen.cli import main
+from soagen.model.parse import load_topology
+from soagen.runtime.outputs import read_trajectory
+from soagen.view.page import POSE, frame_rows, write_animation
+from soagen.view.scene import parameter_values, solids
+from tests.checks import worst
+from tests.conftest import EXAMPLES, GENERATED
+
+CHROMIUM = os.environ.get("SOAGEN_CHROMIUM", "/usr/bin/chromium")
+REQUIRED = os.environ.get("SOAGEN_REQUIRE_BROWSER") == "1"
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+CART = EXAMPLES / "two_wheeled_cart.yaml"
+CART_A = EXAMPLES / "scenarios" / "two_wheeled_cart_A.yaml"
+
+
+def _missing() -> str | None:
+    """Why there is no browser to test with, or None."""
+    if not Path(CHROMIUM).is_file():
+        return f"no Chromium at {CHROMIUM} (apt-get install chromium; .ci/run does)"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "the playwright package is not installed (pip install -e '.[test]')"
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    """A headless Chromium context with a fresh profile that refuses every network request."""
+    missing = _missing()
+    if missing:
+        if REQUIRED:
+            pytest.fail(f"SOAGEN_REQUIRE_BROWSER=1 but {missing}")
+        pytest.skip(missing)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p, tempfile.TemporaryDirectory(prefix="soagen-chromium-") as profile:
+        context = p.chromium.launch_persistent_context(
+            profile,
+            executable_path=CHROMIUM,
+            args=ARGS,
+            headless=True,
+            viewport={"width": 1280, "height": 760},
+        )
+        context.requests = []  # type: ignore[attr-defined]
+
+        def refuse(route: Any) -> None:
+            if not route.request.url.startswith("file:"):
+                context.requests.append(route.request.url)  # type: ignore[attr-defined]
+                route.abort()
+            else:
+                route.continue_()
+
+        context.route("**/*", refuse)
+        yield context
+        context.close()
+
+
+@pytest.fixture(scope="module")
+def cart_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Scenario A of the cart through ``soagen simulate --animate``."""
+    out = tmp_path_factory.mktemp("cart") / "run"
+    code = main(["simulate", str(CART), "--scenario", str(CART_A), "--out", str(out), "--animate"])
+    assert code == 0
+    return out
+
+
+def open_page(context: Any, page_path: Path) -> tuple[Any, list[str]]:
+    """The page loaded and ready, and the list its console errors go to."""
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
+    page.goto(page_path.as_uri())
+    page.wait_for_function("window.soagenView !== undefined", timeout=60_000)
+    page.evaluate("window.soagenView.ready")
+    return page, errors
+
+
+def displayed_vertices(page: Any, body: str, frame: int) -> np.ndarray:
+    """A body's solid as the scene's mesh trace holds it at ``frame`` (world, m)."""
+    page.evaluate(f"window.soagenView.setFrame({frame})")
+    xyz = page.evaluate(
+        """(name) => {
+             const V = window.soagenView, r = V.ranges[name], d = V.scene.data[r.trace];
+             return ['x', 'y', 'z'].map(c => d[c].slice(r.first, r.first + r.count)); }""",
+        body,
+    )
+    return np.array(xyz, dtype=float).T
+
+
+def pose_errors(page: Any, run_dir: Path, frames: list[int], rows: list[int]) -> list[float]:
+    """|displayed - (p + R v)| (m) of every solid at each frame, R from scipy's ZYX Euler."""
+    header, table, _ = read_trajectory(run_dir / "trajectory.csv")
+    topology = load_topology(CART)
+    shown = page.evaluate("Object.keys(window.soagenView.ranges)")
+    size = page.evaluate("SOAGEN.size")
+    local = {s.body: s.vertices for s in solids(topology, parameter_values(topology, {}), size)}
+    assert sorted(shown) == sorted(local) == ["load0", "wheel_left", "wheel_right"]
+    errors = []
+    for frame, row in zip(frames, rows, strict=True):
+        for body in shown:
+            pose = [table[row, header.index(f"{body}_{c}")] for c in POSE]
+            x, y, z, yaw, pitch, roll = pose
+            R = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
+            expected = np.array([x, y, z]) + local[body] @ R.T
+            errors.append(float(np.abs(displayed_vertices(page, body, frame) - expected).max()))
+    return errors
+
+
+def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_run: Path) -> None:
+    page_path = cart_run / "animation.html"
+    assert page_path.stat().st_size < 20e6
+    page, errors = open_page(browser, page_path)
+    _, table, _ = read_trajectory(cart_run / "trajectory.csv")
+    assert page.evaluate("window.soagenView.frames") == len(table) == 151
+    frames = [0, 97, 150]  # the start, a frame after the cart has turned, the end
+    worst_error = worst(pose_errors(page, cart_run, frames, frames))
+    assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
+    assert errors == [] and browser.requests == []
+    page.close()
+
+
+def test_the_page_plays_and_its_scene_is_not_blank(browser: Any, cart_run: Path) -> None:
+    from PIL import Image
+
+    page, errors = open_page(browser, cart_run / "animation.html")
+    page.evaluate("window.soagenView.setFrame(0)")
+    cursor = page.evaluate("document.querySelector('.cursor-line').style.left")
+    page.select_option("#speed", "4")
+    page.click("#play")
+    page.wait_for_function("window.soagenView.frame() > 20", timeout=60_000)
+    page.click("#play")  # pause
+    assert page.evaluate("document.querySelector('.cursor-line').style.left") != cursor
+    page.check("#follow")
+    page.evaluate("window.soagenView.setFrame(140)")
+    pixels = np.asarray(
+        Image.open(io.BytesIO(page.locator("#soagen-scene").screenshot())), dtype=float
+    )
+    assert float(pixels[..., :3].std()) > 10.0, "the 3-D scene rendered blank"
+    assert len(np.unique(pixels[..., :3].reshape(-1, 3), axis=0)) > 100
+    assert errors == [] and browser.requests == []
+    page.close()
+
+
+def test_a_decimated_page_shows_every_sth_row_and_the_last(
+    browser: Any, cart_run: Path, tmp_path: Path
+) -> None:
+    run_dir = tmp_path / "run"
+    shutil.copytree(cart_run, run_dir)
+    (run_dir / "animation.html").unlink()
+    topology = load_topology(CART)
+    write_animation(run_dir, topology, {}, [], frame_budget=50)
+    rows = frame_rows(151, 50)
+    assert rows[:2] == [0, 4] and rows[-2:] == [148, 150]
+    page, errors = open_page(browser, run_dir / "animation.html")
+    assert page.evaluate("window.soagenView.frames") == len(rows) == 39
+    assert page.evaluate("window.soagenView.frameRows") == rows
+    frames = [1, 20, 38]
+    worst_error = worst(pose_errors(page, run_dir, frames, [rows[k] for k in frames]))
+    assert worst_error <= 1e-9
+    assert errors == []
+    page.close()
+
+
+def test_soagen_view_writes_the_page_of_a_run_folder_and_keeps_a_users_files(
+    cart_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = tmp_path / "run"
+    shutil.copytree(cart_run, run_dir)
+    model = GENERATED / "two_wheeled_cart"
+    args = ["view", str(run_dir), str(CART), "--scenario", str(CART_A), "--model", str(model)]
+    assert main(args) == 2  # animation.html is there: replaced only with --force
+    assert "exists (give --force" in capsys.readouterr().err
+    before = (run_dir / "animation.html").read_bytes()
+    assert main([*args, "--force"]) == 0
+    assert (run_dir / "animation.html").read_bytes() == before  # deterministic bytes
+    other = EXAMPLES / "seven_link_arm.yaml"
+    assert main(["view", str(run_dir), str(other), "--scenario", str(CART_A), "--force"]) == 2
+    (tmp_path / "mine").mkdir()
+    assert main(["view", str(tmp_path / "mine"), str(CART), "--scenario", str(CART_A)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and "is not a run folder" in err[1], err
+    assert list((tmp_path / "mine").iterdir()) == []
