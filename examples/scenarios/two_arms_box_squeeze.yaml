@@ -2,10 +2,11 @@
 # joint a PD servo (200 N m/rad, 10 N m s/rad) about a reference that swings both
 # shoulders (l2, r2) down and up together, 0.3 sin(2 t) rad, and turns both bases (l1, r1)
 # by 0.2 sin(3 t) rad. The references are not consistent with the closure (the tips
-# would move apart): the servos squeeze the box while the closed chain moves as a
-# compromise, which the grasp wrenches of the CSV show. Starts at rest at q = 0 (the
-# arms straight and level, the box between the tips), 2 s under gravity.
-description: two arms swinging and squeezing the box, 2 s
+# would move apart): the servos squeeze the box (up to 420 N at 0.04 s), then pull on it
+# (up to 2 kN), while the closed chain moves as a compromise; the grasp wrenches show it.
+# Starts at rest at q = 0 (the arms straight and level, the box between the tips), 2 s
+# under gravity.
+description: two arms swinging, squeezing and pulling the box, 2 s
 duration: 2.0
 output_step: 0.01
 inputs:

@@ -136,3 +136,18 @@ def test_page_data_holds_the_csv_poses_and_world_contact_forces(short_fishhook: 
     total = sum(np.array(c["force"]) for c in data["contacts"])
     expected = np.array([table[:, header.index(f"contact_total_{c}")] for c in "xyz"])
     assert_close(total, expected, 1e-12, "sum of the arrows' world forces")
+
+
+def test_the_box_scenario_of_the_docs_squeezes_the_box(tmp_path: Path) -> None:
+    """examples/scenarios/two_arms_box_squeeze.yaml, its first 0.05 s: the tips push inward."""
+    text = (EXAMPLES / "scenarios" / "two_arms_box_squeeze.yaml").read_text(encoding="utf-8")
+    scenario_file = tmp_path / "two_arms_box_squeeze.yaml"
+    scenario_file.write_text(text.replace("duration: 2.0", "duration: 0.05"), encoding="utf-8")
+    topology = load_topology(EXAMPLES / "two_arms_box.yaml")
+    model = load_model(GENERATED / "two_arms_box")
+    result = run(model, load_scenario(scenario_file, model, topology), progress=False)
+    assert result.incomplete is None
+    write_outputs(result, tmp_path / "run")
+    header, table, _ = read_trajectory(tmp_path / "run" / "trajectory.csv")
+    left, right = (table[-1, header.index(f"grasp{g}_fy")] for g in (0, 1))
+    assert left < -1.0 and right > 1.0  # left tip (y > 0) pushes towards -y, right towards +y

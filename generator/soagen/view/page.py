@@ -195,6 +195,7 @@ def scene_data(
     axes = joint_axes(topology)
     grasps = grasp_frames(topology, env)
     drawn = sorted({*shown, *(a.body for a in axes), *(g.body for g in grasps)}, key=bodies.index)
+    arm_of = {link.name: k for k, arm in enumerate(topology.arms) for link in arm.links}
     panels = plots or default_panels(header, topology)
     used = sorted({c for p in panels for c in [p["x"], *p["y"]]} | {"t"}, key=header.index)
     return {
@@ -208,6 +209,7 @@ def scene_data(
         "bodies": [
             {
                 "name": b,
+                "arm": arm_of.get(b, -1),
                 "pose": [_numbers(frames_col) for frames_col in poses[b].T],
                 **(
                     {

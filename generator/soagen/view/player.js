@@ -38,14 +38,15 @@
     return {x: [], y: [], z: [], i: [], j: [], k: [], text: [], facecolor: []};
   });
   const ranges = {};
-  let arm = 0;
   D.bodies.forEach(function (b) {
     if (!b.vertices) { return; }
     const isLoad = b.name.startsWith("load"), mesh = meshes[isLoad ? 1 : 0];
     const first = mesh.x.length;
     ranges[b.name] = {trace: isLoad ? 1 : 0, first: first, count: b.vertices.length,
                       local: b.vertices};
-    const color = isLoad ? "#8c8c8c" : PALETTE[arm++ % PALETTE.length];
+    // a colour per arm (loads grey, wheels' tires dark)
+    const color = isLoad ? "#8c8c8c" : b.kind === "cylinder" ? "#3a3a3a"
+                                     : PALETTE[b.arm % PALETTE.length];
     b.vertices.forEach(function () { mesh.x.push(0); mesh.y.push(0); mesh.z.push(0);
                                      mesh.text.push(b.label); });
     b.triangles.forEach(function (t) {
@@ -143,7 +144,7 @@
   // axis ranges: the whole run, or a window around the followed body (follow camera)
   const lo = D.bounds[0], hi = D.bounds[1], S = D.size;
   const gz = D.ground.z.flat();
-  const zlo = Math.min(lo[2] - 0.3 * S, Math.min.apply(null, gz)), zhi = hi[2] + 0.6 * S;
+  const zlo = Math.min(lo[2] - 0.3 * S, Math.min.apply(null, gz)), zhi = hi[2] + 0.4 * S;
   const tracked = D.bodies.find(function (b) { return b.name.startsWith("load"); }) ||
                   D.bodies.find(function (b) { return b.vertices; }) || D.bodies[0];
   const travel = Math.hypot(hi[0] - lo[0], hi[1] - lo[1]);
@@ -154,7 +155,7 @@
       const P = tracked.pose, w = 0.9 * S;
       r = [[P[0][k] - w, P[0][k] + w], [P[1][k] - w, P[1][k] + w], [zlo, Math.max(zhi, zlo + w)]];
     } else {
-      r = [[lo[0] - 0.6 * S, hi[0] + 0.6 * S], [lo[1] - 0.6 * S, hi[1] + 0.6 * S], [zlo, zhi]];
+      r = [[lo[0] - 0.3 * S, hi[0] + 0.3 * S], [lo[1] - 0.3 * S, hi[1] + 0.3 * S], [zlo, zhi]];
     }
     const span = r.map(function (a) { return a[1] - a[0]; }), m = Math.max.apply(null, span);
     return {"scene.xaxis.range": r[0], "scene.yaxis.range": r[1], "scene.zaxis.range": r[2],
@@ -165,7 +166,7 @@
     uirevision: "keep",
     scene: {aspectmode: "manual", xaxis: {title: {text: "x (m)"}},
             yaxis: {title: {text: "y (m)"}}, zaxis: {title: {text: "z (m)"}},
-            camera: {eye: {x: -1.4, y: -1.6, z: 0.9}}},
+            camera: {eye: {x: -1.15, y: -1.35, z: 0.75}}},
   };
 
   // the plot panels: every column of the run (not only the frames); the time cursor is a
@@ -175,11 +176,18 @@
   const plotTraces = [], cursors = [];
   const plotLayout = {margin: {l: 55, r: 10, t: 10, b: 35}, showlegend: true,
                       hovermode: "closest"};
-  const gap = 0.07, h = (1 - gap * (np_ - 1)) / Math.max(np_, 1);
+  // stacked panels, a wider gap under those whose x axis has a title
+  const titled = panels.map(function (p, m) {
+    return p.x !== "t" || m === np_ - 1 || panels[m + 1].x !== "t"; });
+  const gaps = titled.slice(0, -1).map(function (t) { return t ? 0.1 : 0.045; });
+  const h = (1 - gaps.reduce(function (a, b) { return a + b; }, 0)) / Math.max(np_, 1);
+  let top = 1;
   panels.forEach(function (p, m) {
-    const ax = m === 0 ? "" : String(m + 1), top = 1 - m * (h + gap);
-    const last = m === np_ - 1 || p.x !== "t" || panels[m + 1].x !== "t";
-    plotLayout["xaxis" + ax] = {anchor: "y" + ax, title: {text: last ? (p.x === "t" ? "t (s)" : p.x) : ""}};
+    const ax = m === 0 ? "" : String(m + 1);
+    if (m > 0) { top -= h + gaps[m - 1]; }
+    const title = titled[m] ? (p.x === "t" ? "t (s)" : p.x) : "";
+    plotLayout["xaxis" + ax] = {anchor: "y" + ax,
+                                title: {text: title, font: {size: 11}, standoff: 2}};
     plotLayout["yaxis" + ax] = {anchor: "x" + ax, domain: [top - h, top]};
     const legend = "legend" + (m === 0 ? "" : String(m + 1));
     plotLayout[legend] = {x: 1, xanchor: "right", y: top, yanchor: "top",
