@@ -72,7 +72,7 @@ def browser() -> Iterator[Any]:
             executable_path=CHROMIUM,
             args=ARGS,
             headless=True,
-            viewport={"width": 1280, "height": 760},
+            viewport={"width": 960, "height": 600},
         )
         context.requests = []  # type: ignore[attr-defined]
 
@@ -109,20 +109,36 @@ def open_page(context: Any, page_path: Path) -> tuple[Any, list[str]]:
     return page, errors
 
 
-def displayed_vertices(page: Any, body: str, frame: int) -> np.ndarray:
-    """A body's solid as the scene's mesh trace holds it at ``frame`` (world, m)."""
+def displayed(page: Any, frame: int) -> dict[str, np.ndarray]:
+    """The scene's traces at ``frame`` (world, m): each body's solid, and the force arrows."""
     page.evaluate(f"window.soagenView.setFrame({frame})")
-    xyz = page.evaluate(
-        """(name) => {
-             const V = window.soagenView, r = V.ranges[name], d = V.scene.data[r.trace];
-             return ['x', 'y', 'z'].map(c => d[c].slice(r.first, r.first + r.count)); }""",
-        body,
+    shown = page.evaluate(
+        """() => {
+             const V = window.soagenView, out = {}, xyz = ['x', 'y', 'z'];
+             Object.entries(V.ranges).forEach(([name, r]) => {
+               const d = V.scene.data[r.trace];
+               out[name] = xyz.map(c => d[c].slice(r.first, r.first + r.count)); });
+             out.arrows = xyz.map(c => V.scene.data[6][c]);
+             return out; }"""
     )
-    return np.array(xyz, dtype=float).T
+    return {name: np.array(xyz, dtype=float).T for name, xyz in shown.items()}
+
+
+def kabsch(local: np.ndarray, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(p, R) with world = p + R local in the least-squares sense (the displayed pose)."""
+    cl, cw = local.mean(axis=0), world.mean(axis=0)
+    U, _, Vt = np.linalg.svd((local - cl).T @ (world - cw))
+    D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(Vt.T @ U.T)))])
+    R = Vt.T @ D @ U.T
+    return cw - R @ cl, R
 
 
 def pose_errors(page: Any, run_dir: Path, frames: list[int], rows: list[int]) -> list[float]:
-    """|displayed - (p + R v)| (m) of every solid at each frame, R from scipy's ZYX Euler."""
+    """Errors (m) of every solid at each frame, R from scipy's ZYX Euler of the CSV's angles.
+
+    Of its displayed vertices against p + R v, and of its displayed pose (fitted to them)
+    against the CSV's p and R (times the model's size).
+    """
     header, table, _ = read_trajectory(run_dir / "trajectory.csv")
     topology = load_topology(CART)
     shown = page.evaluate("Object.keys(window.soagenView.ranges)")
@@ -131,12 +147,35 @@ def pose_errors(page: Any, run_dir: Path, frames: list[int], rows: list[int]) ->
     assert sorted(shown) == sorted(local) == ["load0", "wheel_left", "wheel_right"]
     errors = []
     for frame, row in zip(frames, rows, strict=True):
+        scene = displayed(page, frame)
         for body in shown:
-            pose = [table[row, header.index(f"{body}_{c}")] for c in POSE]
-            x, y, z, yaw, pitch, roll = pose
+            x, y, z, yaw, pitch, roll = (table[row, header.index(f"{body}_{c}")] for c in POSE)
             R = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
             expected = np.array([x, y, z]) + local[body] @ R.T
-            errors.append(float(np.abs(displayed_vertices(page, body, frame) - expected).max()))
+            errors.append(float(np.abs(scene[body] - expected).max()))
+            p_shown, R_shown = kabsch(local[body], scene[body])
+            errors.append(float(np.abs(p_shown - [x, y, z]).max()))
+            errors.append(float(np.abs(R_shown - R).max()) * size)
+    return errors
+
+
+def arrow_errors(page: Any, run_dir: Path, frames: list[int]) -> list[float]:
+    """Errors (m) of the displayed contact arrows: from the contact point, scale R_z F long."""
+    header, table, _ = read_trajectory(run_dir / "trajectory.csv")
+    scale = page.evaluate("SOAGEN.force_scale")
+    errors = []
+    for frame in frames:
+        segments = displayed(page, frame)["arrows"].reshape(-1, 3, 3)  # (a, b, gap) each
+        for k, arm in enumerate(("left", "right")):
+            start, end = segments[3 * k, 0], segments[3 * k, 1]  # each arrow: shaft, 2 barbs
+            col = {c: table[frame, header.index(c)] for c in header}
+            local = [col[f"{arm}_longitudinal"], col[f"{arm}_lateral"], col[f"{arm}_normal"]]
+            local = np.where(np.isfinite(local), local, 0.0)  # NaN (indeterminate) drawn as 0
+            heading = col[f"wheel_{arm}_heading"]
+            force = Rotation.from_euler("z", heading).apply(local)
+            point = [col[f"{arm}_contact_x"], col[f"{arm}_contact_y"], 0.0]
+            errors.append(float(np.abs(start - point).max()))
+            errors.append(float(np.abs(end - start - scale * force).max()))
     return errors
 
 
@@ -149,6 +188,8 @@ def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_
     frames = [0, 97, 150]  # the start, a frame after the cart has turned, the end
     worst_error = worst(pose_errors(page, cart_run, frames, frames))
     assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
+    worst_error = worst(arrow_errors(page, cart_run, frames))
+    assert worst_error <= 1e-9, f"contact arrows off the CSV by {worst_error:.2e} m"
     assert errors == [] and browser.requests == []
     page.close()
 
