@@ -48,10 +48,14 @@ class AnimationError(ValueError):
 
 
 def plotly_version() -> str:
-    """The version of the inlined plotly.js (pinned in pyproject.toml: it is in the page)."""
-    import plotly
+    """The versions of the Python package plotly and of the plotly.js it ships (inlined)."""
+    import re
 
-    return str(plotly.__version__)
+    import plotly
+    from plotly.offline import get_plotlyjs
+
+    js = re.search(r"plotly\.js v([0-9][^\s*]*)", get_plotlyjs()[:200])
+    return f"plotly.js {js.group(1) if js else '(unknown)'} of plotly {plotly.__version__}"
 
 
 def frame_rows(n_rows: int, budget: int = FRAME_BUDGET) -> list[int]:
@@ -267,7 +271,7 @@ def render_page(data: Mapping[str, Any], scenario_name: str) -> str:
             "<!DOCTYPE html>",
             '<html lang="en"><head><meta charset="utf-8">',
             f"<title>{_escape(title)}</title>",
-            f"<!-- soagen animation; plotly.js {plotly_version()} inlined (MIT licence) -->",
+            f"<!-- soagen animation; {plotly_version()} inlined (MIT licence) -->",
             f"<style>{PAGE_STYLE}</style>",
             f"<script>{get_plotlyjs()}</script>",
             "</head><body>",
