@@ -205,6 +205,12 @@ def test_the_page_plays_and_its_scene_is_not_blank(browser: Any, cart_run: Path)
     page.wait_for_function("window.soagenView.frame() > 20", timeout=60_000)
     page.click("#play")  # pause
     assert page.evaluate("document.querySelector('.cursor-line').style.left") != cursor
+    clicked = """async () => {  // a click on a panel against t at t = 1.0 s sets that time
+        const V = window.soagenView, g = V.plots;
+        g.emit('plotly_click', {points: [{x: 1.0, data: g.data[0]}]});
+        await V.setFrame(V.frame());
+        return V.frame(); }"""
+    assert page.evaluate(clicked) == 100
     page.check("#follow")
     page.evaluate("window.soagenView.setFrame(140)")
     pixels = np.asarray(
