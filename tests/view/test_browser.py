@@ -23,7 +23,10 @@ from scipy.spatial.transform import Rotation
 
 from soagen.cli import main
 from soagen.model.parse import load_topology
-from soagen.runtime.outputs import read_trajectory
+from soagen.runtime.model import load_model
+from soagen.runtime.outputs import read_trajectory, write_outputs
+from soagen.runtime.scenario import run
+from soagen.runtime.scenario_file import load_scenario
 from soagen.view.page import POSE, frame_rows, write_animation
 from soagen.view.scene import parameter_values, solids
 from tests.checks import worst
@@ -103,8 +106,10 @@ def open_page(context: Any, page_path: Path) -> tuple[Any, list[str]]:
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
+    page.add_init_script("window.addEventListener('error', e => { window.pageError = e.message; })")
     page.goto(page_path.as_uri())
-    page.wait_for_function("window.soagenView !== undefined", timeout=60_000)
+    page.wait_for_function("window.soagenView !== undefined || window.pageError", timeout=60_000)
+    assert page.evaluate("window.pageError || null") is None, errors
     page.evaluate("window.soagenView.ready")
     return page, errors
 
@@ -133,18 +138,20 @@ def kabsch(local: np.ndarray, world: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return cw - R @ cl, R
 
 
-def pose_errors(page: Any, run_dir: Path, frames: list[int], rows: list[int]) -> list[float]:
+def pose_errors(
+    page: Any, run_dir: Path, frames: list[int], rows: list[int], topology_file: Path = CART
+) -> list[float]:
     """Errors (m) of every solid at each frame, R from scipy's ZYX Euler of the CSV's angles.
 
     Of its displayed vertices against p + R v, and of its displayed pose (fitted to them)
     against the CSV's p and R (times the model's size).
     """
     header, table, _ = read_trajectory(run_dir / "trajectory.csv")
-    topology = load_topology(CART)
+    topology = load_topology(topology_file)
     shown = page.evaluate("Object.keys(window.soagenView.ranges)")
     size = page.evaluate("SOAGEN.size")
     local = {s.body: s.vertices for s in solids(topology, parameter_values(topology, {}), size)}
-    assert sorted(shown) == sorted(local) == ["load0", "wheel_left", "wheel_right"]
+    assert sorted(shown) == sorted(local) and shown
     errors = []
     for frame, row in zip(frames, rows, strict=True):
         scene = displayed(page, frame)
@@ -186,6 +193,8 @@ def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_
     _, table, _ = read_trajectory(cart_run / "trajectory.csv")
     assert page.evaluate("window.soagenView.frames") == len(table) == 151
     frames = [0, 97, 150]  # the start, a frame after the cart has turned, the end
+    assert sorted(page.evaluate("Object.keys(window.soagenView.ranges)")) == [
+        "load0", "wheel_left", "wheel_right"]  # fmt: skip
     worst_error = worst(pose_errors(page, cart_run, frames, frames))
     assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
     worst_error = worst(arrow_errors(page, cart_run, frames))
@@ -239,6 +248,24 @@ def test_a_decimated_page_shows_every_sth_row_and_the_last(
     worst_error = worst(pose_errors(page, run_dir, frames, [rows[k] for k in frames]))
     assert worst_error <= 1e-9
     assert errors == []
+    page.close()
+
+
+def test_a_tree_without_loads_or_wheels_shows_its_links(browser: Any, tmp_path: Path) -> None:
+    """The seven-link arm (no load, no rolling base, no grasp), 0.2 s of its swing."""
+    text = (EXAMPLES / "scenarios" / "seven_link_arm_swing.yaml").read_text(encoding="utf-8")
+    scenario_file = tmp_path / "seven_link_arm_swing.yaml"
+    scenario_file.write_text(text.replace("duration: 1.0", "duration: 0.2"), encoding="utf-8")
+    arm = EXAMPLES / "seven_link_arm.yaml"
+    model = load_model(GENERATED / "seven_link_arm")
+    scenario = load_scenario(scenario_file, model, load_topology(arm))
+    write_outputs(run(model, scenario, progress=False), tmp_path / "run")
+    write_animation(tmp_path / "run", load_topology(arm), scenario.parameters, scenario.plots)
+    page, errors = open_page(browser, tmp_path / "run" / "animation.html")
+    assert page.evaluate("window.soagenView.frames") == 21
+    worst_error = worst(pose_errors(page, tmp_path / "run", [5, 20], [5, 20], arm))
+    assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
+    assert errors == [] and browser.requests == []
     page.close()
 
 

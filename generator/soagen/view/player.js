@@ -133,6 +133,11 @@
      showscale: false, opacity: 0.55, colorscale: [[0, "#c9c2a8"], [1, "#e8e2cc"]],
      hoverinfo: "skip"},
   ]);
+  // a trace with nothing to show is hidden (and out of the legend)
+  [meshes[0].x.length, meshes[1].x.length, D.axes.length, D.grasps.length, D.grasps.length,
+   D.grasps.length, D.contacts.length].forEach(function (count, m) {
+    if (!count) { traces[m].visible = false; }
+  });
   const MOVING = [0, 1, 2, 3, 4, 5, 6];
   function movingAt(k) {
     const parts = solidsAt(k).concat([axesAt(k), graspAxisAt(0, k), graspAxisAt(1, k),
