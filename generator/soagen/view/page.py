@@ -8,7 +8,8 @@ round-trip exact), the contact-force arrows and the scenario's plot panels. The 
 Rz Ry Rx (the CSV's ZYX angles), and moves the panels' time cursor with it.
 
 Frames: every CSV row while there are at most ``FRAME_BUDGET``; beyond that every s-th
-row, s = ceil(rows / FRAME_BUDGET), and always the last row.
+row, s = ceil(rows / FRAME_BUDGET), and always the last row. The plot panels hold the
+same rows, so that the page's size is bounded whatever the run's length.
 """
 
 from __future__ import annotations
@@ -254,7 +255,7 @@ def scene_data(
         "bounds": [_numbers(np.nanmin(origins, axis=0)), _numbers(np.nanmax(origins, axis=0))],
         "ground": _ground(topology, env, origins, size),
         "panels": [{"x": p["x"], "y": list(p["y"])} for p in panels],
-        "columns": {c: _numbers(table[:, header.index(c)]) for c in used},
+        "columns": {c: _numbers(frames[:, header.index(c)]) for c in used},
     }
 
 

@@ -174,7 +174,7 @@
             camera: {eye: {x: -1.15, y: -1.35, z: 0.75}}},
   };
 
-  // the plot panels: every column of the run (not only the frames); the time cursor is a
+  // the plot panels: the panels' columns at the frames' rows; the time cursor is a
   // line (a dot on a panel against another column) laid over the plot, not a plotly shape,
   // so that moving it redraws nothing
   const C = D.columns, panels = D.panels, np_ = panels.length;
@@ -213,7 +213,7 @@
     plotsDiv.appendChild(c.el);
   });
   function placeCursors(k) {
-    const full = plotsDiv._fullLayout, r = D.frame_rows[k];
+    const full = plotsDiv._fullLayout, r = k;  // the panels hold the frames' rows
     if (!full) { return; }
     cursors.forEach(function (c) {
       const xa = full["xaxis" + c.ax], ya = full["yaxis" + c.ax];
@@ -233,7 +233,6 @@
 
   // the player
   let rangesSet = false, current = 0, busy = null, playing = false, clock = 0, last = null;
-  function row(k) { return D.frame_rows[k]; }
   function render(k) {
     placeCursors(k);
     if (follow.checked || !rangesSet) {
