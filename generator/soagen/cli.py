@@ -284,7 +284,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     page = run_dir / "animation.html"
     try:
         topology = load_topology(args.topology)
-        check_run(run_dir, topology)
+        made_by = check_run(run_dir, topology)["scenario"]
+        if Path(args.scenario).name != made_by:
+            raise AnimationError(f"{run_dir}: is a run of the scenario {made_by} (give that file)")
         if page.is_symlink() or (page.exists() and not page.is_file()):
             raise AnimationError(f"{page}: is not a file soagen wrote (move it away)")
         if page.exists() and not args.force:

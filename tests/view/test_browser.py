@@ -281,6 +281,9 @@ def test_soagen_view_writes_the_page_of_a_run_folder_and_keeps_a_users_files(
     before = (run_dir / "animation.html").read_bytes()
     assert main([*args, "--force"]) == 0
     assert (run_dir / "animation.html").read_bytes() == before  # deterministic bytes
+    cart_b = EXAMPLES / "scenarios" / "two_wheeled_cart_B.yaml"
+    assert main(["view", str(run_dir), str(CART), "--scenario", str(cart_b), "--force"]) == 2
+    assert "is a run of the scenario two_wheeled_cart_A.yaml" in capsys.readouterr().err
     other = EXAMPLES / "seven_link_arm.yaml"
     assert main(["view", str(run_dir), str(other), "--scenario", str(CART_A), "--force"]) == 2
     (tmp_path / "mine").mkdir()
