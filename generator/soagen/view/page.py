@@ -14,6 +14,7 @@ same rows, so that the page's size is bounded whatever the run's length.
 
 from __future__ import annotations
 
+import html
 import json
 import math
 import os
@@ -287,7 +288,7 @@ def render_page(data: Mapping[str, Any], scenario_name: str) -> str:
             + '</select> <label><input id="follow" type="checkbox"> follow camera</label>'
             ' <span id="legend"></span></div>',
             '<div id="main"><div id="soagen-scene"></div><div id="soagen-plots"></div></div>',
-            f'<script>const SOAGEN = {payload};\nSOAGEN.scenario = "{_escape(scenario_name)}";',
+            f"<script>const SOAGEN = {payload};\nSOAGEN.scenario = {_js_string(scenario_name)};",
             "</script>",
             f"<script>{player}</script>",
             "</body></html>",
@@ -305,13 +306,13 @@ PAGE_STYLE = (
 
 
 def _escape(text: str) -> str:
-    return (
-        text.replace("&", "&amp;")
-        .replace("<", "&lt;")
-        .replace(">", "&gt;")
-        .replace('"', "&quot;")
-        .replace("\\", "\\\\")
-    )
+    """Text for HTML (element content and attribute values)."""
+    return html.escape(text, quote=True)
+
+
+def _js_string(text: str) -> str:
+    """A JavaScript string literal of ``text`` that cannot close the script element."""
+    return json.dumps(text).replace("</", "<\\/")
 
 
 def write_animation(
