@@ -124,6 +124,7 @@ def displayed(page: Any, frame: int) -> dict[str, np.ndarray]:
                const d = V.scene.data[r.trace];
                out[name] = xyz.map(c => d[c].slice(r.first, r.first + r.count)); });
              out.arrows = xyz.map(c => V.scene.data[6][c]);
+             [3, 4, 5].forEach((t, m) => { out["grasp" + m] = xyz.map(c => V.scene.data[t][c]); });
              return out; }"""
     )
     return {name: np.array(xyz, dtype=float).T for name, xyz in shown.items()}
@@ -186,6 +187,26 @@ def arrow_errors(page: Any, run_dir: Path, frames: list[int]) -> list[float]:
     return errors
 
 
+def grasp_frame_errors(page: Any, run_dir: Path, frames: list[int]) -> list[float]:
+    """Errors (m) of the displayed grasp frames: at p_L + R_L r, axes R_L R_g e_i long L."""
+    header, table, _ = read_trajectory(run_dir / "trajectory.csv")
+    load = load_topology(CART).loads[0]
+    length = page.evaluate("SOAGEN.axis_length")
+    errors = []
+    for frame in frames:
+        scene = displayed(page, frame)
+        x, y, z, yaw, pitch, roll = (table[frame, header.index(f"load0_{c}")] for c in POSE)
+        R_L = Rotation.from_euler("ZYX", [yaw, pitch, roll])
+        for g, grasp in enumerate(load.grasps):
+            origin = np.array([x, y, z]) + R_L.apply([float(v) for v in grasp.position])
+            R = (R_L * Rotation.from_euler("xyz", [float(v) for v in grasp.rpy])).as_matrix()
+            for axis in range(3):
+                start, end = scene[f"grasp{axis}"].reshape(-1, 3, 3)[g, :2]
+                errors.append(float(np.abs(start - origin).max()))
+                errors.append(float(np.abs(end - start - length * R[:, axis]).max()))
+    return errors
+
+
 def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_run: Path) -> None:
     page_path = cart_run / "animation.html"
     assert page_path.stat().st_size < 20e6
@@ -199,6 +220,8 @@ def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_
     assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
     worst_error = worst(arrow_errors(page, cart_run, frames))
     assert worst_error <= 1e-9, f"contact arrows off the CSV by {worst_error:.2e} m"
+    worst_error = worst(grasp_frame_errors(page, cart_run, frames))
+    assert worst_error <= 1e-9, f"grasp frames off the CSV by {worst_error:.2e} m"
     assert errors == [] and browser.requests == []
     page.close()
 
