@@ -124,6 +124,7 @@ def displayed(page: Any, frame: int) -> dict[str, np.ndarray]:
                const d = V.scene.data[r.trace];
                out[name] = xyz.map(c => d[c].slice(r.first, r.first + r.count)); });
              out.arrows = xyz.map(c => V.scene.data[6][c]);
+             out.axes = xyz.map(c => V.scene.data[2][c]);
              [3, 4, 5].forEach((t, m) => { out["grasp" + m] = xyz.map(c => V.scene.data[t][c]); });
              return out; }"""
     )
@@ -187,6 +188,25 @@ def arrow_errors(page: Any, run_dir: Path, frames: list[int]) -> list[float]:
     return errors
 
 
+def joint_axis_errors(page: Any, run_dir: Path, frames: list[int]) -> list[float]:
+    """Errors (m) of the displayed joint axes: through the link's origin along R_k a, L long."""
+    header, table, _ = read_trajectory(run_dir / "trajectory.csv")
+    links = [link for arm in load_topology(CART).arms for link in arm.links]
+    axes = [link for link in links if link.joint.kind in ("revolute", "prismatic")]
+    assert [link.name for link in axes] == ["hub_left", "hub_right"]
+    length = page.evaluate("SOAGEN.axis_length")
+    errors = []
+    for frame in frames:
+        segments = displayed(page, frame)["axes"].reshape(-1, 3, 3)
+        for k, link in enumerate(axes):
+            pose = [table[frame, header.index(f"{link.name}_{c}")] for c in POSE]
+            R = Rotation.from_euler("ZYX", pose[3:]).as_matrix()
+            half = 0.5 * length * R @ np.array(link.joint.axis, dtype=float)
+            errors.append(float(np.abs(segments[k, 0] - (np.array(pose[:3]) - half)).max()))
+            errors.append(float(np.abs(segments[k, 1] - (np.array(pose[:3]) + half)).max()))
+    return errors
+
+
 def grasp_frame_errors(page: Any, run_dir: Path, frames: list[int]) -> list[float]:
     """Errors (m) of the displayed grasp frames: at p_L + R_L r, axes R_L R_g e_i long L."""
     header, table, _ = read_trajectory(run_dir / "trajectory.csv")
@@ -220,6 +240,8 @@ def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_
     assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
     worst_error = worst(arrow_errors(page, cart_run, frames))
     assert worst_error <= 1e-9, f"contact arrows off the CSV by {worst_error:.2e} m"
+    worst_error = worst(joint_axis_errors(page, cart_run, frames))
+    assert worst_error <= 1e-9, f"joint axes off the CSV by {worst_error:.2e} m"
     worst_error = worst(grasp_frame_errors(page, cart_run, frames))
     assert worst_error <= 1e-9, f"grasp frames off the CSV by {worst_error:.2e} m"
     assert errors == [] and browser.requests == []
