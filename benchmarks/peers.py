@@ -327,6 +327,9 @@ class SystemRun:
     rows: list[tuple[str, float | None]]
     mujoco_error: float | None
     """|qacc_MuJoCo - qdd| / |qdd| at the benchmark state (None: no MuJoCo model)."""
+    measured: str = ""
+    """Set when this system was measured apart from the rest of the document's run
+    (``run.py --systems``): that run's date and commit; its ratios are from that run."""
 
     def ns(self, part: str) -> float | None:
         """The median of the first row whose label contains ``part``."""

@@ -216,6 +216,39 @@ def measure(quick: bool) -> Measurements:
     return Measurements(info, quick, throughput / 1e9, pin_exe is not None, runs, cars, families)
 
 
+def measure_systems(m: Measurements, names: list[str], quick: bool) -> None:
+    """Measure ``names`` against their peers in one run; put them into ``m`` in SYSTEMS order.
+
+    Each gets ``measured`` (this run's date and commit): its ratios come from this run, the
+    rest of the document from the saved one.
+    """
+    info = machine()
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        throughput = peers.scalar_throughput(tmp)
+        pin_exe = peers.build_pinocchio_loop(tmp)
+        fresh = {}
+        for name in names:
+            print(f"[bench] peers: {name}", file=sys.stderr, flush=True)
+            run_ = peers.run_system(name, tmp, throughput, quick, pin_exe)
+            run_.measured = f"{info['date']}, commit {info['commit']}"
+            fresh[name] = run_
+            print(f"[bench] {peers.report(run_)}", file=sys.stderr, flush=True)
+    kept = {s.name: s for s in m.systems}
+    kept.update(fresh)
+    m.systems = [kept[name] for name in peers.SYSTEMS if name in kept]
+
+
+def measured_apart(systems: list[peers.SystemRun]) -> str:
+    """The note on systems measured apart from the run ('' for none), blank line first."""
+    apart = [f"- {s.name}: {s.measured}" for s in systems if s.measured]
+    if not apart:
+        return ""
+    head = ("\nMeasured apart from the rest of this run (`benchmarks/run.py --systems`), each "
+            "column's ratios\nfrom its own run:\n")  # fmt: skip
+    return head + "\n".join(apart) + "\n"
+
+
 def write_report(m: Measurements, out: Path) -> Path:
     """Render the measurements into ``out`` and the scaling plot beside it; the plot's path."""
     plot = out.with_name(PLOT.name)
@@ -230,6 +263,7 @@ def write_report(m: Measurements, out: Path) -> Path:
         "split": MAX_PIECE_INSTRUCTIONS,
         "scaling_tables": scaling.markdown(m.families),
         "plot": plot.name,
+        "measured_apart": measured_apart(m.systems),
     }
     out.write_text(render(fields), encoding="utf-8")
     return plot
@@ -242,9 +276,19 @@ def main() -> None:
     parser.add_argument(
         "--render", action="store_true", help="measure nothing: render the saved figures again"
     )
+    parser.add_argument(
+        "--systems",
+        nargs="+",
+        choices=list(peers.SYSTEMS),
+        help="measure only these systems against their peers, keep the saved rest",
+    )
     args = parser.parse_args()
     data = args.out.with_suffix(".json")
-    measurements = Measurements.load(data) if args.render else measure(args.quick)
+    if args.systems:
+        measurements = Measurements.load(data)
+        measure_systems(measurements, args.systems, args.quick)
+    else:
+        measurements = Measurements.load(data) if args.render else measure(args.quick)
     if not args.render:
         measurements.save(data)
     plot = write_report(measurements, args.out)
