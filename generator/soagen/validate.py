@@ -338,6 +338,31 @@ SELF_STRESS_TOL = 1e-9
 """Relative size above which a self-stress's effect on a reaction entry counts."""
 
 
+def _compare_slip_tires(
+    F: dict[str, ca.Function],
+    p: list[float],
+    state: State,
+    tree: NumericModel,
+    out: Comparison,
+    prefix: str,
+) -> None:
+    """A slip-tired model's q_dot (the patches' sliding) and tire_slip against the reference."""
+    q, qd, _ = state
+    q_dot = F["position_rates"](q, qd, p).full().ravel()
+    out.add(prefix + "position rates (sliding)", q_dot, tree.position_rates(q, qd))
+    states = [s for s in tree.tire_states(q, qd) if s is not None]
+    got = F["tire_slip"](q, qd, p)
+    reference = {
+        "F_tire": np.array([s.force for s in states]).T,
+        "slip": np.array([s.slip for s in states]).T,
+        "v_slide": np.array([s.slide for s in states]).T,
+        "P_slide": np.array([[s.P_slide for s in states]]),
+        "P_deflection": np.array([[s.P_deflection for s in states]]),
+    }
+    for (name, value), key in zip(reference.items(), range(5), strict=True):
+        out.add(prefix + f"tire_slip {name}", got[key].full(), value)
+
+
 def compare_state(
     built: BuiltModel,
     topology: Topology,
@@ -363,6 +388,8 @@ def compare_state(
     if topology.contact_names:
         contact_rates = F["position_rates"](q, qd, p).full().ravel()[len(qd) :]
         out.add(prefix + "contact-point rates", contact_rates, tree.contact_rates(q, qd))
+        if topology.slip_arms:
+            _compare_slip_tires(F, p, state, tree, out, prefix)
         forces = F["contact_forces"](q, qd, tau, p)[0].full()
         reference = (closed or tree).contact_forces(q, qd, tau)
         mask = masks["contact_forces"]

@@ -21,7 +21,13 @@ from soagen.codegen.reactions import (
 )
 from soagen.codegen.specs import FUNCTION_SPECS, REACTION_OUTPUTS, FunctionSpec
 from soagen.codegen.split import split_function
-from soagen.codegen.symbolic import Progress, position_rates, symbolic_model, tree_expressions
+from soagen.codegen.symbolic import (
+    Progress,
+    position_rates,
+    symbolic_model,
+    tire_slip_expressions,
+    tree_expressions,
+)
 from soagen.dynamics import tree as td
 from soagen.dynamics.algebra import CasadiSX
 from soagen.dynamics.analysis import (
@@ -78,6 +84,8 @@ def build_model(
     model = symbolic_model(topology, CasadiSX())
     exprs = tree_expressions(model, progress)
     exprs["q_dot"] = position_rates(model)
+    if model.tires:
+        exprs.update(tire_slip_expressions(model))
     inputs = {
         "q": model.q,
         "qd": model.qd,

@@ -35,6 +35,8 @@ class FunctionSpec:
             "closed": topology.closed,
             "rolling": bool(topology.contact_names),
             "outputs": bool(topology.outputs),
+            "no_slip": not topology.slip_arms,
+            "slip": bool(topology.slip_arms),
         }[self.models]
 
     @property
@@ -53,6 +55,17 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         (("xdot", "xdot"),),
         "state derivative [q_dot; qdd] of x = [q; qd] under inputs u = tau (q_dot = qd, then "
         "the rolling contact points' ground velocities); calls position_rates and fd",
+        models="no_slip",
+        via="fd",
+    ),
+    FunctionSpec(
+        "ode",
+        ("x", "u", "p"),
+        (("xdot", "xdot"),),
+        "state derivative [q_dot; qdd] of x = [q; qd] under inputs u = tau (q_dot = qd less "
+        "the slip tires' patch sliding on their horizontal springs, then the rolling contact "
+        "points' ground velocities, sliding included); calls position_rates and fd",
+        models="slip",
         via="fd",
     ),
     FunctionSpec(
@@ -60,6 +73,27 @@ FUNCTION_SPECS: tuple[FunctionSpec, ...] = (
         ("q", "qd", "p"),
         (("q_dot", "q_dot"),),
         "q_dot = [qd; ground velocity (x, y) of each rolling contact point]",
+        models="no_slip",
+    ),
+    FunctionSpec(
+        "position_rates",
+        ("q", "qd", "p"),
+        (("q_dot", "q_dot"),),
+        "q_dot = [qd - A^T v_slide on a slip tire's horizontal springs; ground velocity "
+        "(x, y) of each rolling contact point, rolling plus the patch's sliding v_slide]",
+        models="slip",
+    ),
+    FunctionSpec(
+        "tire_slip",
+        ("q", "qd", "p"),
+        _same("F_tire", "slip", "v_slide", "P_slide", "P_deflection"),
+        "the slip tires (one column per slip-tired contact, arm order): F_tire the ground's "
+        "horizontal force on the wheel [longitudinal; lateral] in its heading frame (N); "
+        "slip the transient slips [kappa'; alpha'] = d / sigma; v_slide the contact patch's "
+        "sliding velocity on the ground (world x, y, m/s); P_slide the friction work rate "
+        "(W, >= 0); P_deflection the power into the tire deflection (W); d/dt of the "
+        "mechanical energy gets -(P_slide + P_deflection) from each tire",
+        models="slip",
     ),
     FunctionSpec(
         "reactions",

@@ -16,6 +16,7 @@ from soagen.dynamics import kinematics as kin
 from soagen.dynamics import tree as td
 from soagen.dynamics.algebra import Algebra, Mat, pick
 from soagen.dynamics.forces import element_joint_forces, element_potential
+from soagen.dynamics.tire_law import SlipTire, slip_tires
 from soagen.model.topology import Topology
 
 Progress = Callable[[str], None]
@@ -38,6 +39,8 @@ class SymbolicModel:
     qd_tree: Mat
     qdd_tree: Mat
     exprs: dict[str, Mat] = field(default_factory=dict)
+    tires: list[SlipTire] = field(default_factory=list)
+    """The slip-tired contacts' laws at this state (empty without a slip law)."""
 
 
 def tree_coordinates(alg: Algebra, topology: Topology, x: Mat) -> Mat:
@@ -66,20 +69,61 @@ def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
     q_t, qd_t, qdd_t = (tree_coordinates(alg, topology, x) for x in (q, qd, qdd))
     contacts = pick(alg, q, rows=range(n, q.shape[0])) if topology.contact_names else None
     tree = kin.tree_operators(alg, topology, q_t, qd_t, env, contacts)
-    return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
+    model = SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
+    if topology.slip_arms:
+        lifts = jf.terrain_lifts(alg, tree, env)
+        model.tires = slip_tires(alg, topology, tree, q_t, qd_t, env, lifts)
+    return model
 
 
 def position_rates(model: SymbolicModel) -> Mat:
-    """q_dot = [qd; P_dot of each rolling contact (x, y)]: the kinematic ODE of q."""
-    rates = [op.P_dot[0:2, :] for op in model.tree.links if op.P_dot is not None]
-    return model.alg.vertcat([model.qd, *rates])
+    """q_dot = [qd; P_dot of each rolling contact (x, y)]: the kinematic ODE of q.
+
+    A slip-tired contact's patch slides at v_slide besides rolling: its (x, y) move at
+    P_dot + v_slide and its horizontal springs' coordinates (the deflection) at
+    qd - A^T v_slide, so that G + d, the wheel's position, moves at the wheel's velocity.
+    """
+    if not model.tires:
+        rates = [op.P_dot[0:2, :] for op in model.tree.links if op.P_dot is not None]
+        return model.alg.vertcat([model.qd, *rates])
+    alg, t = model.alg, model.topology
+    row = {k: i for i, k in enumerate(t.state_dofs)}
+    q_dot = [model.qd[i] for i in range(len(t.state_dofs))]
+    slide = {tire.arm: tire for tire in model.tires}
+    for arm in model.tree.arms:
+        wheel = next((op for op in arm.links if op.P_dot is not None), None)
+        if wheel is None:
+            continue
+        assert wheel.P_dot is not None
+        rate = wheel.P_dot[0:2, :]
+        if arm.arm.name in slide:
+            tire = slide[arm.arm.name]
+            rate = rate + tire.slide
+            relax = tire.axes.T @ tire.slide  # A orthonormal: the slide along each spring
+            for j, dof in enumerate(tire.dofs):
+                q_dot[row[dof]] = q_dot[row[dof]] - relax[j]
+        q_dot += [rate[0], rate[1]]
+    return alg.matrix([[v] for v in q_dot])
+
+
+def tire_slip_expressions(model: SymbolicModel) -> dict[str, Mat]:
+    """The ``tire_slip`` outputs: one column per slip-tired contact (arm order)."""
+    alg, tires = model.alg, model.tires
+    return {
+        "F_tire": alg.horzcat([tire.F for tire in tires]),
+        "slip": alg.horzcat([tire.slip for tire in tires]),
+        "v_slide": alg.horzcat([tire.slide for tire in tires]),
+        "P_slide": alg.matrix([[tire.P_slide for tire in tires]]),
+        "P_deflection": alg.matrix([[tire.P_deflection for tire in tires]]),
+    }
 
 
 def applied_forces(model: SymbolicModel) -> Mat:
     """T (tree coordinates): joint inputs, springs and dampers, and force elements."""
     alg, t = model.alg, model.topology
     lifts = jf.terrain_lifts(alg, model.tree, model.env)
-    T = jf.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, lifts)
+    slip = {dof: tire.T[j] for tire in model.tires for j, dof in enumerate(tire.dofs)}
+    T = jf.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, lifts, slip)
     return T + element_joint_forces(alg, t, model.tree, model.tau, model.env)
 
 

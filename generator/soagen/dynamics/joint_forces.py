@@ -76,14 +76,20 @@ def joint_forces(
     tau: Mat,
     env: Mapping[str, Sym],
     lifts: Mapping[str, tuple[Sym, Sym]] | None = None,
+    slip_forces: Mapping[int, Sym] | None = None,
 ) -> Mat:
     """T: inputs tau, constant joint torques, joint springs and dampers (N m, N).
 
     ``lifts`` (from :func:`terrain_lifts`) moves each tire spring's ground end by the
     terrain: the spring and damper act on (q - h, qd - h_dot). A rolling base with a
-    resistance adds its torque on the wheel's spin, from the tire's normal force.
+    resistance adds its torque on the wheel's spin, from the tire's normal force. The
+    horizontal springs of a slip-tired contact (``topology.slip_springs``) take their
+    tire law's force ``slip_forces[dof]`` (:mod:`soagen.dynamics.tire_law`) instead of
+    their own spring and damper.
     """
     lifts = lifts or {}
+    slip_forces = slip_forces or {}
+    replaced = topology.slip_springs
     T = [alg.constant(0.0) for _ in range(topology.nv)]
     for i, dof in enumerate(topology.actuated_dofs):
         T[dof] = T[dof] + tau[i]
@@ -94,7 +100,10 @@ def joint_forces(
             joint = link.joint
             h, h_dot = lifts.get(joint.name, (0, 0))
             for i in range(joint.nv):
-                force = spring_damper(alg, joint, i, q[k] - h, qd[k] - h_dot, env)
+                if joint.name in replaced:
+                    force = slip_forces[k]
+                else:
+                    force = spring_damper(alg, joint, i, q[k] - h, qd[k] - h_dot, env)
                 if arm.rolling is not None and joint.name == arm.rolling.tire:
                     normal = force
                 T[k] = T[k] + scalar(alg, joint.torque[i], env) + force

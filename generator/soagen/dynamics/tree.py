@@ -257,7 +257,11 @@ def kinetic_energy(alg: Algebra, tree: TreeOperators) -> Sym:
 def potential_energy(
     alg: Algebra, topology: Topology, tree: TreeOperators, q: Mat, env: Mapping[str, Sym]
 ) -> Sym:
-    """Gravity -sum m g . p_com plus joint springs sum k (q - rest)^2 / 2 (J)."""
+    """Gravity -sum m g . p_com plus joint springs sum k (q - rest)^2 / 2 (J).
+
+    A slip law's horizontal tire springs are left out: their work is the tire law's
+    deflection power (:mod:`soagen.dynamics.tire_law`).
+    """
     g = column(alg, topology.gravity, env)
     total = alg.constant(0.0)
     for arm in tree.arms:
@@ -267,9 +271,13 @@ def potential_energy(
         total = total - load.m * dot(g, load.c)
     lifts = terrain_lifts(alg, tree, env)
     k = 0
+    replaced = topology.slip_springs  # a slip law's springs store no potential of their own
     for joint in topology.joints:
         h = lifts[joint.name][0] if joint.name in lifts else 0
         for i in range(joint.nv):
+            if joint.name in replaced:
+                k += 1
+                continue
             dq = q[k] - h - scalar(alg, joint.rest[i], env)
             if joint.unilateral:  # stores energy only while compressed
                 dq = alg.if_positive(-dq, dq, alg.constant(0.0))

@@ -39,6 +39,7 @@ from soagen.model.topology import (
     Parameter,
     Placement,
     Rolling,
+    TireLaw,
     Vec3,
 )
 from soagen.model.yaml_lines import _kind_of, _Located, _where
@@ -214,7 +215,9 @@ class _RollingBuilder(_Values):
                 f"parameter {clash[0]!r} clashes with the terrain's contact coordinate",
                 f"rename the parameter {clash[0]!r}; in a terrain x, y are the contact's",
             )
+        law = self.tire_law(spec, tires, tire, where) if "law" in spec else None
         return Rolling(
+            law=law,
             radius=self.scalar(spec["radius"], (*where, "radius")),
             ground=self.scalar(spec.get("ground", 0.0), (*where, "ground")),
             line=self.doc.line(where),
@@ -229,6 +232,83 @@ class _RollingBuilder(_Values):
             resistance_speed=self.scalar(
                 spec.get("resistance_speed", 0.1), (*where, "resistance_speed")
             ),
+        )
+
+    def tire_law(
+        self,
+        spec: Mapping[str, Any],
+        tires: Mapping[str, Joint],
+        tire: str,
+        where: tuple[Any, ...],
+    ) -> TireLaw | None:
+        """The ``law`` of a rolling base: None for no_slip, else its :class:`TireLaw`.
+
+        A slip law needs the vertical tire (its spring force is the normal load N) and
+        names two horizontal prismatic tire joints with orthogonal axes, other than the
+        vertical one, neither unilateral.
+        """
+        law, at = spec["law"], (*where, "law")
+        if law["type"] == "no_slip":
+            extra = sorted(set(law) - {"type"})
+            if extra:
+                raise self.doc.error(
+                    (*at, extra[0]),
+                    f"the no_slip tire law takes no {extra[0]}",
+                    "remove it, or use type: magic_formula",
+                )
+            return None
+        missing = [k for k in ("springs", "mu", "C_x", "C_y", "K_x", "K_y", "load_floor")
+                   if k not in law]  # fmt: skip
+        if missing:
+            raise self.doc.error(
+                at,
+                f"the magic_formula tire law needs {missing[0]}",
+                f"add {missing[0]} (docs/topology.md, Tire laws)",
+            )
+        if not tire:
+            raise self.doc.error(
+                at,
+                "a slip law needs the tire's normal force, and no tire is named",
+                "name the vertical tire joint as rolling.tire",
+            )
+        if not tires[tire].unilateral:
+            raise self.doc.error(
+                (*where, "tire"),
+                f"the tire joint {tire!r} of a slip law must be unilateral (a tire in "
+                "tension would give a negative friction limit)",
+                "add unilateral: true to its joint",
+            )
+        springs = tuple(law["springs"])
+        for i, name in enumerate(springs):
+            joint = tires.get(name)
+            if joint is None or name == tire:
+                others = [n for n in tires if n != tire]
+                raise self.doc.error(
+                    (*at, "springs", i),
+                    f"law.springs {name!r} is not a horizontal tire joint before the wheel",
+                    f"name two of: {', '.join(others) or '(none: add prismatic tire links)'}",
+                )
+            if abs(joint.axis[2]) > 1e-12 or joint.unilateral:
+                raise self.doc.error(
+                    (*at, "springs", i),
+                    f"the tire spring {name!r} must slide horizontally and be two-way",
+                    "give it a horizontal axis such as [1, 0, 0], not unilateral",
+                )
+        a, b = (tires[n].axis for n in springs)
+        if springs[0] == springs[1] or abs(a[0] * b[0] + a[1] * b[1]) > 1e-9:
+            raise self.doc.error(
+                (*at, "springs"),
+                f"law.springs {list(springs)} must be two joints with orthogonal axes",
+                "name the longitudinal and the lateral tire joint, e.g. axes [1, 0, 0], [0, 1, 0]",
+            )
+        values = {k: self.scalar(law[k], (*at, k)) for k in
+                  ("mu", "C_x", "C_y", "K_x", "K_y", "load_floor")}  # fmt: skip
+        return TireLaw(
+            type=law["type"],
+            springs=(springs[0], springs[1]),
+            speed_floor=self.scalar(law.get("speed_floor", 0.1), (*at, "speed_floor")),
+            line=self.doc.line(at),
+            **values,
         )
 
     def rolling_wheel(self, wheel: Link, rolling: Rolling, path: tuple[Any, ...]) -> Link:

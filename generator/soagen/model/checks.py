@@ -26,7 +26,15 @@ from soagen.model.expressions import (
     evaluate_float,
     value_and_gradient,
 )
-from soagen.model.topology import MAX_MAGNITUDE, Inertia, Joint, Link, Topology, TopologyError
+from soagen.model.topology import (
+    MAX_MAGNITUDE,
+    Arm,
+    Inertia,
+    Joint,
+    Link,
+    Topology,
+    TopologyError,
+)
 from soagen.model.yaml_lines import _Located, _where
 
 
@@ -231,6 +239,8 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
                     "the rolling-resistance smoothing speed must be positive",
                     "give resistance_speed > 0 (rad/s)",
                 )
+            if arm.rolling.law is not None:
+                _check_tire_law(arm, a, env, doc)
         for key, place in (("base", arm.base), ("tip", arm.tip)):
             for part, vec in (("position", place.position), ("rpy", place.rpy)):
                 for i, v in enumerate(vec):
@@ -249,6 +259,55 @@ def _check_mass_properties(topology: Topology, doc: _Located) -> None:
                     "(its row of the mass matrix would be zero)",
                     f"give link {link.name!r} or a link after it a mass, or make the joint fixed",
                 )
+
+
+_TIRE_LAW_RANGES = {
+    "mu": (0.0, math.inf, "a peak friction coefficient mu > 0"),
+    "C_x": (0.0, 2.0, "a shape factor 0 < C_x <= 2 (above 2 the force reverses)"),
+    "C_y": (0.0, 2.0, "a shape factor 0 < C_y <= 2 (above 2 the force reverses)"),
+    "K_x": (0.0, math.inf, "a slip stiffness per unit load K_x > 0"),
+    "K_y": (0.0, math.inf, "a cornering stiffness per unit load K_y > 0"),
+    "load_floor": (0.0, math.inf, "a load floor N_0 > 0 (N)"),
+    "speed_floor": (0.0, math.inf, "a speed floor v_0 > 0 (m/s)"),
+}
+
+
+def _check_tire_law(arm: Arm, a: int, env: Mapping[str, float], doc: _Located) -> None:
+    """A slip law's data in range, its two springs alike: same k > 0 and c, rest 0."""
+    assert arm.rolling is not None and arm.rolling.law is not None
+    law, where = arm.rolling.law, ("arms", a, "base", "rolling", "law")
+    for key, (low, high, what) in _TIRE_LAW_RANGES.items():
+        value = _eval_or_fail(getattr(law, key), env, doc, (*where, key))
+        if not low < value <= high:
+            raise doc.error((*where, key), f"law.{key} is {value:g}", f"give {what}")
+    index = {link.joint.name: k for k, link in enumerate(arm.links)}
+    first = arm.links[index[law.springs[0]]].joint
+    for name in law.springs:
+        k = index[name]
+        joint, at = arm.links[k].joint, ("arms", a, "links", k, "joint")
+        stiffness = _eval_or_fail(joint.stiffness[0], env, doc, (*at, "stiffness"))
+        if stiffness <= 0:
+            raise doc.error(
+                (*at, "stiffness"),
+                f"the tire spring {name!r} of a slip law needs a stiffness > 0",
+                "give the horizontal tire spring rate k (N/m): sigma = K / k",
+            )
+        for key in ("stiffness", "damping"):
+            mine = _eval_or_fail(getattr(joint, key)[0], env, doc, (*at, key))
+            theirs = _eval_or_fail(getattr(first, key)[0], env, doc, (*at, key))
+            if mine != theirs:
+                raise doc.error(
+                    (*at, key),
+                    f"the tire springs {law.springs[0]!r} and {name!r} have different {key}",
+                    f"give both horizontal tire springs the same {key} (the law turns them "
+                    "with the wheel's heading)",
+                )
+        if _eval_or_fail(joint.rest[0], env, doc, (*at, "rest")) != 0.0:
+            raise doc.error(
+                (*at, "rest"),
+                f"the tire spring {name!r} of a slip law has a rest deflection",
+                "remove rest (the patch relaxes towards zero deflection)",
+            )
 
 
 def _check_grasps(topology: Topology, doc: _Located) -> None:

@@ -99,6 +99,45 @@ _LINK = {
         "inertia": _INERTIA,
     },
 }
+_TIRE_LAW: dict[str, Any] = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["type"],
+    "properties": {
+        "type": {
+            "enum": ["no_slip", "magic_formula"],
+            "description": "no_slip (the patch never slides, default) or magic_formula",
+        },
+        "springs": {
+            "type": "array",
+            "items": _NAME,
+            "minItems": 2,
+            "maxItems": 2,
+            "description": "the two horizontal prismatic tire joints (orthogonal axes, equal "
+            "stiffness and damping) that become the relaxation element",
+        },
+        "mu": {**_SCALAR, "description": "peak friction coefficient (D = mu N)"},
+        "C_x": {**_SCALAR, "description": "longitudinal shape factor C, 0 < C <= 2"},
+        "C_y": {**_SCALAR, "description": "lateral shape factor C, 0 < C <= 2"},
+        "K_x": {
+            **_SCALAR,
+            "description": "longitudinal slip stiffness per unit normal load (K = K_x N)",
+        },
+        "K_y": {
+            **_SCALAR,
+            "description": "cornering stiffness per unit normal load, per rad (K = K_y N)",
+        },
+        "load_floor": {
+            **_SCALAR,
+            "description": "N_0 (N): below it the relaxation length stops shrinking",
+        },
+        "speed_floor": {
+            **_SCALAR,
+            "description": "v_0 (m/s) smoothing |V_x| to sqrt(V_x^2 + v_0^2), 0.1",
+        },
+    },
+    "description": "the horizontal tire springs' slip law (absent: no_slip)",
+}
 _ARM: dict[str, Any] = {
     "type": "object",
     "additionalProperties": False,
@@ -137,6 +176,7 @@ _ARM: dict[str, Any] = {
                             **_SCALAR,
                             "description": "spin rate (rad/s) smoothing the resistance's sign, 0.1",
                         },
+                        "law": _TIRE_LAW,
                     },
                     "description": "the base is the ground contact of a wheel (the first "
                     "link that is not prismatic; prismatic links before it are the tire) "

@@ -155,6 +155,41 @@ class Placement:
     rpy: Vec3 = ZERO3
 
 
+TIRE_LAWS = ("no_slip", "magic_formula")
+"""The force laws of a rolling contact's horizontal tire springs (``rolling.law.type``)."""
+
+
+@dataclass(frozen=True)
+class TireLaw:
+    """A slip law for a rolling base's horizontal tire springs (``rolling.law``).
+
+    ``magic_formula``: the two ``springs`` (prismatic joints before the wheel, horizontal,
+    orthogonal axes, equal stiffness k and damping c) become the relaxation element of a
+    single-contact-point transient tire (Pacejka, Tire and Vehicle Dynamics, ch. 7): in the
+    wheel's heading frame (longitudinal, lateral) the force is the simplified Magic Formula
+    F = D sin(C atan(B s)), D = mu N, B = K / (C D), of the transient slip s = d / sigma
+    (d the deflection, sigma = K / k the relaxation length, K = K_x N or K_y N the slip
+    stiffness), combined slip through one normalised slip magnitude, |F| <= mu N; the
+    contact patch slides on the ground at |V_x| d / sigma. ``mu`` the peak friction
+    coefficient, ``C_x``, ``C_y`` the shape factors, ``K_x`` (per unit slip ratio) and
+    ``K_y`` (per rad) the slip stiffnesses per unit normal load (1), ``load_floor`` N_0 (N)
+    the normal load below which sigma is held at its value near N_0 / 2 (no infinitely
+    fast relaxation as the wheel lifts off), ``speed_floor`` v_0 (m/s) smoothing |V_x| to
+    sqrt(V_x^2 + v_0^2). See docs/topology.md, "Tire laws".
+    """
+
+    type: str
+    springs: tuple[str, str]
+    mu: Scalar
+    C_x: Scalar
+    C_y: Scalar
+    K_x: Scalar
+    K_y: Scalar
+    load_floor: Scalar
+    speed_floor: Scalar
+    line: int | None
+
+
 @dataclass(frozen=True)
 class Rolling:
     """A rolling base: a wheel of the arm rolls without slip on a plane.
@@ -182,6 +217,8 @@ class Rolling:
     """The tire joint (prismatic along world z, before the wheel) the terrain moves."""
     resistance: Scalar = 0.0
     resistance_speed: Scalar = 0.1
+    law: TireLaw | None = None
+    """The horizontal tire springs' slip law; None is ``no_slip`` (the patch never slides)."""
 
 
 @dataclass(frozen=True)
@@ -413,6 +450,25 @@ class Topology:
         """Parameter name -> default value."""
         return {p.name: p.default for p in self.parameters}
 
+    @property
+    def slip_arms(self) -> tuple[Arm, ...]:
+        """The rolling arms whose tire has a slip law (``rolling.law`` not no_slip)."""
+        return tuple(
+            arm
+            for arm in self.arms
+            if arm.rolling is not None
+            and arm.rolling.law is not None
+            and arm.rolling.law.type != "no_slip"
+        )
+
+    @property
+    def slip_springs(self) -> frozenset[str]:
+        """Joints whose spring and damper a slip law replaces (its horizontal springs)."""
+        return frozenset(
+            name for arm in self.slip_arms if arm.rolling and arm.rolling.law
+            for name in arm.rolling.law.springs
+        )  # fmt: skip
+
 
 __all__ = [
     "DEFAULT_GRAVITY",
@@ -420,6 +476,7 @@ __all__ = [
     "MAX_MAGNITUDE",
     "NAME_PATTERN",
     "RESERVED_NAMES",
+    "TIRE_LAWS",
     "ZERO3",
     "Arm",
     "Attachment",
@@ -432,6 +489,7 @@ __all__ = [
     "Parameter",
     "Placement",
     "Rolling",
+    "TireLaw",
     "Topology",
     "TopologyError",
     "Vec3",

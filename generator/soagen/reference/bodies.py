@@ -24,8 +24,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from soagen.model.expressions import Expr, Scalar, evaluate_float
-from soagen.model.topology import Attachment, ForceElement, Link, Placement, Topology
+from soagen.model.topology import Attachment, ForceElement, Link, Placement, Rolling, Topology
 from soagen.reference.spatial_np import plucker, rpy_matrix, spatial_inertia
+from soagen.reference.tire_law import SlipLaw
 
 __all__ = ["Anchor", "Body", "Element", "RollingArm", "Terrain", "Tip", "TreeBodies"]
 
@@ -105,6 +106,7 @@ class RollingArm:
     terrain: Terrain | None  # h(x, y) under the contact, None for flat
     resistance: float  # f_r
     resistance_speed: float  # s_0 (rad/s)
+    law: SlipLaw | None = None  # the horizontal springs' slip law, None for no slip
 
 
 def _terrain_function(terrain: Scalar | None, env: Mapping[str, float]) -> Terrain | None:
@@ -206,6 +208,10 @@ class TreeBodies:
         self.constant_torque: np.ndarray = np.array(
             [evaluate_float(v, env) for j in topology.joints for v in j.torque], dtype=float
         )
+        for contact in self.rolling:  # a slip law's springs act through the law only
+            if contact.law is not None:
+                self.stiffness[list(contact.law.springs)] = 0.0
+                self.damping[list(contact.law.springs)] = 0.0
         self.unilateral: np.ndarray = np.array(
             [j.unilateral for j in topology.joints for _ in range(j.nv)], dtype=bool
         )  # contact springs: push only, only while q < rest
@@ -260,9 +266,45 @@ class TreeBodies:
                     terrain=_terrain_function(spec.terrain, env),
                     resistance=resistance,
                     resistance_speed=evaluate_float(spec.resistance_speed, env),
+                    law=self._slip_law(spec, body_of, a, tire, env),
                 )
             )
         return rolling
+
+    def _slip_law(
+        self,
+        spec: Rolling,
+        body_of: Mapping[str, int],
+        a: int,
+        tire: int,
+        env: Mapping[str, float],
+    ) -> SlipLaw | None:
+        """A rolling arm's :class:`SlipLaw` (None for no slip), its springs checked."""
+        law = spec.law
+        if law is None or law.type == "no_slip":
+            return None
+        if tire < 0:
+            raise ValueError(f"arm {a}: a slip law needs the vertical tire joint")
+        springs = [self.bodies[body_of[name]] for name in law.springs]
+        for name, body in zip(law.springs, springs, strict=True):
+            if body.arm != a or body.kind != "prismatic" or body.axis[2] != 0.0:
+                raise ValueError(f"slip-law spring {name!r}: a horizontal tire joint of arm {a}")
+        axes = np.array([body.axis[:2] for body in springs]).T
+        if not np.allclose(axes.T @ axes, np.eye(2), atol=1e-9):
+            raise ValueError(f"arm {a}: the slip-law springs' axes must be orthonormal")
+        value = {k: evaluate_float(getattr(law, k), env) for k in
+                 ("mu", "C_x", "C_y", "K_x", "K_y", "load_floor", "speed_floor")}  # fmt: skip
+        return SlipLaw(
+            springs=(springs[0].dofs.start, springs[1].dofs.start),
+            axes=axes,
+            k=float(springs[0].stiffness[0]),
+            c=float(springs[0].damping[0]),
+            mu=value["mu"],
+            C=np.array([value["C_x"], value["C_y"]]),
+            K=np.array([value["K_x"], value["K_y"]]),
+            load_floor=value["load_floor"],
+            speed_floor=value["speed_floor"],
+        )
 
     def _make_body(
         self,

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from soagen.reference.tire_law import TireState, evaluate
 from soagen.reference.tree_kinematics import TreeKinematics
 
 __all__ = ["TreeForces"]
@@ -52,7 +53,7 @@ class TreeForces(TreeKinematics):
         shift, rate = np.zeros(self.nv), np.zeros(self.nv)
         if not any(arm.terrain is not None for arm in self.rolling):
             return shift, rate
-        g_dot = self.contact_rates(q, qd)
+        g_dot = self.rolling_rates(q, qd)  # the platform moves with the rolling part
         for k, arm in enumerate(self.rolling):
             if arm.terrain is None or arm.tire < 0:
                 continue
@@ -86,6 +87,64 @@ class TreeForces(TreeKinematics):
             r = self.bodies[arm.wheel].radius
             smooth = s / math.sqrt(s * s + arm.resistance_speed**2)
             out[arm.spin] -= arm.resistance * spring[arm.tire] * r * smooth
+        return out
+
+    # ------------------------------------------------------------------ slip tires
+
+    def rolling_rates(self, q: object, qd: object) -> np.ndarray:
+        """The contact points' rolling rates ``G_dot`` (2 n_wheels), without any sliding."""
+        return super().contact_rates(q, qd)
+
+    def tire_states(self, q: object, qd: object) -> list[TireState | None]:
+        """Per wheel (arm order) its slip law's :class:`TireState`, None without a law.
+
+        ``N`` is the vertical tire joint's spring-damper force on the terrain.
+        """
+        q_, qd_ = self._positions(q), self._vector(qd, "qd")
+        if not any(arm.law is not None for arm in self.rolling):
+            return [None] * self.n_wheels
+        normal = self.tire_forces(q_, qd_)[:, 0]
+        rolling = self.rolling_rates(q_, qd_)
+        out: list[TireState | None] = []
+        for k, arm in enumerate(self.rolling):
+            law = arm.law
+            if law is None:
+                out.append(None)
+                continue
+            dofs = list(law.springs)
+            psi = float(q_[self.bodies[arm.wheel].dofs.start])
+            p_roll = rolling[2 * k : 2 * k + 2]
+            out.append(evaluate(law, psi, q_[dofs], qd_[dofs], p_roll, float(normal[k])))
+        return out
+
+    def contact_rates(self, q: object, qd: object) -> np.ndarray:
+        """``G_dot`` of every contact (2 n_wheels, m/s, world): rolling plus sliding."""
+        rates = self.rolling_rates(q, qd)
+        for k, state in enumerate(self.tire_states(q, qd)):
+            if state is not None:
+                rates[2 * k : 2 * k + 2] += state.slide
+        return rates
+
+    def position_rates(self, q: object, qd: object) -> np.ndarray:
+        """``q_dot`` (nq): ``N(q) qd``, a sliding patch moved from the springs to G.
+
+        The springs' coordinates change at ``qd - A^T v_slide``, the contact's at
+        ``G_dot_rolling + v_slide``: ``G + A q_h`` moves with the wheel.
+        """
+        out = super().position_rates(q, qd)
+        for k, (arm, state) in enumerate(zip(self.rolling, self.tire_states(q, qd), strict=True)):
+            if state is None or arm.law is None:
+                continue
+            out[list(arm.law.springs)] -= arm.law.axes.T @ state.slide
+            out[self.nv + 2 * k : self.nv + 2 * k + 2] += state.slide
+        return out
+
+    def _slip_forces(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The slip laws' forces on their springs' coordinates (nv)."""
+        out = np.zeros(self.nv)
+        for arm, state in zip(self.rolling, self.tire_states(q, qd), strict=True):
+            if state is not None and arm.law is not None:
+                out[list(arm.law.springs)] += state.generalized
         return out
 
     # ------------------------------------------------------------------ force elements
@@ -192,6 +251,7 @@ class TreeForces(TreeKinematics):
         tau_ = self._inputs(tau)
         spring = self._spring_forces(q_, qd_, *self._terrain_shift(q_, qd_))
         out = spring + self._resistance_forces(qd_, spring) + self.constant_torque
+        out += self._slip_forces(q_, qd_)
         out[list(self.actuated)] += tau_[: len(self.actuated)]
         for _, forces, jacs in self._element_loads(q_, qd_, tau_):
             for f, jac in zip(forces, jacs, strict=True):
