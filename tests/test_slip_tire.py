@@ -20,6 +20,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from soagen.codegen.build import BuiltModel
 from soagen.model.parse import load_topology, parse_topology
@@ -56,28 +57,35 @@ def index(topology: Topology) -> dict[str, int]:
 
 
 def loaded_state(
-    topology: Topology, built: BuiltModel, rng: np.random.Generator, speed: float = 2.0
+    topology: Topology,
+    built: BuiltModel,
+    rng: np.random.Generator,
+    speed: float = 2.0,
+    still: bool = False,
 ) -> np.ndarray:
     """A consistent state x = [q; qd] with both tires pressed, deflected and slipping.
 
     Both wheels upright at one heading psi, the axle 0.6 m long across it, random tire
     deflections (a few mm, the vertical ones pressed by about the static load), rolling
-    forward at ``speed`` with random tire rates, then held on the closure.
+    forward at ``speed`` with random tire rates, then held on the closure. ``still``: at
+    rest, undeflected, the vertical tires at the static load.
     """
     p = [par.default for par in topology.parameters]
     at, n = index(topology), len(topology.position_names)
     q, qd = np.zeros(n), np.zeros(len(topology.state_names))
-    psi, pitch, r = rng.uniform(-0.5, 0.5), 0.1, 0.25
+    psi, pitch, r = (0.0, 0.0, 0.25) if still else (rng.uniform(-0.5, 0.5), 0.1, 0.25)
     lateral = np.array([-np.sin(psi), np.cos(psi)])
-    z = -0.0015 + rng.uniform(-5e-4, 5e-4)
+    z = -12.0 * 9.81 / 2 / 40000.0 if still else -0.0015 + rng.uniform(-5e-4, 5e-4)
     centre = {"l": np.array([1.0, 2.0]), "r": np.array([1.0, 2.0]) - 0.6 * lateral}
     for side, arm, wheel in (("l", "left", "wheel_left"), ("r", "right", "wheel_right")):
-        d = rng.uniform(-5e-3, 5e-3, 2)
+        d = np.zeros(2) if still else rng.uniform(-5e-3, 5e-3, 2)
         q[at[f"tire_x_{side}"]], q[at[f"tire_y_{side}"]], q[at[f"tire_z_{side}"]] = *d, z
         q[at[f"{wheel}_heading"]] = psi
-        q[at[f"{wheel}_spin"]] = spin = rng.uniform(-3, 3)
+        q[at[f"{wheel}_spin"]] = spin = 0.0 if still else rng.uniform(-3, 3)
         q[at[f"hub_{arm}"]] = spin - pitch
         q[at[f"{arm}_contact_x"]], q[at[f"{arm}_contact_y"]] = centre[side] - d
+        if still:
+            continue
         for axis in ("x", "y"):
             qd[at[f"tire_{axis}_{side}"]] = rng.uniform(-0.2, 0.2)
         qd[at[f"{wheel}_spin"]] = speed / r + rng.uniform(-1, 1)
@@ -217,3 +225,65 @@ def test_slip_vehicle_matches_the_numpy_reference_along_a_step_steer(tmp_path: P
     x = result.trajectory.x[-1]
     alpha = model.functions["tire_slip"](x[:n], x[n:], result.p)[1].full()[1]
     assert np.all(np.abs(alpha) > 5e-3), alpha  # every tire slips in the turn
+
+
+def test_energy_balance_with_the_friction_work_of_sliding() -> None:
+    """2 s of a turning, slipping cart: E + work of the tires (sliding + deflection) = E(0).
+
+    No input, no vertical tire damping (the unilateral spring is then conservative), the
+    horizontal damping c_xy inside the law. The tire work is integrated with the state
+    (P_slide + P_deflection from the generated tire_slip); held to 1e-7 of E.
+    """
+    topology, built = cart((("c_z", 0.0),))
+    F, p = built.functions, [par.default for par in topology.parameters]
+    n = len(topology.position_names)
+    x0 = loaded_state(topology, built, np.random.default_rng(5), speed=3.0)
+    tau = np.zeros(2)
+
+    def energy(x: np.ndarray) -> float:
+        return sum(float(e) for e in F["energy"](x[:n], x[n:], p))
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        x = y[:-1]
+        out = F["tire_slip"](x[:n], x[n:], p)
+        work = float(np.sum(out[3].full()) + np.sum(out[4].full()))
+        return np.append(F["ode"](x, tau, p).full().ravel(), work)
+
+    sol = solve_ivp(rhs, (0.0, 2.0), np.append(x0, 0.0), method="DOP853", rtol=1e-12,
+                    atol=1e-12, t_eval=np.linspace(0.0, 2.0, 41))  # fmt: skip
+    assert sol.success
+    E = np.array([energy(y[:-1]) for y in sol.y.T])
+    W = sol.y[-1]
+    slide = [float(np.sum(F["tire_slip"](y[:n], y[n:-1], p)[3].full())) for y in sol.y.T]
+    assert W[-1] > 1e-3 * abs(E[0]) and min(slide) >= 0.0  # friction work done, never negative
+    balance = np.abs(E + W - E[0]).max() / abs(E[0])
+    assert balance < 1e-7, balance  # reached 2e-10
+
+
+def test_a_wheel_pushed_sideways_slides_at_the_friction_limit() -> None:
+    """The cart at rest pushed sideways by 1.5 mu m g: it slides, each F_y = -mu N (1e-4).
+
+    Hand calculation: with C_y = 1 the formula rises monotonically to D = mu N, so a
+    steady sideways slide (V_x = 0, |V_x| -> v_0, slip v / v_0 large) has F_y -> -mu N
+    at every wheel, whatever the load transfer; the body accelerates at
+    (1.5 - 1) mu g = 4.41 m/s^2.
+    """
+    m, g = 12.0, 9.81
+    push = 1.5 * 0.9 * m * g
+    topology, built = cart((("C_y", 1.0), ("push", push)))
+    F, p = built.functions, [par.default for par in topology.parameters]
+    n = len(topology.position_names)
+    x0 = loaded_state(topology, built, np.random.default_rng(1), speed=0.0, still=True)
+    tau = np.zeros(2)
+    sol = solve_ivp(lambda _t, x: F["ode"](x, tau, p).full().ravel(), (0.0, 1.0), x0,
+                    method="DOP853", rtol=1e-9, atol=1e-9, t_eval=[0.8, 1.0])  # fmt: skip
+    assert sol.success
+    x = sol.y[:, -1]
+    forces = F["contact_forces"](x[:n], x[n:], tau, p)[0].full()
+    lateral, normal = forces[1], forces[2]
+    assert np.all(np.abs(lateral / (-0.9 * normal) - 1.0) < 1e-4), (lateral, normal)
+    assert abs(normal.sum() / (m * g) - 1.0) < 1e-3
+    at = index(topology)
+    y_dot = sol.y[n + at["tire_y_l"]]  # the wheel's ground point (spin 0: the body) moves
+    accel = (y_dot[1] - y_dot[0]) / 0.2
+    assert abs(accel / (0.5 * 0.9 * g) - 1.0) < 1e-2, accel

@@ -21,6 +21,7 @@ parameters:
   N_0: {value: 5.0, unit: N, description: load floor}
   v_0: {value: 0.1, unit: m/s, description: speed floor}
   f_r: {value: 0.0, description: rolling resistance}
+  push: {value: 0.0, unit: N, description: sideways force on the body}
 arms:
   - name: left
     base: {rolling: {radius: r, tire: tire_z_l, resistance: f_r,
@@ -62,3 +63,6 @@ loads:
     grasps:
       - {arm: left, position: [0, 0.3, 0], share: 0.5}
       - {arm: right, position: [0, -0.3, 0], share: 0.5}
+forces:
+  - {name: push, type: force, at: {body: body, point: [0, 0, -0.25]}, direction: [0, 1, 0],
+     frame: world, magnitude: push}  # at the ground under the axle centre
