@@ -9,8 +9,9 @@ position, differentiated along q_dot, moves with the wheel's velocity: the slide
 from the deflection to the contact is consistent); the energy balance with the friction
 work of sliding and the deflection work accounted for; a hand calculation of a wheel
 pushed sideways (steady sliding at F_y = mu N).
-Measured (this machine): reference agreement 1e-13 relative; energy balance 2e-10 of E
-over 2 s; sideways slide F_y / (mu N) - 1 = -3e-7 at the formula's asymptote.
+Measured (this machine): reference agreement 1.0e-14 relative on the cart, 1.0e-11 on the
+slip-tired vehicle along V3; kinematic consistency 2.0e-16; energy balance 1.5e-11 of E
+over 2 s (friction work 4 % of E); the pushed cart's |F_y / (mu N)| - 1 = 3.6e-6.
 """
 
 from __future__ import annotations
@@ -126,7 +127,7 @@ def test_ode_and_contact_forces_match_the_numpy_reference() -> None:
         # massless tire links: the horizontal contact force is the law's force
         errors.append(rel_err(forces[:2], got[0].full()))
         sliding.append(np.abs(got[2].full()).max())
-    assert worst(errors) < 1e-9, errors  # reached 1e-13
+    assert worst(errors) < 1e-9, errors  # reached 1.0e-14
     assert min(sliding) > 1e-3  # the states do slide (m/s), the comparison sees the law
 
 
@@ -151,7 +152,7 @@ def test_the_bodies_move_with_their_velocity_while_the_patches_slide() -> None:
         twists = F["kinematics"](q, qd, p)[4].full().reshape(-1, 6)  # [omega; v] per arm
         errors.append(rel_err(dp_dq(q, qd).full() @ q_dot, twists[:, 3:].ravel()))
         slides.append(np.abs(F["tire_slip"](q, qd, p)[2].full()).max())
-    assert worst(errors) < 1e-12, errors
+    assert worst(errors) < 1e-12, errors  # reached 2.0e-16
     assert min(slides) > 1e-3
 
 
@@ -221,7 +222,7 @@ def test_slip_vehicle_matches_the_numpy_reference_along_a_step_steer(tmp_path: P
         compare_state(built, topology, (x[:n], x[n:], tau), tree, closed, out)
         xdot = model.functions["ode"](x, tau, result.p).full().ravel()
         out.add("ode xdot", xdot, reference_xdot(closed, x, tau))
-    assert out.worst() < 1e-9, out.table(1e-9)  # reached 1e-12
+    assert out.worst() < 1e-9, out.table(1e-9)  # reached 1.0e-11 (grasp wrenches)
     x = result.trajectory.x[-1]
     alpha = model.functions["tire_slip"](x[:n], x[n:], result.p)[1].full()[1]
     assert np.all(np.abs(alpha) > 5e-3), alpha  # every tire slips in the turn
@@ -257,7 +258,7 @@ def test_energy_balance_with_the_friction_work_of_sliding() -> None:
     slide = [float(np.sum(F["tire_slip"](y[:n], y[n:-1], p)[3].full())) for y in sol.y.T]
     assert W[-1] > 1e-3 * abs(E[0]) and min(slide) >= 0.0  # friction work done, never negative
     balance = np.abs(E + W - E[0]).max() / abs(E[0])
-    assert balance < 1e-7, balance  # reached 2e-10
+    assert balance < 1e-7, balance  # reached 1.5e-11
 
 
 def test_a_wheel_pushed_sideways_slides_at_the_friction_limit() -> None:
