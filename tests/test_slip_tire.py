@@ -244,7 +244,11 @@ def test_energy_balance_with_the_friction_work_of_sliding() -> None:
     def energy(x: np.ndarray) -> float:
         return sum(float(e) for e in F["energy"](x[:n], x[n:], p))
 
+    calls = [0]
+
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        calls[0] += 1  # a broken law (e.g. anti-relaxation) must fail, not take hours
+        assert calls[0] < 200_000, "the integration runs away"
         x = y[:-1]
         out = F["tire_slip"](x[:n], x[n:], p)
         work = float(np.sum(out[3].full()) + np.sum(out[4].full()))
