@@ -21,6 +21,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from soagen.codegen.build import BuiltModel
@@ -105,9 +106,14 @@ def reference_xdot(closed: ClosedChainNumeric, x: np.ndarray, tau: np.ndarray) -
     )
 
 
-def test_ode_and_contact_forces_match_the_numpy_reference() -> None:
-    """At 6 random loaded, slipping states: xdot, contact forces and tire_slip to 1e-9."""
-    topology, built = cart()
+@pytest.mark.parametrize("bump", [0.0, 0.001])
+def test_ode_and_contact_forces_match_the_numpy_reference(bump: float) -> None:
+    """At 6 random loaded, slipping states: xdot, contact forces and tire_slip to 1e-9.
+
+    Flat, and on a terrain (1 mm waves 0.5 m long, sampled under the wheel's contact
+    point P' = G + d and moving with it).
+    """
+    topology, built = cart((("bump", bump),)) if bump else cart()
     F, p = built.functions, [par.default for par in topology.parameters]
     closed = ClosedChainNumeric(topology)
     rng = np.random.default_rng(16)
@@ -292,3 +298,25 @@ def test_a_wheel_pushed_sideways_slides_at_the_friction_limit() -> None:
     y_dot = sol.y[n + at["tire_y_l"]]  # the wheel's ground point (spin 0: the body) moves
     accel = (y_dot[1] - y_dot[0]) / 0.2
     assert abs(accel / (0.5 * 0.9 * g) - 1.0) < 1e-2, accel
+
+
+def test_simulation_csv_has_each_slip_tires_columns(tmp_path: Path) -> None:
+    """A generated slip model names its slip tires; the CSV row carries their slip columns."""
+    from soagen.pipeline import generate
+    from soagen.runtime.columns import output_columns, output_row
+    from soagen.runtime.model import load_model
+
+    generate(CART, tmp_path / "model")
+    model = load_model(tmp_path / "model")
+    assert model.info["names"]["slip_tires"] == ["left", "right"]
+    assert "tire_slip" in model.functions
+    topology, built = cart()
+    x = loaded_state(topology, built, np.random.default_rng(2))
+    columns, row = output_columns(model), output_row(model, x, [0.0, 0.0], model.parameter_defaults)
+    assert len(columns) == len(row)
+    values = dict(zip(columns, row, strict=True))
+    n = len(topology.position_names)
+    slip = model.functions["tire_slip"](x[:n], x[n:], model.parameter_defaults)
+    assert values["right_alpha"] == float(slip[1][1, 1])
+    assert values["left_slide_y"] == float(slip[2][1, 0])
+    assert values["left_P_slide"] >= 0.0 and values["right_P_slide"] >= 0.0

@@ -22,9 +22,10 @@ parameters:
   v_0: {value: 0.1, unit: m/s, description: speed floor}
   f_r: {value: 0.0, description: rolling resistance}
   push: {value: 0.0, unit: N, description: sideways force on the body}
+  bump: {value: 0.0, unit: m, description: "terrain amplitude: h = bump sin(2 pi x / 0.5)"}
 arms:
   - name: left
-    base: {rolling: {radius: r, tire: tire_z_l, resistance: f_r,
+    base: {rolling: {radius: r, tire: tire_z_l, resistance: f_r, terrain: "bump*sin(2*pi*x/0.5)",
                      law: {type: magic_formula, springs: [tire_x_l, tire_y_l], mu: mu,
                            C_x: C_x, C_y: C_y, K_x: K_x, K_y: K_y, load_floor: N_0,
                            speed_floor: v_0}}}
@@ -40,7 +41,7 @@ arms:
       - {name: pz_left, joint: {type: pseudo, motion: prismatic, axis: [0, 0, 1]}, mass: 0}
       - {name: py_left, joint: {type: pseudo, motion: prismatic, axis: [0, 1, 0]}, mass: 0}
   - name: right
-    base: {rolling: {radius: r, tire: tire_z_r, resistance: f_r,
+    base: {rolling: {radius: r, tire: tire_z_r, resistance: f_r, terrain: "bump*sin(2*pi*x/0.5)",
                      law: {type: magic_formula, springs: [tire_x_r, tire_y_r], mu: mu,
                            C_x: C_x, C_y: C_y, K_x: K_x, K_y: K_y, load_floor: N_0,
                            speed_floor: v_0}}}

@@ -11,7 +11,8 @@ import pytest
 from soagen.model.parse import parse_topology
 from soagen.model.topology import TopologyError
 
-BASE = """\
+BASE = (
+    """\
 name: slip_corner
 parameters:
   mu: {value: 0.9}
@@ -24,18 +25,21 @@ arms:
         law: {type: magic_formula, springs: [tire_x, tire_y], mu: mu, C_x: 1.65,
               C_y: 1.3, K_x: 30, K_y: 12, load_floor: 100, speed_floor: 0.1}
     links:
-      - {name: tire_x, joint: {type: prismatic, axis: [1, 0, 0], stiffness: 1.5e5, damping: 1000}, mass: 0}
-      - {name: tire_y, joint: {type: prismatic, axis: [0, 1, 0], stiffness: 1.5e5, damping: 1000}, mass: 0}
-      - {name: tire_z, joint: {type: prismatic, axis: [0, 0, 1], stiffness: 2.0e5, damping: 200, unilateral: true}, mass: 0}
+      - {name: tire_x, mass: 0, joint: {type: prismatic, axis: [1, 0, 0], k: 1.5e5, c: 1000}}
+      - {name: tire_y, mass: 0, joint: {type: prismatic, axis: [0, 1, 0], k: 1.5e5, c: 1000}}
+      - {name: tire_z, mass: 0, joint: {type: prismatic, axis: [0, 0, 1], k: 2.0e5, c: 200, u: 1}}
       - name: wheel
         joint: {type: spherical, sequence: zxy}
         mass: 15
         inertia: {ixx: 0.45, iyy: 0.8, izz: 0.45}
-"""
+""".replace("k: ", "stiffness: ")
+    .replace("c: ", "damping: ")
+    .replace("u: 1", "unilateral: true")
+)
 LAW = "        law: {type: magic_formula, springs: [tire_x, tire_y], mu: mu, C_x: 1.65,"
 LAW2 = "              C_y: 1.3, K_x: 30, K_y: 12, load_floor: 100, speed_floor: 0.1}"
-TIRE_X = "      - {name: tire_x, joint: {type: prismatic, axis: [1, 0, 0], stiffness: 1.5e5, damping: 1000}, mass: 0}"  # noqa: E501
-TIRE_Z = "      - {name: tire_z, joint: {type: prismatic, axis: [0, 0, 1], stiffness: 2.0e5, damping: 200, unilateral: true}, mass: 0}"  # noqa: E501
+TIRE_X = next(line for line in BASE.splitlines() if "name: tire_x" in line)
+TIRE_Z = next(line for line in BASE.splitlines() if "name: tire_z" in line)
 
 
 def edit(old: str, new: str) -> str:
@@ -83,7 +87,9 @@ CASES = [
 
 
 @pytest.mark.parametrize("old, new, line, problem", CASES, ids=[c[3] for c in CASES])
-def test_bad_tire_law_values_are_one_located_line(old: str, new: str, line: int, problem: str) -> None:
+def test_bad_tire_law_values_are_one_located_line(
+    old: str, new: str, line: int, problem: str
+) -> None:
     with pytest.raises(TopologyError) as info:
         parse_topology(edit(old, new), "corner.yaml")
     message = str(info.value)

@@ -138,6 +138,11 @@ def model_description(
             "outputs": [name for name, _ in topology.outputs],
             "p": [p.name for p in topology.parameters],
             "x": [*topology.position_names, *(f"{n}_d" for n in names)],
+            **(
+                {"slip_tires": [arm.name for arm in topology.slip_arms]}
+                if topology.slip_arms
+                else {}
+            ),
         },
         "parameters": [  # in the order of p (a list: model.json's mappings are sorted)
             {"name": p.name, "default": p.default, "unit": p.unit, "description": p.description}

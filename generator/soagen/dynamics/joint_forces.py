@@ -24,7 +24,9 @@ def terrain_lifts(
     """Tire joint name -> (h, h_dot): the terrain platform under each rolling contact.
 
     h = h(x, y) at the contact point (m) and h_dot = grad h . P_dot (m/s), the platform's
-    vertical velocity V_s as the contact moves over the terrain (paper 001, V_s).
+    vertical velocity V_s as the contact moves over the terrain (paper 001, V_s). Under a
+    slip tire the platform sits under the wheel's contact point P' = G + d (the patch G
+    lags it by the slip state d = sigma s) and moves with it: P_dot + A qd_h.
     """
     lifts: dict[str, tuple[Sym, Sym]] = {}
     for arm in tree.arms:
@@ -37,9 +39,13 @@ def terrain_lifts(
         if rolling.terrain is None:
             lifts[rolling.tire] = (alg.constant(0.0), alg.constant(0.0))
             continue
-        xy = {"x": arm.contact[0], "y": arm.contact[1]}
+        point, rate = arm.contact, P_dot
+        if rolling.law is not None and rolling.law.type != "no_slip" and rolling.wheel > 0:
+            tire = arm.links[rolling.wheel - 1]  # P' = G + d: the wheel's contact point
+            point, rate = tire.p[0:2, :], P_dot[0:2, :] + tire.V[3:5, :]
+        xy = {"x": point[0], "y": point[1]}
         h, grad = value_and_gradient(rolling.terrain, env, xy, alg.functions(), alg.constant)
-        lifts[rolling.tire] = (h, grad[0] * P_dot[0] + grad[1] * P_dot[1])
+        lifts[rolling.tire] = (h, grad[0] * rate[0] + grad[1] * rate[1])
     return lifts
 
 

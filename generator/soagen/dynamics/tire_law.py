@@ -163,9 +163,8 @@ def slip_tires(
 ) -> list[SlipTire]:
     """Every slip-tired contact's law (arm order), at tree coordinates (q, qd).
 
-    N is the vertical tire joint's spring-damper force on the terrain ``lifts`` (whose
-    platform moves with the rolling part of G_dot: the sliding part is left out, else N
-    would depend on itself through sigma).
+    N is the vertical tire joint's spring-damper force on the terrain ``lifts`` (under a
+    slip tire sampled at the wheel's contact point P' = G + d, moving with it).
     """
     if not topology.slip_arms:
         return []

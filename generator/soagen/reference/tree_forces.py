@@ -36,7 +36,8 @@ class TreeForces(TreeKinematics):
 
         ``T_tire = -k (z - z0 - h) - c (zd - h_dot)`` is the tire joint's spring-damper
         force with the terrain ``h(x, y)`` under the contact lifting its ground end
-        (``h_dot = grad h . G_dot``); a unilateral tire gives ``max(0, T)`` while
+        (``h_dot = grad h . G_dot``; under a slip tire at ``G + A q_h``, moving at
+        ``G_dot_rolling + A qd_h``); a unilateral tire gives ``max(0, T)`` while
         ``z - h < z0``, else 0. All zero for an arm without a tire joint.
         """
         q_, qd_ = self._positions(q), self._vector(qd, "qd")
@@ -53,14 +54,18 @@ class TreeForces(TreeKinematics):
         shift, rate = np.zeros(self.nv), np.zeros(self.nv)
         if not any(arm.terrain is not None for arm in self.rolling):
             return shift, rate
-        g_dot = self.rolling_rates(q, qd)  # the platform moves with the rolling part
+        g_dot = self.rolling_rates(q, qd)  # a slip tire's sliding patch is not the point
         for k, arm in enumerate(self.rolling):
             if arm.terrain is None or arm.tire < 0:
                 continue
-            x, y = q[self.bodies[arm.wheel].contact]
-            h, h_x, h_y = arm.terrain(x, y)
+            point, velocity = q[self.bodies[arm.wheel].contact], g_dot[2 * k : 2 * k + 2]
+            if arm.law is not None:  # under the wheel's contact point G + A q_h
+                springs = list(arm.law.springs)
+                point = point + arm.law.axes @ q[springs]
+                velocity = velocity + arm.law.axes @ qd[springs]
+            h, h_x, h_y = arm.terrain(float(point[0]), float(point[1]))
             shift[arm.tire] = h
-            rate[arm.tire] = h_x * g_dot[2 * k] + h_y * g_dot[2 * k + 1]
+            rate[arm.tire] = h_x * velocity[0] + h_y * velocity[1]
         return shift, rate
 
     def _spring_forces(

@@ -51,6 +51,9 @@ def output_columns(model: GeneratedModel) -> list[str]:
         wheels = [c.removesuffix("_contact_x") for c in names["contacts"][::2]]
         cols += [f"{w}_{c}" for w in wheels for c in ("longitudinal", "lateral", "normal")]
         cols += [f"contact_total_{c}" for c in ("x", "y", "z")]
+    if "tire_slip" in F:  # per slip tire: transient slips, patch sliding, friction power
+        cols += [f"{w}_{c}" for w in names["slip_tires"]
+                 for c in ("kappa", "alpha", "slide_x", "slide_y", "P_slide")]  # fmt: skip
     if "outputs" in F:
         cols += list(names["outputs"])
     return cols
@@ -76,6 +79,11 @@ def output_row(model: GeneratedModel, x: np.ndarray, u: list[float], p: list[flo
     if "contact_forces" in F:
         per_wheel, total = F["contact_forces"](q, qd, u, p)
         row += [*per_wheel.full().T.ravel(), *total.full().ravel()]
+    if "tire_slip" in F:
+        tires = F["tire_slip"](q=q, qd=qd, p=p)
+        slip, slide, power = (tires[k].full() for k in ("slip", "v_slide", "P_slide"))
+        for k in range(slip.shape[1]):
+            row += [*slip[:, k], *slide[:, k], power[0, k]]
     if "outputs" in F:
         row += list(F["outputs"](q, qd, u, p).full().ravel())
     return row
