@@ -11,7 +11,7 @@ work of sliding and the deflection work accounted for; a hand calculation of a w
 pushed sideways (steady sliding at F_y = mu N).
 Measured (this machine): reference agreement 1.0e-14 relative on the cart, 1.0e-11 on the
 slip-tired vehicle along V3; kinematic consistency 2.0e-16; energy balance 1.5e-11 of E
-over 2 s (friction work 4 % of E); the pushed cart's |F_y / (mu N)| - 1 = 3.6e-6.
+over 2 s (the tires' work 0.93 % of E); the pushed cart's |F_y / (mu N)| - 1 = 3.6e-6.
 """
 
 from __future__ import annotations
@@ -234,41 +234,63 @@ def test_slip_vehicle_matches_the_numpy_reference_along_a_step_steer(tmp_path: P
     assert np.all(np.abs(alpha) > 5e-3), alpha  # every tire slips in the turn
 
 
-def test_energy_balance_with_the_friction_work_of_sliding() -> None:
+@pytest.fixture(scope="module")
+def cart_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The slip-tire cart generated into a folder, its C compiled for ctypes calls."""
+    from soagen.pipeline import generate
+    from soagen.runtime.model import compile_fast_library
+
+    folder = tmp_path_factory.mktemp("slip_cart") / "model"
+    generate(CART, folder)
+    compile_fast_library(folder, folder.parent / "libcart.so")
+    return folder
+
+
+def test_energy_balance_with_the_friction_work_of_sliding(cart_folder: Path) -> None:
     """2 s of a turning, slipping cart: E + work of the tires (sliding + deflection) = E(0).
 
     No input, no vertical tire damping (the unilateral spring is then conservative), the
     horizontal damping c_xy inside the law. The tire work is integrated with the state
-    (P_slide + P_deflection from the generated tire_slip); held to 1e-7 of E.
+    (P_slide + P_deflection from the generated tire_slip; the generated C through
+    ctypes, ~20k steps); held to 1e-7 of E.
     """
-    topology, built = cart((("c_z", 0.0),))
-    F, p = built.functions, [par.default for par in topology.parameters]
+    from soagen.runtime.model import FastFunction, load_model
+
+    model = load_model(cart_folder)
+    lib = cart_folder.parent / "libcart.so"
+    ode, tires, energy = (
+        FastFunction(lib, model.functions[k]) for k in ("ode", "tire_slip", "energy")
+    )
+    topology, built = cart()
+    names = [par.name for par in topology.parameters]
+    p = np.array(
+        [
+            0.0 if name == "c_z" else par.default
+            for name, par in zip(names, topology.parameters, strict=True)
+        ]
+    )
     n = len(topology.position_names)
     x0 = loaded_state(topology, built, np.random.default_rng(5), speed=3.0)
     tau = np.zeros(2)
-
-    def energy(x: np.ndarray) -> float:
-        return sum(float(e) for e in F["energy"](x[:n], x[n:], p))
-
     calls = [0]
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         calls[0] += 1  # a broken law (e.g. anti-relaxation) must fail, not take hours
-        assert calls[0] < 200_000, "the integration runs away"
+        assert calls[0] < 100_000, "the integration runs away"
         x = y[:-1]
-        out = F["tire_slip"](x[:n], x[n:], p)
-        work = float(np.sum(out[3].full()) + np.sum(out[4].full()))
-        return np.append(F["ode"](x, tau, p).full().ravel(), work)
+        out = tires(x[:n], x[n:], p)
+        work = float(np.sum(out[3]) + np.sum(out[4]))
+        return np.append(ode(x, tau, p)[0], work)
 
-    sol = solve_ivp(rhs, (0.0, 2.0), np.append(x0, 0.0), method="DOP853", rtol=1e-12,
-                    atol=1e-12, t_eval=np.linspace(0.0, 2.0, 41))  # fmt: skip
+    sol = solve_ivp(rhs, (0.0, 2.0), np.append(x0, 0.0), method="DOP853", rtol=1e-10,
+                    atol=1e-10, t_eval=np.linspace(0.0, 2.0, 41))  # fmt: skip
     assert sol.success
-    E = np.array([energy(y[:-1]) for y in sol.y.T])
+    E = np.array([float(np.sum([e[0] for e in energy(y[:n], y[n:-1], p)])) for y in sol.y.T])
     W = sol.y[-1]
-    slide = [float(np.sum(F["tire_slip"](y[:n], y[n:-1], p)[3].full())) for y in sol.y.T]
-    assert W[-1] > 1e-3 * abs(E[0]) and min(slide) >= 0.0  # friction work done, never negative
+    slide = [float(np.sum(tires(y[:n], y[n:-1], p)[3])) for y in sol.y.T]
+    assert W[-1] > 5e-3 * abs(E[0]) and min(slide) >= 0.0  # friction work done, never negative
     balance = np.abs(E + W - E[0]).max() / abs(E[0])
-    assert balance < 1e-7, balance  # reached 1.5e-11
+    assert balance < 1e-7, balance  # reached 1.4e-11 (the tires' work: 0.93 % of E)
 
 
 def test_a_wheel_pushed_sideways_slides_at_the_friction_limit() -> None:
@@ -300,14 +322,12 @@ def test_a_wheel_pushed_sideways_slides_at_the_friction_limit() -> None:
     assert abs(accel / (0.5 * 0.9 * g) - 1.0) < 1e-2, accel
 
 
-def test_simulation_csv_has_each_slip_tires_columns(tmp_path: Path) -> None:
+def test_simulation_csv_has_each_slip_tires_columns(cart_folder: Path) -> None:
     """A generated slip model names its slip tires; the CSV row carries their slip columns."""
-    from soagen.pipeline import generate
     from soagen.runtime.columns import output_columns, output_row
     from soagen.runtime.model import load_model
 
-    generate(CART, tmp_path / "model")
-    model = load_model(tmp_path / "model")
+    model = load_model(cart_folder)
     assert model.info["names"]["slip_tires"] == ["left", "right"]
     assert "tire_slip" in model.functions
     topology, built = cart()
