@@ -11,7 +11,8 @@ work of sliding and the deflection work accounted for; a hand calculation of a w
 pushed sideways (steady sliding at F_y = mu N).
 Measured (this machine): reference agreement 1.0e-14 relative on the cart, 1.0e-11 on the
 slip-tired vehicle along V3; kinematic consistency 2.0e-16; energy balance 1.5e-11 of E
-over 2 s (the tires' work 0.93 % of E); the pushed cart's |F_y / (mu N)| - 1 = 3.6e-6.
+over 2 s (the tires' work 0.93 % of E); the pushed cart's |F_y / (mu N)| - 1 = -3.6e-6 at 1 s,
+its acceleration 0.15 % above the hand value (F_y still 3.6e-6 short of mu N).
 """
 
 from __future__ import annotations
@@ -314,12 +315,12 @@ def test_a_wheel_pushed_sideways_slides_at_the_friction_limit() -> None:
     x = sol.y[:, -1]
     forces = F["contact_forces"](x[:n], x[n:], tau, p)[0].full()
     lateral, normal = forces[1], forces[2]
-    assert np.all(np.abs(lateral / (-0.9 * normal) - 1.0) < 1e-4), (lateral, normal)
+    assert np.all(np.abs(lateral / (-0.9 * normal) - 1.0) < 1e-4), (lateral, normal)  # 3.6e-6
     assert abs(normal.sum() / (m * g) - 1.0) < 1e-3
     at = index(topology)
     y_dot = sol.y[n + at["tire_y_l"]]  # the wheel's ground point (spin 0: the body) moves
     accel = (y_dot[1] - y_dot[0]) / 0.2
-    assert abs(accel / (0.5 * 0.9 * g) - 1.0) < 1e-2, accel
+    assert abs(accel / (0.5 * 0.9 * g) - 1.0) < 5e-3, accel  # reached 1.5e-3
 
 
 def test_simulation_csv_has_each_slip_tires_columns(cart_folder: Path) -> None:
