@@ -24,7 +24,9 @@ def terrain_lifts(
     """Tire joint name -> (h, h_dot): the terrain platform under each rolling contact.
 
     h = h(x, y) at the contact point (m) and h_dot = grad h . P_dot (m/s), the platform's
-    vertical velocity V_s as the contact moves over the terrain (paper 001, V_s).
+    vertical velocity V_s as the contact moves over the terrain (paper 001, V_s). Under a
+    slip tire the platform sits under the wheel's contact point P' = G + d (the patch G
+    lags it by the slip state d = sigma s) and moves with it: P_dot + A qd_h.
     """
     lifts: dict[str, tuple[Sym, Sym]] = {}
     for arm in tree.arms:
@@ -37,9 +39,13 @@ def terrain_lifts(
         if rolling.terrain is None:
             lifts[rolling.tire] = (alg.constant(0.0), alg.constant(0.0))
             continue
-        xy = {"x": arm.contact[0], "y": arm.contact[1]}
+        point, rate = arm.contact, P_dot
+        if rolling.law is not None and rolling.law.type != "no_slip" and rolling.wheel > 0:
+            tire = arm.links[rolling.wheel - 1]  # P' = G + d: the wheel's contact point
+            point, rate = tire.p[0:2, :], P_dot[0:2, :] + tire.V[3:5, :]
+        xy = {"x": point[0], "y": point[1]}
         h, grad = value_and_gradient(rolling.terrain, env, xy, alg.functions(), alg.constant)
-        lifts[rolling.tire] = (h, grad[0] * P_dot[0] + grad[1] * P_dot[1])
+        lifts[rolling.tire] = (h, grad[0] * rate[0] + grad[1] * rate[1])
     return lifts
 
 
@@ -76,14 +82,20 @@ def joint_forces(
     tau: Mat,
     env: Mapping[str, Sym],
     lifts: Mapping[str, tuple[Sym, Sym]] | None = None,
+    slip_forces: Mapping[int, Sym] | None = None,
 ) -> Mat:
     """T: inputs tau, constant joint torques, joint springs and dampers (N m, N).
 
     ``lifts`` (from :func:`terrain_lifts`) moves each tire spring's ground end by the
     terrain: the spring and damper act on (q - h, qd - h_dot). A rolling base with a
-    resistance adds its torque on the wheel's spin, from the tire's normal force.
+    resistance adds its torque on the wheel's spin, from the tire's normal force. The
+    horizontal springs of a slip-tired contact (``topology.slip_springs``) take their
+    tire law's force ``slip_forces[dof]`` (:mod:`soagen.dynamics.tire_law`) instead of
+    their own spring and damper.
     """
     lifts = lifts or {}
+    slip_forces = slip_forces or {}
+    replaced = topology.slip_springs
     T = [alg.constant(0.0) for _ in range(topology.nv)]
     for i, dof in enumerate(topology.actuated_dofs):
         T[dof] = T[dof] + tau[i]
@@ -94,7 +106,10 @@ def joint_forces(
             joint = link.joint
             h, h_dot = lifts.get(joint.name, (0, 0))
             for i in range(joint.nv):
-                force = spring_damper(alg, joint, i, q[k] - h, qd[k] - h_dot, env)
+                if joint.name in replaced:
+                    force = slip_forces[k]
+                else:
+                    force = spring_damper(alg, joint, i, q[k] - h, qd[k] - h_dot, env)
                 if arm.rolling is not None and joint.name == arm.rolling.tire:
                     normal = force
                 T[k] = T[k] + scalar(alg, joint.torque[i], env) + force
