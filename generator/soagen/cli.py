@@ -259,6 +259,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """A study: the scenario over many cases, serially or on Dask (soagen.sweep, docs/sweeps.md)."""
+    from soagen.pipeline import generate
+    from soagen.sweep.command import SweepArguments, run_sweep
+
+    arguments = SweepArguments(args.topology, args.scenario, args.study, args.out, args.workers,
+                               args.scheduler, args.resume, args.force, args.quiet)  # fmt: skip
+    return run_sweep(
+        arguments, lambda topology, folder: generate(topology, folder, progress=_progress(None))
+    )
+
+
+def _workers(text: str) -> int:
+    """--workers: a whole number >= 1."""
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number of workers >= 1")
+    return int(text)
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     print(json.dumps(SCHEMA, indent=2, sort_keys=True))
     return 0
@@ -351,6 +370,31 @@ def parser() -> argparse.ArgumentParser:
         "--force", action="store_true", help="replace a previous run in --out (nothing else)"
     )
     m.set_defaults(run=cmd_simulate)
+    w = sub.add_parser("sweep", help="run a scenario over a study's cases (docs/sweeps.md)")
+    w.add_argument("topology")
+    w.add_argument("--scenario", required=True, help="the base scenario YAML")
+    w.add_argument("--study", required=True, help="study YAML: variables, settings, metrics")
+    w.add_argument("--out", required=True, help="output folder (new, empty, or a previous sweep)")
+    w.add_argument(
+        "--workers",
+        type=_workers,
+        default=None,
+        help="local worker processes (default: one per core; 1: serial, no Dask)",
+    )
+    w.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="run on this Dask cluster instead of a local one",
+    )
+    w.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a previous sweep in --out: finished cases are not run again",
+    )
+    w.add_argument("--force", action="store_true", help="replace a previous sweep in --out")
+    w.add_argument("--quiet", action="store_true", help="no progress messages")
+    w.set_defaults(run=cmd_sweep)
     s = sub.add_parser("schema", help="print the JSON Schema of topology files")
     s.set_defaults(run=cmd_schema)
     i = sub.add_parser("import", help="print a URDF chain (root -> tip link) as a topology arm")
