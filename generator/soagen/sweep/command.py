@@ -102,7 +102,10 @@ def _refusal(topology: Topology, base: Scenario, study: Study, case: Case) -> st
     except CaseError:
         return None  # the worker reports it, with the rest of the case
     problem = check_parameter_values(topology, parameters)
-    return f"{topology.source}: with these parameters {problem}" if problem else None
+    if not problem:
+        return None
+    shown = ", ".join(f"{k} = {v:g}" for k, v in parameters.items())
+    return f"the topology refuses the parameters {shown}: {problem}"
 
 
 def cache_folder() -> Path:

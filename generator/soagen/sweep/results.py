@@ -88,8 +88,13 @@ def read_journal(out: Path) -> dict[str, dict[str, Any]]:
 def append_journal(out: Path, rows: Sequence[dict[str, Any]]) -> None:
     """Append finished rows to the journal, whole lines, signals held meanwhile."""
     text = "".join(json.dumps(row, sort_keys=True) + "\n" for row in rows)
-    with signals_deferred(), open(out / "journal.jsonl", "a", encoding="utf-8") as fh:
-        fh.write(text)
+    path = out / "journal.jsonl"
+    with signals_deferred(), open(path, "a+b") as fh:
+        if fh.tell() > 0:  # after a torn last line (a killed process), start a new line
+            fh.seek(-1, os.SEEK_END)
+            if fh.read(1) != b"\n":
+                text = "\n" + text
+        fh.write(text.encode("utf-8"))
         fh.flush()
         os.fsync(fh.fileno())
 
