@@ -426,7 +426,7 @@ def _expression(doc: _Doc, path: tuple[Any, ...], text: str, known: frozenset[st
             raise doc.error(
                 path,
                 f"uses unknown names {unknown}",
-                f"this value may use the variables ({', '.join(sorted(known))})",
+                f"this value may use: {', '.join(sorted(known)) or 'numbers only'}",
             )
     return expr
 
