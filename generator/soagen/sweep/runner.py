@@ -154,6 +154,34 @@ def _failed_batch(job: Job, batch: list[Task], reason: str) -> list[Outcome]:
     return [refused(t.case, list(job.variables), job.metrics, reason) for t in batch]
 
 
+def _local_cluster(workers: int) -> Any:
+    """A LocalCluster of ``workers`` processes, one thread each, that ignore SIGINT.
+
+    The worker processes are started with SIGINT ignored (inherited across their exec; a
+    terminal's Ctrl-C reaches the whole process group): the sweep's process alone handles
+    it and closes the cluster, instead of each worker dying with a traceback.
+    """
+    import logging
+
+    from distributed import LocalCluster
+
+    previous = signal.getsignal(signal.SIGINT)
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.CRITICAL,
+        )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+
+
 def run_dask(
     bundle: ModelBundle,
     job: Job,
@@ -164,21 +192,13 @@ def run_dask(
     batch: int | None = None,
 ) -> RunStats:
     """The cases in batches on a LocalCluster of ``workers`` processes, or at ``scheduler``."""
-    import logging
-
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     start = time.perf_counter()
     cluster: Any = None
     with sigint_flag() as flag:
         if scheduler is None:
-            cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            cluster = _local_cluster(workers)
         client = Client(cluster if cluster is not None else scheduler)
         try:
             if scheduler is not None:
