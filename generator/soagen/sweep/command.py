@@ -38,7 +38,14 @@ from soagen.sweep.results import (
     write_signature,
     write_text,
 )
-from soagen.sweep.runner import Progress, RunStats, run_dask, run_serial
+from soagen.sweep.runner import (
+    Progress,
+    RunStats,
+    SchedulerError,
+    require_dask,
+    run_dask,
+    run_serial,
+)
 from soagen.sweep.study import Plot, Study, StudyError, check_study, read_study
 from soagen.sweep.worker import Job, Task, bundle_model
 
@@ -162,6 +169,12 @@ def run_sweep(args: SweepArguments, generate: Callable[[str, Path], Any]) -> int
         print(f"soagen: {exc}", file=sys.stderr)
         return 2
     out = _check_out(Path(args.out), study, args)
+    if args.workers != 1 or args.scheduler is not None:
+        try:
+            require_dask()
+        except SchedulerError as exc:
+            print(f"soagen: {exc}", file=sys.stderr)
+            return 2
     topology = load_topology(args.topology)
     with (
         tempfile.TemporaryDirectory(prefix="soagen-sweep-") as tmp,
@@ -238,7 +251,11 @@ def _run(
     elif serial:
         stats = run_serial(bundle, job, tasks, collect)
     else:
-        stats = run_dask(bundle, job, tasks, collect, workers, args.scheduler, study.batch)
+        try:
+            stats = run_dask(bundle, job, tasks, collect, workers, args.scheduler, study.batch)
+        except SchedulerError as exc:
+            print(f"soagen: {exc}", file=sys.stderr)
+            return 2
     _write_results(study, args, info, list(rows.values()), len(cases), stats, out)
     if stats.interrupted:
         print(

@@ -27,6 +27,21 @@ from typing import Any
 from soagen.sweep.case_run import Outcome, refused
 from soagen.sweep.worker import Job, ModelBundle, Task, run_batch
 
+
+class SchedulerError(ValueError):
+    """The Dask scheduler cannot be reached, or Dask is not installed: one line with the fix."""
+
+
+def require_dask() -> None:
+    """Raise :class:`SchedulerError` if ``distributed`` is not installed."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise SchedulerError(
+            'Dask is not installed (pip install -e ".[sweep]", or give --workers 1 to run serially)'
+        ) from None
+
+
 TASKS_PER_WORKER = 16
 """Default batching: about this many tasks per worker (load balance, progress, overhead)."""
 
@@ -199,7 +214,15 @@ def run_dask(
     with sigint_flag() as flag:
         if scheduler is None:
             cluster = _local_cluster(workers)
-        client = Client(cluster if cluster is not None else scheduler)
+        try:
+            client = Client(cluster if cluster is not None else scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            if cluster is not None:
+                cluster.close()
+            raise SchedulerError(
+                f"cannot reach the Dask scheduler at {scheduler}: {exc} "
+                "(check the address, e.g. tcp://HOST:8786, and that it runs)"
+            ) from None
         try:
             if scheduler is not None:
                 workers = max(1, len(client.scheduler_info()["workers"]))
