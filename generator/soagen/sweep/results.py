@@ -195,12 +195,13 @@ def heatmap(study: Study, plot: Plot, rows: Sequence[dict[str, Any]], path: Path
     x = np.array([r[plot.x] for r in good])
     y = np.array([r[plot.y] for r in good])
     z = np.array([r[plot.metric] for r in good])
-    xs, ys = np.unique(x), np.unique(y)
+    xs = np.unique([r[plot.x] for r in chosen])
+    ys = np.unique([r[plot.y] for r in chosen])
     fig, ax = plt.subplots(figsize=(7, 5.2))
     mesh: Any
     draw: Any
-    if len(xs) * len(ys) == len(good) and len(xs) > 1 and len(ys) > 1:
-        grid = np.full((len(ys), len(xs)), np.nan)
+    if len(xs) * len(ys) == len(chosen) and len(xs) > 1 and len(ys) > 1:  # a full grid
+        grid = np.full((len(ys), len(xs)), np.nan)  # cells without a value stay blank
         grid[np.searchsorted(ys, y), np.searchsorted(xs, x)] = z
         mesh = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap="viridis")
         contour_args: tuple[Any, ...] = (xs, ys, grid)
