@@ -15,11 +15,15 @@ set:
     tau_hub_left: left
     tau_hub_right: right
 metrics:
-  heading: {final: load0_yaw}                        # rad, the body's heading at 1.5 s
-  max_pitch: {max_abs: load0_pitch}                  # rad
-  distance: {final: "sqrt(load0_x**2 + load0_y**2)"} # m from the start
+  # the axle's heading from the two contact points (rad; 0 at the start, + turning left):
+  # the body's Euler yaw is no heading once the uncontrolled body has tipped past 90 deg
+  heading: {final: "atan2(right_contact_x - left_contact_x, left_contact_y - right_contact_y)"}
+  max_pitch: {max_abs: "wheel_left_spin - hub_left"}          # rad, the body's pitch
+  tipped: {first_above: "(wheel_left_spin - hub_left)**2", value: 1.0}  # s, |pitch| > 1 rad
+  distance: {final: "sqrt(((left_contact_x + right_contact_x) / 2)**2 + ((left_contact_y + right_contact_y) / 2)**2)"}
   min_normal: {min: [left_normal, right_normal]}     # N, the smaller wheel load
   final_energy: {final: E_total}                     # J at the end
 trajectories: [0, 35]
 plots:
   - {heatmap: heading, x: left, y: right, contour: 0.0}
+  - {heatmap: tipped, x: left, y: right}

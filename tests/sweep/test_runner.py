@@ -71,6 +71,24 @@ def test_serial_and_two_dask_workers_give_the_same_bytes(tmp_path: Path, generat
     assert "serial (no Dask), batches of 1" in (serial / "summary.md").read_text()
 
 
+def test_a_cluster_by_address_gets_the_model_as_bytes(tmp_path: Path, generate) -> None:
+    """``--scheduler ADDRESS``: the model travels packed (bytes), the rows are the serial ones."""
+    import logging
+
+    from distributed import LocalCluster
+
+    study = write(tmp_path, "cart_study.yaml", CART_STUDY.replace("[0.0, 0.5, 1.0]", "[0.0]"))
+    assert sweep(tmp_path, generate, study, "serial", workers=1) == 0
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0",
+                      silence_logs=logging.CRITICAL) as cluster:  # fmt: skip
+        assert sweep(tmp_path, generate, study, "remote", scheduler=cluster.scheduler_address) == 0
+    remote = tmp_path / "remote"
+    assert (remote / "results.csv").read_bytes() == (
+        tmp_path / "serial" / "results.csv"
+    ).read_bytes()
+    assert cluster.scheduler_address in (remote / "summary.md").read_text()
+
+
 def test_a_metric_is_the_trajectory_reduced(tmp_path: Path, generate) -> None:
     """The row's metrics against the trajectory CSV the same case wrote (numpy on the file)."""
     import numpy as np

@@ -13,9 +13,11 @@ in the last bits (docs/sweeps.md).
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 import zlib
 from dataclasses import dataclass
@@ -93,6 +95,7 @@ def worker_model(bundle: ModelBundle) -> GeneratedModel:
         model = load_case_model(bundle.folder, bundle.library)
     else:
         folder = Path(tempfile.mkdtemp(prefix="soagen-sweep-worker-"))
+        atexit.register(shutil.rmtree, folder, True)  # removed when the worker exits
         for name, data in bundle.files.items():
             (folder / name).write_bytes(zlib.decompress(data))
         try:
