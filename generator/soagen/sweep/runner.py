@@ -42,6 +42,19 @@ def require_dask() -> None:
         ) from None
 
 
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "5s",
+}
+"""Dask settings of the LocalCluster's workers: no statistical profiler, slow housekeeping.
+
+A case is pure Python holding the GIL; every wake-up of a worker's event loop (its 20 ms
+tick by default) takes the GIL from it, and on a loaded machine waits for the OS to run
+that thread. 12 cart cases, load average 15 on 2 cores: serial 8.8 s, 1 Dask worker
+13.8 s with Dask's defaults, 10.7 s with these."""
+
 TASKS_PER_WORKER = 16
 """Default batching: about this many tasks per worker (load balance, progress, overhead)."""
 
@@ -178,6 +191,7 @@ def _local_cluster(workers: int) -> Any:
     """
     import logging
 
+    import dask
     from distributed import LocalCluster
 
     previous = signal.getsignal(signal.SIGINT)
@@ -185,13 +199,14 @@ def _local_cluster(workers: int) -> Any:
     if main:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        return LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.CRITICAL,
-        )
+        with dask.config.set(QUIET_WORKERS):
+            return LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.CRITICAL,
+            )
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
