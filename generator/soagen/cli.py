@@ -247,7 +247,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         written: dict[str, Path | None] = {}
 
         def fill(folder: Path) -> None:
-            csv_path, png = write_outputs(result, folder, reraise_interrupt=False)
+            csv_path, png = write_outputs(result, folder, False, args.topology)
             written["csv"] = out / csv_path.name
             written["png"] = out / png.name if png else None
             if args.animate:
@@ -281,11 +281,12 @@ def cmd_view(args: argparse.Namespace) -> int:
     from soagen.runtime.model import load_model
     from soagen.runtime.scenario_file import ScenarioError, load_scenario
     from soagen.view import AnimationError, write_animation
-    from soagen.view.page import check_run
+    from soagen.view.page import check_run, run_sources
 
     run_dir = Path(args.run_dir)
     page = run_dir / "animation.html"
     try:
+        args.topology, args.scenario = run_sources(run_dir, args.topology, args.scenario)
         topology = load_topology(args.topology)
         made_by = check_run(run_dir, topology)["scenario"]
         if Path(args.scenario).name != made_by:
@@ -432,8 +433,10 @@ def parser() -> argparse.ArgumentParser:
     m.set_defaults(run=cmd_simulate)
     w = sub.add_parser("view", help="write a run folder's animation.html (a 3-D web page)")
     w.add_argument("run_dir", help="a run folder of soagen simulate (its --out)")
-    w.add_argument("topology", help="the topology the run was made from")
-    w.add_argument("--scenario", required=True, help="the run's scenario (parameters, plots)")
+    w.add_argument(
+        "topology", nargs="?", help="the topology the run was made from (default: run.json's)"
+    )
+    w.add_argument("--scenario", help="the run's scenario (default: the one run.json names)")
     w.add_argument("--model", help="its model folder (default: generated into a temporary one)")
     w.add_argument("--force", action="store_true", help="replace a previous animation.html")
     w.set_defaults(run=cmd_view)

@@ -336,3 +336,24 @@ def test_soagen_view_writes_the_page_of_a_run_folder_and_keeps_a_users_files(
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2 and "is not a run folder" in err[1], err
     assert list((tmp_path / "mine").iterdir()) == []
+
+
+def test_soagen_view_of_a_run_folder_alone_finds_its_files_through_run_json(
+    cart_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """run.json records the topology and scenario relative to the run folder."""
+    before = (cart_run / "animation.html").read_bytes()
+    model = str(GENERATED / "two_wheeled_cart")
+    assert main(["view", str(cart_run), "--model", model, "--force"]) == 0
+    assert (cart_run / "animation.html").read_bytes() == before
+    moved = tmp_path / "elsewhere" / "deeper" / "run"  # the relative paths no longer lead there
+    shutil.copytree(cart_run, moved)
+    capsys.readouterr()
+    assert main(["view", str(moved), "--model", model, "--force"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "(from run.json) is gone: give TOPOLOGY" in err[0], err
+    assert main(["view", str(moved), str(CART), "--model", model, "--force"]) == 2
+    assert "give --scenario S.yaml" in capsys.readouterr().err
+    assert main(["view", str(moved), str(CART), "--scenario", str(CART_A), "--model", model,
+                 "--force"]) == 0  # fmt: skip
+    assert (moved / "animation.html").read_bytes() == before

@@ -26,7 +26,7 @@ from soagen.runtime.scenario_file import evaluate_expression, input_values, one_
 
 
 def write_outputs(
-    run_: Run, out_dir: Path, reraise_interrupt: bool = True
+    run_: Run, out_dir: Path, reraise_interrupt: bool = True, topology_file: str | None = None
 ) -> tuple[Path, Path | None]:
     """``trajectory.csv`` with named columns (and ``trajectory.png`` when matplotlib is there).
 
@@ -80,7 +80,7 @@ def write_outputs(
         if run_.interrupted
         else _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels, title)
     )
-    write_run_signature(run_, out_dir, [csv_path, *([png] if png else [])])
+    write_run_signature(run_, out_dir, [csv_path, *([png] if png else [])], topology_file)
     if run_.interrupted and reraise_interrupt:
         print(f"soagen simulate: {run_.incomplete}; wrote {csv_path} up to there (marked "
               "incomplete)", file=sys.stderr, flush=True)  # fmt: skip
@@ -254,19 +254,26 @@ def _derived(expr: Any, values: Mapping[str, float]) -> float:
         return math.nan
 
 
-def write_run_signature(run_: Run, out_dir: Path, files: list[Path]) -> None:
+def write_run_signature(
+    run_: Run, out_dir: Path, files: list[Path], topology_file: str | None = None
+) -> None:
     """``run.json``: what the folder holds, by which soagen (the run folder's signature).
 
     ``soagen simulate --force`` replaces a folder only if it carries this signature and
-    nothing but the files listed (soagen.folders.RUN_FOLDER). No times, no absolute
-    paths: the same run gives the same bytes.
+    nothing but the files listed (soagen.folders.RUN_FOLDER). With ``topology_file``, the
+    topology and scenario files are recorded relative to the folder (``soagen view RUN_DIR``
+    finds them). No times, no absolute paths: the same run gives the same bytes.
     """
-    info = {
+    info: dict[str, object] = {
         "soagen_version": __version__,
         "model": run_.model.info["name"],
         "scenario": Path(run_.scenario.file).name,
         "incomplete": run_.incomplete,
         "files": sorted(path.name for path in files),
     }
+    if topology_file is not None:  # out_dir is a sibling of the final folder: same relpath
+        here = out_dir.resolve()
+        info["topology_file"] = os.path.relpath(Path(topology_file).resolve(), here)
+        info["scenario_file"] = os.path.relpath(Path(run_.scenario.file).resolve(), here)
     text = json.dumps(info, indent=2, sort_keys=True) + "\n"
     (out_dir / "run.json").write_text(text, encoding="utf-8")

@@ -351,6 +351,28 @@ def check_run(run_dir: Path, topology: Topology) -> dict[str, Any]:
     return info
 
 
+def run_sources(run_dir: Path, topology: str | None, scenario: str | None) -> tuple[str, str]:
+    """The topology and scenario files of a run: as given, else where run.json records them.
+
+    run.json holds them relative to the run folder (soagen simulate writes them); a
+    recorded file that is gone is :class:`AnimationError` with the fix.
+    """
+    info = read_run_signature(run_dir)
+    found = []
+    for given, key, what in ((topology, "topology_file", "TOPOLOGY"),
+                             (scenario, "scenario_file", "--scenario S.yaml")):  # fmt: skip
+        if given is not None:
+            found.append(given)
+            continue
+        recorded = info.get(key)
+        path = run_dir / recorded if isinstance(recorded, str) else None
+        if path is None or not path.is_file():
+            where = f"{recorded} (from run.json) is gone" if path else "run.json names none"
+            raise AnimationError(f"{run_dir}: {where}: give {what} of the run")
+        found.append(str(path))
+    return found[0], found[1]
+
+
 def read_run_signature(run_dir: Path) -> dict[str, Any]:
     """run.json of a run folder, or :class:`AnimationError` if it is not one."""
     try:
