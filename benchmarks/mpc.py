@@ -1,16 +1,17 @@
 """Today's IPOPT MPC of the cart against the SQP-RTI controller, in one run (issue 17).
 
-    python3 benchmarks/mpc.py [--duration 5] [--platform]      # about 10 min on 2 cores
+    python3 benchmarks/mpc.py [--duration 5] [--platform] [--box]   # 15-40 min on 2 cores
 
 1. Generates the cart with the MPC stage functions (``soagen generate
    examples/two_wheeled_cart.yaml --out out/mpc/two_wheeled_cart --mpc-step 0.1``) unless
    that folder is there, and times gcc on the stage functions alone (``step_jac`` and the
-   ``ode_jac`` it calls, one C file, the example's gcc flags) and on the whole model library
-   the example loads.
+   ``ode_jac`` it calls, one C file; the example's flags, -O1, and -O2) and on the whole
+   model library the example loads.
 2. Runs examples/mpc_two_wheeled_cart.py (Opti + IPOPT on generated/two_wheeled_cart) and
    examples/mpc_rti_two_wheeled_cart.py for the same closed-loop time, one after the
    other in this process: time per sample (median, max), final errors, their ratio.
-3. ``--platform``: the same for examples/mpc_rti_three_leg_platform.py (a closed chain).
+3. ``--platform``, ``--box``: the closed chains of examples/mpc_rti_three_leg_platform.py
+   and examples/mpc_rti_two_arms_box.py: compile times, time per sample, tracking errors.
 
 Writes out/mpc/benchmark.json and prints the rows of docs/mpc.md's table, with the
 machine's load (``os.getloadavg``) before and after, since other jobs disturb timings.
@@ -33,12 +34,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
 import mpc_rti_three_leg_platform as platform_rti  # noqa: E402
+import mpc_rti_two_arms_box as box_rti  # noqa: E402
 import mpc_rti_two_wheeled_cart as cart_rti  # noqa: E402
 import mpc_two_wheeled_cart as cart_ipopt  # noqa: E402
 from mpc_rti_core import COMPILE_FLAGS  # noqa: E402
 
 OUT = ROOT / "out" / "mpc"
-CART_STEP, PLATFORM_STEP = 0.1, 0.05  # s: the stage steps the two controllers are tuned for
+CART_STEP, PLATFORM_STEP, BOX_STEP = 0.1, 0.05, 0.05  # s: the controllers' stage steps
+O2_FLAGS = tuple("-O2" if f == "-O1" else f for f in COMPILE_FLAGS)
 
 
 def generate(topology: str, folder: Path, step: float) -> float:
@@ -46,13 +49,14 @@ def generate(topology: str, folder: Path, step: float) -> float:
     if (folder / "model.json").exists():
         return 0.0
     start = time.perf_counter()
-    subprocess.run(["soagen", "generate", str(ROOT / "examples" / topology), "--out",
-                    str(folder), "--mpc-step", str(step), "--quiet"], check=True)  # fmt: skip
+    subprocess.run([sys.executable, "-m", "soagen.cli", "generate",
+                    str(ROOT / "examples" / topology), "--out", str(folder), "--mpc-step",
+                    str(step), "--quiet"], check=True)  # fmt: skip
     return time.perf_counter() - start
 
 
-def stage_compile_seconds(folder: Path) -> dict[str, float]:
-    """Seconds of gcc (the example's flags) on step_jac and the ode_jac it calls alone."""
+def stage_compile_seconds(folder: Path, flags: tuple[str, ...] = COMPILE_FLAGS) -> dict[str, float]:
+    """Seconds of gcc (``flags``) on step_jac and the ode_jac it calls alone."""
     info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
     step_jac = ca.Function.load(str(folder / info["functions"]["step_jac"]["file"]))
     ode_jac = ca.Function.load(str(folder / info["functions"]["ode_jac"]["file"]))
@@ -60,15 +64,18 @@ def stage_compile_seconds(folder: Path) -> dict[str, float]:
         cg = ca.CodeGenerator("stages.c")
         cg.add(step_jac)
         cg.generate(tmp + os.sep)
+        c_bytes = os.path.getsize(f"{tmp}/stages.c")
         start = time.perf_counter()
         before = os.times()
-        subprocess.run(["gcc", *COMPILE_FLAGS, f"{tmp}/stages.c", "-o", f"{tmp}/stages.so"],
+        subprocess.run(["gcc", *flags, f"{tmp}/stages.c", "-o", f"{tmp}/stages.so"],
                        check=True)  # fmt: skip
         after = os.times()
     return {
         "wall_s": time.perf_counter() - start,
         "cpu_s": (after.children_user - before.children_user)
         + (after.children_system - before.children_system),
+        "flags": " ".join(flags),
+        "c_bytes": c_bytes,
         "ode_jac_instructions": sum(
             int(f.n_instructions())
             for f in [ode_jac, *ode_jac.find_functions(-1)]
@@ -98,17 +105,40 @@ def cart_errors(log: dict[str, np.ndarray]) -> dict[str, float]:
     }
 
 
+def box_figures() -> dict[str, object]:
+    """The two-arm box: generate, compile times, 4 s of closed loop (examples' settings)."""
+    folder = OUT / "two_arms_box_mpc"
+    out: dict[str, object] = {"generate_s": generate("two_arms_box_mpc.yaml", folder, BOX_STEP)}
+    out["stage_compile"] = stage_compile_seconds(folder)
+    out["stage_compile_O2"] = stage_compile_seconds(folder, O2_FLAGS)
+    log, controller, model = box_rti.run(folder, 4.0)
+    worst, tilt, final = box_rti.tracking_errors(log)
+    cpu = np.array(controller.stats.cpu_s)
+    out.update({**figures(log["solve_s"]), "cpu_median_ms": float(np.median(cpu) * 1e3),
+                "cpu_max_ms": float(np.max(cpu) * 1e3), "worst_mm": worst * 1e3,
+                "tilt_rad": tilt, "final_mm": final * 1e3,
+                "closure_end": float(log["closure"][-1]),
+                "bound_violation": float(np.max(controller.stats.bound_violation)),
+                "qp_failures": controller.stats.qp_failures,
+                "qp_iterations_median": float(np.median(controller.stats.qp_iterations)),
+                "library_compile_s": model.compile_s})  # fmt: skip
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=5.0, help="closed-loop time (s)")
     parser.add_argument("--platform", action="store_true", help="also the 3-RPS platform")
+    parser.add_argument("--box", action="store_true", help="also the two-arm box")
     args = parser.parse_args()
     result: dict[str, object] = {"load_before": os.getloadavg(), "duration_s": args.duration}
     cart = OUT / "two_wheeled_cart"
     result["generate_s"] = generate("two_wheeled_cart.yaml", cart, CART_STEP)
     result["stage_compile"] = stage_compile_seconds(cart)
+    result["stage_compile_O2"] = stage_compile_seconds(cart, O2_FLAGS)
     result["library_compile_s"] = library_compile_seconds(cart)
-    print(f"stage functions: gcc {result['stage_compile']}; whole library "
+    print(f"stage functions: gcc {result['stage_compile']}, {result['stage_compile_O2']}; "
+          f"whole library "
           f"{result['library_compile_s']:.1f} s", flush=True)  # fmt: skip
     ipopt = cart_ipopt.run(ROOT / "generated" / "two_wheeled_cart", args.duration)
     result["ipopt"] = {**figures(ipopt["solve_s"]), **cart_errors(ipopt)}
@@ -130,6 +160,7 @@ def main() -> None:
         folder = OUT / "three_leg_platform"
         result["platform_generate_s"] = generate("three_leg_platform.yaml", folder, PLATFORM_STEP)
         result["platform_stage_compile"] = stage_compile_seconds(folder)
+        result["platform_stage_compile_O2"] = stage_compile_seconds(folder, O2_FLAGS)
         log, controller, model = platform_rti.run(folder, 4.0)
         height, roll = platform_rti.tracking_errors(log)
         violation = float(np.max(controller.stats.bound_violation))
@@ -138,6 +169,9 @@ def main() -> None:
                               "qp_failures": controller.stats.qp_failures,
                               "library_compile_s": model.compile_s}  # fmt: skip
         print("platform", result["platform"], flush=True)
+    if args.box:
+        result["box"] = box_figures()
+        print("box", result["box"], flush=True)
     result["load_after"] = os.getloadavg()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "benchmark.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")

@@ -36,10 +36,12 @@ CLOSED = [
     "three_leg_platform",
     "three_arms_load",
     "two_pandas_box",
+    "two_arms_box_mpc",  # last: the others keep their seeds (CLOSED.index)
 ]
 EXPECTED_DOF = {  # joints, pseudo, dependent, independent
     "five_bar": (5, 0, 3, 2),
     "two_arms_box": (12, 0, 6, 6),
+    "two_arms_box_mpc": (12, 0, 6, 6),
     "two_arms_bar": (8, 4, 6, 2),
     "three_leg_platform": (15, 0, 12, 3),
     "three_arms_load": (18, 0, 12, 6),

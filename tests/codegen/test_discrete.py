@@ -28,6 +28,7 @@ import pytest
 from soagen.codegen.build import BuiltModel, build_model
 from soagen.codegen.discrete import (
     discrete_specs,
+    heavy_rows,
     mpc_functions,
     rk4_step_jacobian,
     state_function,
@@ -277,6 +278,12 @@ def test_the_step_must_be_positive(h: float) -> None:
         mpc_functions(built, topology, h)
 
 
+def direct_calls(f: ca.Function) -> list[str]:
+    """The functions an MX function calls, in the order of its calls."""
+    return [f.instruction_MX(k).which_function().name() for k in range(f.n_instructions())
+            if f.instruction_id(k) == ca.OP_CALL]  # fmt: skip
+
+
 def test_stage_function_sizes_and_names() -> None:
     """Named inputs and outputs, dense Jacobians of the stage state's size."""
     _, _, stages = model("two_wheeled_cart")
@@ -284,11 +291,22 @@ def test_stage_function_sizes_and_names() -> None:
     assert f.name_in() == ["x_ind", "u", "p"] and f.name_out() == ["x_next", "A", "B"]
     assert f.size_out("A") == (15, 15) and f.size_out("B") == (15, 2)
     assert f.sparsity_out(1).is_dense() and f.sparsity_out(2).is_dense()
-    assert stages["ode_jac"].name() == "two_wheeled_cart_ode_jac"
-    assert stages["ode_jac"].is_a("SXFunction")
+    ode_jac = stages["ode_jac"]
+    assert ode_jac.name() == "two_wheeled_cart_ode_jac"
+    # ode_jac: one head (xdot, the light rows' Jacobian, the tape) and one reverse sweep
+    # per acceleration row (the cart's 3 independent ones), each operation once in the C
+    callees = ode_jac.find_functions(1)
+    assert [g.name() for g in callees] == [
+        "two_wheeled_cart_ode_jac_head", "two_wheeled_cart_ode_jac_tail"]  # fmt: skip
+    assert all(g.is_a("SXFunction") for g in callees)
+    assert direct_calls(ode_jac) == ["two_wheeled_cart_ode_jac_head"] + [
+        "two_wheeled_cart_ode_jac_tail"] * 3  # fmt: skip
+    inputs = [ca.SX.sym("x", 15), ca.SX.sym("u", 2), ca.SX.sym("p", 1)]
+    xdot = state_function(model("two_wheeled_cart")[1]).expand()(*inputs)
+    assert heavy_rows(xdot, inputs) == [12, 13, 14]  # the accelerations qdd_ind
     # step_jac holds no copy of the Jacobian: it calls ode_jac (four times)
     assert not f.is_a("SXFunction")
-    assert [g.name() for g in f.find_functions(1)] == ["two_wheeled_cart_ode_jac"]
+    assert direct_calls(f) == ["two_wheeled_cart_ode_jac"] * 4
 
 
 CLOSED_LOOP = """
@@ -375,3 +393,45 @@ def test_cli_refuses_a_step_that_is_not_a_positive_number(value: str) -> None:
     )  # fmt: skip
     assert done.returncode == 2, done.stderr
     assert "--mpc-step" in done.stderr and not Path("unused").exists()
+
+
+BOX_LOOP = """
+import json, sys
+sys.path.insert(0, {examples!r})
+import numpy as np
+from pathlib import Path
+import mpc_rti_two_arms_box as mpc
+log, rti, model = mpc.run(Path({folder!r}), {duration!r}, horizon={horizon!r}, compiled=False)
+assert "soagen" not in sys.modules, "the RTI example imported soagen"
+out = {{k: np.asarray(v).tolist() for k, v in log.items()}}
+out["errors"] = mpc.tracking_errors(log)
+out["bound_violation"] = rti.stats.bound_violation
+out["qp_failures"] = rti.stats.qp_failures
+print(json.dumps(out))
+"""
+
+
+def test_rti_example_lifts_the_box_held_by_two_arms_without_soagen(tmp_path: Path) -> None:
+    """A closed chain: examples/mpc_rti_two_arms_box.py, short (0.6 s, 5 stages), no soagen.
+
+    The box follows the lift (3 cm of its 5 cm by 0.6 s) to within 0.5 mm (measured 0.05
+    mm over the example's 10 stages), stays level to 1e-3 rad and on the closure to 1e-9;
+    every QP converged, every torque within 40 N m.
+    """
+    from soagen.pipeline import generate
+
+    folder = tmp_path / "two_arms_box_mpc"
+    generate(EXAMPLES / "two_arms_box_mpc.yaml", folder, mpc_step=0.05)
+    script = BOX_LOOP.format(examples=str(EXAMPLES), folder=str(folder), duration=0.6, horizon=5)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          check=True, timeout=600)  # fmt: skip
+    log = json.loads(done.stdout.strip().splitlines()[-1])
+    assert len(log["solve_s"]) == 12 and log["qp_failures"] == 0
+    tau = np.array(log["tau"])
+    assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= 40.0 + 1e-9)
+    assert np.all(np.array(log["bound_violation"]) <= 1e-9)
+    worst, tilt, _ = log["errors"]
+    assert np.isfinite([worst, tilt]).all() and worst <= 0.5e-3 and tilt <= 1e-3, (worst, tilt)
+    lift = np.array(log["box"])[-1, 2]
+    assert lift > 0.025  # it moved: the reference is at 3.27 cm by 0.6 s
+    assert np.max(log["closure"]) <= 1e-9

@@ -11,7 +11,7 @@ import pytest
 
 from soagen.cli import main
 from soagen.codegen.build import build_model, operation_count
-from soagen.codegen.split import split_function
+from soagen.codegen.split import separate_input, split_function
 from soagen.model.parse import load_topology, parse_topology
 from soagen.pipeline import generate
 from soagen.runtime.model import FastFunction, compile_fast_library, load_model
@@ -102,3 +102,35 @@ def test_cli_refuses_a_tiny_piece_size(capsys) -> None:  # type: ignore[no-untyp
         main(["generate", str(EXAMPLES / "double_pendulum.yaml"), "--split-above", "10"])
     assert stop.value.code == 2
     assert "give 0 (never split) or at least 1000" in capsys.readouterr().err
+
+
+def test_head_and_tail_reproduce_a_reverse_sweep_bit_for_bit() -> None:
+    """separate_input: tail(inputs, head(inputs)) = f to the bit, for any seed; the head
+    does not read the seed, and the tail holds only the seed's share of the operations."""
+    topology = parse_topology(BOUNCER, "bouncer.yaml")
+    fd = build_model(topology).functions["fd"].expand()
+    q, qd, tau, p = (ca.SX.sym(fd.name_in(i), fd.sparsity_in(i)) for i in range(4))
+    qdd = fd(q, qd, tau, p)
+    seed = ca.SX.sym("seed", qdd.shape[0])
+    sweep = ca.jtimes(qdd, ca.vertcat(q, qd), seed, True)  # one reverse sweep
+    f = ca.Function("f", [q, qd, tau, p, seed], [qdd, sweep])
+    head, tail = separate_input(f, 4)
+    assert head.name() == "f_head" and tail.name() == "f_tail"
+    assert tail.name_out() == ["o0", "o1"] and tail.name_in()[-1] == "tape"
+    assert 0 < tail.n_instructions() < f.n_instructions()
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        args = _random_arguments(f, rng)
+        tape = head(*args)
+        other_seed = [*args[:4], rng.normal(size=args[4].size)]
+        np.testing.assert_array_equal(np.asarray(head(*other_seed)), np.asarray(tape))
+        for a, b in zip(f(*args), tail(*args, tape), strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    wrong = np.asarray(tail(*args, 1.001 * np.asarray(tape))[1])  # a perturbed tape is seen
+    assert np.max(np.abs(wrong - np.asarray(f(*args)[1]))) > 0
+
+
+def test_only_sx_functions_without_calls_are_separated() -> None:
+    m, n = ca.MX.sym("m", 2), ca.MX.sym("n", 2)
+    with pytest.raises(ValueError, match="only an SX function"):
+        separate_input(ca.Function("g", [m, n], [m * n]), 1)

@@ -7,8 +7,10 @@ multiple-shooting MPC needs, each a ``casadi.Function`` with named inputs and ou
 
 - ``ode_jac(x, u, p) -> (xdot, A_c, B_c)``: the continuous dynamics and their Jacobians
   A_c = d xdot / dx (1/s), B_c = d xdot / du, by algorithmic differentiation of the
-  expanded SX graph (CasADi's ``jacobian``: compressed forward/reverse sweeps, no finite
-  differences). The one large function; cut into pieces for gcc when asked.
+  expanded SX graph (no finite differences): one compiled reverse sweep of the
+  accelerations called once per acceleration row, after a head that computes xdot, the
+  position rates' Jacobian and the values the sweeps read (:func:`ode_jacobian`). The
+  large function; cut into pieces for gcc when asked.
 - ``step(x, u, p) -> x_next``: one explicit RK4 step of h with u held, four calls of the
   state-space function (whose C the model already holds).
 - ``step_jac(x, u, p) -> (x_next, A, B)``: the same step and its exact Jacobians A = dx+/dx,
@@ -43,7 +45,7 @@ import casadi as ca
 
 from soagen.codegen.build import BuiltModel
 from soagen.codegen.specs import FunctionSpec
-from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS, split_function
+from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS, separate_input, split_function
 from soagen.model.topology import Topology
 
 Progress = Callable[[str], None]
@@ -64,43 +66,86 @@ def _symbols(f: ca.Function, sym: Callable[..., ca.SX | ca.MX]) -> list[ca.SX | 
     return [sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
 
 
-def _smaller_jacobian(xdot: ca.SX, x: ca.SX, u: ca.SX, p: ca.SX) -> ca.SX:
-    """The Jacobian d xdot / d[x; u] (dense): CasADi's choice of sweeps or all reverse, the shorter.
+def _smaller_jacobian(f: ca.SX, x: ca.SX, u: ca.SX, p: ca.SX) -> ca.SX:
+    """The Jacobian d f / d[x; u] (dense): CasADi's choice of sweeps or all reverse, the shorter.
 
     For a closed chain the accelerations (few rows, each a function of every state) are
     cheaper by reverse sweeps than CasADi's heuristic makes them (the cart: 67 000
     operations against 80 000).
     """
     z = ca.vertcat(x, u)
-    candidates = [ca.jacobian(xdot, z)]
-    reverse = ca.Function("f", [x, u, p], [xdot], {"ad_weight": 1, "ad_weight_sp": 1})
-    jx, ju = reverse.jacobian()(x, u, p, xdot)[:2]
+    candidates = [ca.jacobian(f, z)]
+    reverse = ca.Function("f", [x, u, p], [f], {"ad_weight": 1, "ad_weight_sp": 1})
+    jx, ju = reverse.jacobian()(x, u, p, f)[:2]
     candidates.append(ca.horzcat(jx, ju))
     sizes = [ca.Function("J", [x, u, p], [J]).n_instructions() for J in candidates]
     return ca.densify(candidates[sizes.index(min(sizes))])
 
 
+HEAVY_ROW_FRACTION = 0.75
+"""A row of xdot whose own graph has at least this fraction of the largest row's operations
+is differentiated by a reverse sweep of its own (the accelerations); the others inline."""
+
+
+def heavy_rows(xdot: ca.SX, inputs: list[ca.SX]) -> list[int]:
+    """The rows of ``xdot`` that depend on (nearly) the whole graph: the accelerations.
+
+    A row's cost is the number of operations of the function computing that row alone.
+    """
+    cost = [ca.Function("row", inputs, [xdot[r]]).n_instructions() for r in range(xdot.shape[0])]
+    return [r for r, c in enumerate(cost) if c >= HEAVY_ROW_FRACTION * max(cost)]
+
+
 def ode_jacobian(ode: ca.Function, name: str, split_above: int = 0) -> ca.Function:
     """``name(x, u, p) -> (xdot, A_c, B_c)``: the continuous dynamics and their Jacobians.
 
-    ``ode`` is expanded to one SX graph; A_c = d xdot / dx and B_c = d xdot / du (dense
-    outputs) come from one ``ca.jacobian`` of xdot in [x; u]. ``split_above`` > 0 cuts the
-    function into pieces of at most that many operations
+    ``ode`` is expanded to one SX graph (common subexpressions merged). A_c = d xdot / dx
+    and B_c = d xdot / du (dense) by reverse-mode AD in two compiled parts, so that the C
+    holds each operation once while the call repeats only the sweeps:
+
+    - ``name_head(x, u, p) -> tape``: xdot, the Jacobian of the light rows (the position
+      rates: small graphs, by :func:`_smaller_jacobian`) and every value the sweeps read;
+    - ``name_tail(x, u, p, seed, tape) -> (xdot, J_light, seed^T d xdot_heavy / d[x; u])``:
+      one reverse sweep over the heavy rows (:func:`heavy_rows`), called once per heavy
+      row with a unit seed (the rows of the Jacobian).
+
+    The same arithmetic as CasADi's reverse sweeps of the whole graph (which also share
+    the forward values), in half the C for the cart. ``split_above`` > 0 cuts head and tail
+    into pieces of at most that many operations
     (:func:`soagen.codegen.split.split_function`).
     """
     sx = ode.expand() if not ode.is_a("SXFunction") else ode
     x, u, p = _symbols(ode, ca.SX.sym)
     xdot = sx(x, u, p)
-    J = _smaller_jacobian(xdot, x, u, p)
+    heavy = heavy_rows(xdot, [x, u, p])
+    light = [r for r in range(xdot.shape[0]) if r not in heavy]
+    seed = ca.SX.sym("seed", len(heavy))
+    J_light = _smaller_jacobian(xdot[light], x, u, p) if light else ca.SX(0, 0)
+    sweep = ca.jtimes(xdot[heavy], ca.vertcat(x, u), seed, True)  # seed^T d xdot_heavy / dz
+    names = [ode.name_in(0), ode.name_in(1), ode.name_in(2), "seed"]
+    whole = ca.Function(name, [x, u, p, seed], [xdot, J_light, sweep], names,
+                        ["xdot", "J_light", "sweep"], {"cse": True})  # fmt: skip
+    head, tail = separate_input(whole, 3)
+    if split_above:
+        head, tail = split_function(head, split_above), split_function(tail, split_above)
+    xm, um, pm = _symbols(ode, ca.MX.sym)
+    tape = head(xm, um, pm, ca.DM.zeros(len(heavy)))
+    rows: list[ca.MX] = [ca.MX()] * xdot.shape[0]
+    xdot_m, J_light_m = ca.MX(), ca.MX()
+    for i, r in enumerate(heavy):
+        xdot_m, J_light_m, row = tail(xm, um, pm, ca.DM.eye(len(heavy))[:, i], tape)
+        rows[r] = row.T
+    for i, r in enumerate(light):
+        rows[r] = J_light_m[i, :]
+    J = ca.vertcat(*rows)
     nx = x.shape[0]
-    f = ca.Function(
+    return ca.Function(
         name,
-        [x, u, p],
-        [xdot, J[:, :nx], J[:, nx:]],
+        [xm, um, pm],
+        [xdot_m, J[:, :nx], J[:, nx:]],
         [ode.name_in(0), ode.name_in(1), ode.name_in(2)],
         ["xdot", "A_c", "B_c"],
     )
-    return split_function(f, split_above) if split_above else f
 
 
 def rk4_step(ode: ca.Function, h: float, name: str) -> ca.Function:

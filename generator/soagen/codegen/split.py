@@ -77,7 +77,11 @@ def _pieces(program: _Program, max_instructions: int) -> list[_Piece]:
     ]
     count = -(-len(work) // max_instructions)
     size = -(-len(work) // count)
-    pieces = [_Piece(work[i : i + size]) for i in range(0, len(work), size)]
+    return _passes(program, [_Piece(work[i : i + size]) for i in range(0, len(work), size)])
+
+
+def _passes(program: _Program, pieces: list[_Piece]) -> list[_Piece]:
+    """Fill in each piece's passed values: those later pieces read or the last one outputs."""
     owner = {k: i for i, piece in enumerate(pieces) for k in piece.instructions}
     last = len(pieces) - 1
     later: set[int] = set()
@@ -142,3 +146,38 @@ def split_function(f: ca.Function, max_instructions: int = MAX_PIECE_INSTRUCTION
         out = _piece_function(f, program, pieces, i).call([*inputs, *passed])
         passed.append(out[0])
     return ca.Function(f.name(), inputs, out, f.name_in(), f.name_out())
+
+
+def separate_input(f: ca.Function, seed: int) -> tuple[ca.Function, ca.Function]:
+    """``f`` cut into the work that does not depend on input ``seed`` and the work that does.
+
+    Returns (head, tail): ``head(*inputs) -> tape``, the values the tail reads; and
+    ``tail(*inputs, tape) -> f's outputs``. ``tail(*inputs, head(*inputs))`` equals ``f``
+    operation for operation; a caller that evaluates ``f`` at one point for several values
+    of input ``seed`` (e.g. the seeds of reverse sweeps) runs the head once and the tail
+    once per value. ``head`` ignores input ``seed``.
+    """
+    if not f.is_a("SXFunction"):
+        raise ValueError(f"{f.name()}: only an SX function can be cut, not {f.class_name()}")
+    program = _program(f)
+    if any(len(d) > 2 for d in program.deps):
+        raise ValueError(f"{f.name()}: calls another function; expand it first")
+    depends: set[int] = {v for v, (j, _) in program.inputs.items() if j == seed}
+    work = [k for k, op in enumerate(program.op) if op not in (ca.OP_OUTPUT, ca.OP_CONST)]
+    for k in work:
+        if any(v in depends for v in program.deps[k]):
+            depends.add(k)
+    work = [k for k in work if program.op[k] != ca.OP_INPUT]
+    head = _Piece([k for k in work if k not in depends])
+    tail = _Piece([k for k in work if k in depends])
+    pieces = _passes(program, [head, tail])
+    head_f = _renamed(_piece_function(f, program, pieces, 0), f"{f.name()}_head", ["tape"])
+    tail_f = _renamed(_piece_function(f, program, pieces, 1), f"{f.name()}_tail", f.name_out())
+    return head_f, tail_f
+
+
+def _renamed(f: ca.Function, name: str, outputs: list[str]) -> ca.Function:
+    """The SX function ``f`` as ``name``, its last input ``w0`` (if any) called ``tape``."""
+    args = f.sx_in()
+    names = [n if n != "w0" else "tape" for n in f.name_in()]
+    return ca.Function(name, args, f.call(args), names, outputs)
