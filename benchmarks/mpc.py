@@ -10,10 +10,11 @@
 2. Runs examples/mpc_two_wheeled_cart.py (Opti + IPOPT on generated/two_wheeled_cart) and
    examples/mpc_rti_two_wheeled_cart.py for the same closed-loop time, one after the
    other in this process: time per sample (median, max), final errors, their ratio.
-3. ``--platform``, ``--box``: the closed chains of examples/mpc_rti_three_leg_platform.py
-   and examples/mpc_rti_two_arms_box.py: compile times, time per sample, tracking errors.
+3. ``--platform``, ``--box`` (``--no-cart``: only these): the closed chains of
+   examples/mpc_rti_three_leg_platform.py and examples/mpc_rti_two_arms_box.py: compile
+   times, time per sample, tracking errors.
 
-Writes out/mpc/benchmark.json and prints the rows of docs/mpc.md's table, with the
+Writes out/mpc/benchmark.json (``--json``) and prints the rows of docs/mpc.md's table, with the
 machine's load (``os.getloadavg``) before and after, since other jobs disturb timings.
 """
 
@@ -125,66 +126,85 @@ def box_figures() -> dict[str, object]:
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=5.0, help="closed-loop time (s)")
-    parser.add_argument("--platform", action="store_true", help="also the 3-RPS platform")
-    parser.add_argument("--box", action="store_true", help="also the two-arm box")
-    args = parser.parse_args()
-    result: dict[str, object] = {"load_before": os.getloadavg(), "duration_s": args.duration}
+def cart_figures(duration: float, compile_times: bool = True) -> dict[str, object]:
+    """The cart: compile times, today's IPOPT example and the RTI controller, their ratio."""
+    result: dict[str, object] = {}
     cart = OUT / "two_wheeled_cart"
     result["generate_s"] = generate("two_wheeled_cart.yaml", cart, CART_STEP)
-    result["stage_compile"] = stage_compile_seconds(cart)
-    result["stage_compile_O2"] = stage_compile_seconds(cart, O2_FLAGS)
-    result["library_compile_s"] = library_compile_seconds(cart)
-    print(f"stage functions: gcc {result['stage_compile']}, {result['stage_compile_O2']}; "
-          f"whole library "
-          f"{result['library_compile_s']:.1f} s", flush=True)  # fmt: skip
-    ipopt = cart_ipopt.run(ROOT / "generated" / "two_wheeled_cart", args.duration)
-    result["ipopt"] = {**figures(ipopt["solve_s"]), **cart_errors(ipopt)}
-    print("IPOPT", result["ipopt"], flush=True)
-    rti, controller, _ = cart_rti.run(cart, args.duration)
+    if compile_times:
+        result["stage_compile"] = stage_compile_seconds(cart)
+        result["stage_compile_O2"] = stage_compile_seconds(cart, O2_FLAGS)
+        result["library_compile_s"] = library_compile_seconds(cart)
+        print(f"stage functions: gcc {result['stage_compile']}, {result['stage_compile_O2']}; "
+              f"whole library {result['library_compile_s']:.1f} s", flush=True)  # fmt: skip
+    ipopt = cart_ipopt.run(ROOT / "generated" / "two_wheeled_cart", duration)
+    i = result["ipopt"] = {**figures(ipopt["solve_s"]), **cart_errors(ipopt)}
+    print("IPOPT", i, flush=True)
+    rti, controller, _ = cart_rti.run(cart, duration)
     stats = controller.stats
     cpu = np.array(stats.cpu_s)
-    result["rti"] = {**figures(rti["solve_s"]), **cart_errors(rti),
-                     "cpu_median_ms": float(np.median(cpu) * 1e3),
-                     "cpu_max_ms": float(np.max(cpu) * 1e3),
-                     "cold_start_ms": float(rti["cold_start_s"]) * 1e3,
-                     "qp_iterations_median": float(np.median(stats.qp_iterations)),
-                     "qp_failures": stats.qp_failures,
-                     "bound_violation": float(np.max(stats.bound_violation))}  # fmt: skip
-    print("RTI", result["rti"], flush=True)
-    result["ratio_median"] = result["ipopt"]["median_ms"] / result["rti"]["median_ms"]
-    result["ratio_max"] = result["ipopt"]["max_ms"] / result["rti"]["max_ms"]
-    if args.platform:
-        folder = OUT / "three_leg_platform"
-        result["platform_generate_s"] = generate("three_leg_platform.yaml", folder, PLATFORM_STEP)
-        result["platform_stage_compile"] = stage_compile_seconds(folder)
-        result["platform_stage_compile_O2"] = stage_compile_seconds(folder, O2_FLAGS)
-        log, controller, model = platform_rti.run(folder, 4.0)
-        height, roll = platform_rti.tracking_errors(log)
-        violation = float(np.max(controller.stats.bound_violation))
-        result["platform"] = {**figures(log["solve_s"]), "height_mm": height * 1e3,
-                              "roll_rad": roll, "bound_violation": violation,
-                              "qp_failures": controller.stats.qp_failures,
-                              "library_compile_s": model.compile_s}  # fmt: skip
-        print("platform", result["platform"], flush=True)
-    if args.box:
-        result["box"] = box_figures()
-        print("box", result["box"], flush=True)
-    result["load_after"] = os.getloadavg()
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "benchmark.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    i, r = result["ipopt"], result["rti"]
+    r = result["rti"] = {**figures(rti["solve_s"]), **cart_errors(rti),
+                         "cpu_median_ms": float(np.median(cpu) * 1e3),
+                         "cpu_max_ms": float(np.max(cpu) * 1e3),
+                         "cold_start_ms": float(rti["cold_start_s"]) * 1e3,
+                         "qp_iterations_median": float(np.median(stats.qp_iterations)),
+                         "qp_failures": stats.qp_failures,
+                         "bound_violation": float(np.max(stats.bound_violation))}  # fmt: skip
+    print("RTI", r, flush=True)
+    result["ratio_median"] = i["median_ms"] / r["median_ms"]
+    result["ratio_max"] = i["max_ms"] / r["max_ms"]
     print("\n| controller | median (ms) | max (ms) | x error (cm) | heading (rad) | pitch (rad) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for label, f in (("IPOPT (today)", i), ("SQP-RTI + HPIPM", r)):
         print(f"| {label} | {f['median_ms']:.2f} | {f['max_ms']:.2f} | {f['x_cm']:.4f} | "
               f"{f['heading_rad']:.1e} | {f['pitch_rad']:.1e} |")  # fmt: skip
-    print(
-        f"\nratio IPOPT / RTI: median {result['ratio_median']:.0f}x, max "
-        f"{result['ratio_max']:.0f}x; load {result['load_before']} -> {result['load_after']}"
-    )
+    print(f"\nratio IPOPT / RTI: median {result['ratio_median']:.0f}x, max "
+          f"{result['ratio_max']:.0f}x", flush=True)  # fmt: skip
+    return result
+
+
+def platform_figures() -> dict[str, object]:
+    """The 3-RPS platform: generate, compile times, 4 s of closed loop."""
+    folder = OUT / "three_leg_platform"
+    out: dict[str, object] = {"generate_s": generate("three_leg_platform.yaml", folder,
+                                                     PLATFORM_STEP)}  # fmt: skip
+    out["stage_compile"] = stage_compile_seconds(folder)
+    out["stage_compile_O2"] = stage_compile_seconds(folder, O2_FLAGS)
+    log, controller, model = platform_rti.run(folder, 4.0)
+    height, roll = platform_rti.tracking_errors(log)
+    cpu = np.array(controller.stats.cpu_s)
+    out.update({**figures(log["solve_s"]), "cpu_median_ms": float(np.median(cpu) * 1e3),
+                "cpu_max_ms": float(np.max(cpu) * 1e3), "height_mm": height * 1e3,
+                "roll_rad": roll,
+                "bound_violation": float(np.max(controller.stats.bound_violation)),
+                "qp_failures": controller.stats.qp_failures,
+                "library_compile_s": model.compile_s})  # fmt: skip
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=5.0, help="closed-loop time (s)")
+    parser.add_argument("--platform", action="store_true", help="also the 3-RPS platform")
+    parser.add_argument("--box", action="store_true", help="also the two-arm box")
+    parser.add_argument("--no-cart", action="store_true", help="only the closed chains asked for")
+    parser.add_argument("--json", default="benchmark.json", help="file name in out/mpc")
+    parser.add_argument("--no-compile-times", action="store_true",
+                        help="the cart without timing gcc (its library built already)")  # fmt: skip
+    args = parser.parse_args()
+    result: dict[str, object] = {"load_before": os.getloadavg(), "duration_s": args.duration}
+    if not args.no_cart:
+        result.update(cart_figures(args.duration, not args.no_compile_times))
+    if args.platform:
+        result["platform"] = platform_figures()
+        print("platform", result["platform"], flush=True)
+    if args.box:
+        result["box"] = box_figures()
+        print("box", result["box"], flush=True)
+    result["load_after"] = os.getloadavg()
+    print(f"load {result['load_before']} -> {result['load_after']}")
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / args.json).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":

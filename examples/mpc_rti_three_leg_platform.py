@@ -21,9 +21,10 @@ quarter period; one RTI iteration (40 calls of the 18-state Jacobian of 275 000
 operations, a QP of 10 stages with 3 inputs) takes 7-18 ms on this machine, so 50 Hz
 (20 ms) would leave no margin and 25 Hz (40 ms) leaves half.
 
-(The two-arm box and the three-arm load, the systems first meant for this example, hold
-their load with every arm at full reach: q = 0 is their only assembly and a singular one,
-where the closure's first-order mobility is not a finite motion; docs/mpc.md.)
+(examples/two_arms_box.yaml and three_arms_load.yaml hold their load with every arm at
+full reach: q = 0 is their only assembly and a singular one, where the closure's
+first-order mobility is not a finite motion; mpc_rti_two_arms_box.py uses a variant with
+bent elbows; docs/mpc.md.)
 """
 
 from __future__ import annotations

@@ -105,8 +105,10 @@ def test_cli_refuses_a_tiny_piece_size(capsys) -> None:  # type: ignore[no-untyp
 
 
 def test_head_and_tail_reproduce_a_reverse_sweep_bit_for_bit() -> None:
-    """separate_input: tail(inputs, head(inputs)) = f to the bit, for any seed; the head
-    does not read the seed, and the tail holds only the seed's share of the operations."""
+    """separate_input: tail(inputs, head(inputs)) = f to the bit, for any seed.
+
+    The head does not read the seed; the tail holds only the seed's share of the operations.
+    """
     topology = parse_topology(BOUNCER, "bouncer.yaml")
     fd = build_model(topology).functions["fd"].expand()
     q, qd, tau, p = (ca.SX.sym(fd.name_in(i), fd.sparsity_in(i)) for i in range(4))

@@ -96,7 +96,7 @@ def heavy_rows(xdot: ca.SX, inputs: list[ca.SX]) -> list[int]:
     return [r for r, c in enumerate(cost) if c >= HEAVY_ROW_FRACTION * max(cost)]
 
 
-def ode_jacobian(ode: ca.Function, name: str, split_above: int = 0) -> ca.Function:
+def ode_jacobian(ode: ca.Function, name: str) -> ca.Function:
     """``name(x, u, p) -> (xdot, A_c, B_c)``: the continuous dynamics and their Jacobians.
 
     ``ode`` is expanded to one SX graph (common subexpressions merged). A_c = d xdot / dx
@@ -110,9 +110,10 @@ def ode_jacobian(ode: ca.Function, name: str, split_above: int = 0) -> ca.Functi
       row with a unit seed (the rows of the Jacobian).
 
     The same arithmetic as CasADi's reverse sweeps of the whole graph (which also share
-    the forward values), in half the C for the cart. ``split_above`` > 0 cuts head and tail
-    into pieces of at most that many operations
-    (:func:`soagen.codegen.split.split_function`).
+    the forward values), in about half the C for the cart. Head and tail are not cut into
+    pieces: a cut piece of the head, reading and writing some 1 600 values behind CasADi's
+    null tests, took gcc over 75 s at -O1 against 6-10 s for its neighbours, while the
+    uncut head and tail of the cart compile in 15 s (docs/mpc.md).
     """
     sx = ode.expand() if not ode.is_a("SXFunction") else ode
     x, u, p = _symbols(ode, ca.SX.sym)
@@ -126,8 +127,6 @@ def ode_jacobian(ode: ca.Function, name: str, split_above: int = 0) -> ca.Functi
     whole = ca.Function(name, [x, u, p, seed], [xdot, J_light, sweep], names,
                         ["xdot", "J_light", "sweep"], {"cse": True})  # fmt: skip
     head, tail = separate_input(whole, 3)
-    if split_above:
-        head, tail = split_function(head, split_above), split_function(tail, split_above)
     xm, um, pm = _symbols(ode, ca.MX.sym)
     tape = head(xm, um, pm, ca.DM.zeros(len(heavy)))
     rows: list[ca.MX] = [ca.MX()] * xdot.shape[0]
@@ -277,8 +276,9 @@ def mpc_functions(
 ) -> dict[str, ca.Function]:
     """The stage functions of the module doc for a step of ``h`` (s), by short name.
 
-    C names are ``<model>_<short name>``; ``split_above`` > 0 cuts the Jacobian functions
-    into pieces of at most that many operations (faster gcc, slightly slower calls).
+    C names are ``<model>_<short name>``; ``split_above`` > 0 cuts ``outputs_jac`` into
+    pieces of at most that many operations (faster gcc, slightly slower calls);
+    ``ode_jac``'s head and tail are never cut (:func:`ode_jacobian`).
     """
     if not h > 0:
         raise ValueError(f"the MPC step must be positive, not {h} s")
@@ -286,7 +286,7 @@ def mpc_functions(
     ode = state_function(built)
     name = topology.name
     say("function ode_jac (Jacobian of the state-space function)")
-    out = {"ode_jac": ode_jacobian(ode, f"{name}_ode_jac", split_above)}
+    out = {"ode_jac": ode_jacobian(ode, f"{name}_ode_jac")}
     say(f"functions step, step_jac (RK4, h = {h:g} s)")
     out["step"] = rk4_step(ode, h, f"{name}_step")
     out["step_jac"] = rk4_step_jacobian(out["ode_jac"], h, f"{name}_step_jac")
@@ -306,7 +306,7 @@ class MpcStages:
     """The state-space function they step: ``ode_ind`` or ``ode``."""
     specs: tuple[FunctionSpec, ...]
     split_above: int = 0
-    """The piece size the Jacobian functions were cut into (0: not cut)."""
+    """The piece size ``outputs_jac`` is cut into (0: not cut); ``ode_jac`` is never cut."""
 
     def description(self) -> dict[str, Any]:
         """model.json's ``mpc`` entry: step, method, state, the functions' names."""
@@ -326,11 +326,11 @@ def add_mpc_functions(
     """Add :func:`mpc_functions` of step ``h`` (s) to ``built.functions``; describe them.
 
     They are then written with the model's other functions (``.casadi``, C, model.json,
-    :func:`soagen.codegen.emit.write_model_files` with the returned description). The Jacobians
-    are cut into C pieces of ``built.split_above`` operations, or of
-    :data:`soagen.codegen.split.MAX_PIECE_INSTRUCTIONS` if the model's functions are not cut: the
-    cart's ``step_jac`` then compiles in 33 s of CPU at gcc -O1 instead of 67 s, its calls
-    15 % slower (measured on a loaded machine; -O2 compiles slower and runs no faster).
+    :func:`soagen.codegen.emit.write_model_files` with the returned description).
+    ``outputs_jac`` is cut into C pieces of ``built.split_above`` operations, or of
+    :data:`soagen.codegen.split.MAX_PIECE_INSTRUCTIONS` if the model's functions are not
+    cut; ``ode_jac`` is a head and a sweep function, uncut (the cart's ``step_jac`` and
+    callees: 15 s of gcc CPU at -O1, 29 s at -O2, on a loaded machine; docs/mpc.md).
     """
     split = built.split_above or MAX_PIECE_INSTRUCTIONS
     functions = mpc_functions(built, topology, h, split, progress)
