@@ -18,10 +18,9 @@ Uses nothing of soagen.
 
 Why 20 Hz and 0.5 s: each ramp lasts 1 s (its spectrum below about 2 Hz), so 20 samples
 per ramp and a horizon of half a ramp; one RTI iteration (40 calls of the 18-state,
-12-input stage Jacobian, a QP of 10 stages with 12 inputs) costs about as much as the
-3-RPS platform's (7-18 ms compiled), which fits 50 ms with margin and would not fit
-20 ms (50 Hz). Measured so far in CasADi's virtual machine only (``--vm``: 73 ms of CPU
-per sample, docs/mpc.md); the compiled library's time is still to be taken.
+12-input stage Jacobian, a QP of 10 stages with 12 inputs) took 8 ms of CPU median, 15 ms
+max here (26.7 / 48.0 ms of wall clock on a loaded machine, docs/mpc.md), which fits
+50 ms and would not fit 20 ms (50 Hz).
 """
 
 from __future__ import annotations
