@@ -98,7 +98,8 @@ def one_line(text: str) -> str:
     return " ".join(str(text).split("\n"))
 
 
-def _kind(value: Any) -> str:
+def kind_of(value: Any) -> str:
+    """What a YAML value is, for a message: "the number 3", "a list", ..."""
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, int | float):
@@ -113,7 +114,7 @@ def _kind(value: Any) -> str:
 def _number(doc: _Doc, path: tuple[Any, ...], value: Any, limit: float = 1e300) -> float:
     """A finite float of magnitude <= limit from a YAML value, else a located error."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise doc.error(path, f"expected a number, got {_kind(value)}", "write a number")
+        raise doc.error(path, f"expected a number, got {kind_of(value)}", "write a number")
     try:
         out = float(value)
     except OverflowError:
@@ -128,7 +129,7 @@ def _mapping(doc: _Doc, path: tuple[Any, ...], value: Any, what: str) -> dict[st
     if value is None:
         return {}
     if not isinstance(value, dict):
-        raise doc.error(path, f"expected a mapping, got {_kind(value)}", f"write {what}")
+        raise doc.error(path, f"expected a mapping, got {kind_of(value)}", f"write {what}")
     return value
 
 
@@ -208,7 +209,7 @@ def _input_function(
         return lambda t, _x: float(np.interp(t, table[:, 0], table[:, 1]))
     raise doc.error(
         path,
-        f"got {_kind(spec)}",
+        f"got {kind_of(spec)}",
         "give a number, an expression of t, or {table: [[t, value], ...]}",
     )
 
@@ -263,7 +264,7 @@ def load_scenario(
     """
     data, doc = _read(path)
     if not isinstance(data, dict):
-        raise doc.error((), f"the scenario is {_kind(data)}", "write a mapping of keys: values")
+        raise doc.error((), f"the scenario is {kind_of(data)}", "write a mapping of keys: values")
     names = model.info["names"]
     state = frozenset(names["q"]) | frozenset(names["qd"])
     errors: list[ScenarioError] = []
@@ -359,7 +360,7 @@ def _limits(data: dict[str, Any], doc: _Doc) -> tuple[int | None, float | None]:
     if data.get("max_steps") is not None:
         value = data["max_steps"]
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise doc.error(("max_steps",), f"got {_kind(value)}", "give a whole number >= 1")
+            raise doc.error(("max_steps",), f"got {kind_of(value)}", "give a whole number >= 1")
         max_steps = int(value)
     time_limit = None
     if data.get("time_limit") is not None:
@@ -419,7 +420,7 @@ def _stop(
     if data.get("stop") is None:
         return None
     if not isinstance(data["stop"], str):
-        raise doc.error(("stop",), f"got {_kind(data['stop'])}",
+        raise doc.error(("stop",), f"got {kind_of(data['stop'])}",
                         "write an expression of t and the state, e.g. 'link1 - 1'")  # fmt: skip
     return data["stop"], _input_function(doc, ("stop",), data["stop"], state)
 
@@ -467,7 +468,7 @@ def _check_start(
 def _derived_outputs(spec: Any, columns: list[str], doc: _Doc) -> dict[str, Any]:
     """Parse the ``outputs`` mapping: each an expression of t and earlier columns."""
     if not isinstance(spec, dict):
-        raise doc.error(("outputs",), f"got {_kind(spec)}",
+        raise doc.error(("outputs",), f"got {kind_of(spec)}",
                         "map names to expressions of the columns")  # fmt: skip
     known, out = {"t", *columns}, {}
     for name, text in spec.items():
@@ -475,7 +476,7 @@ def _derived_outputs(spec: Any, columns: list[str], doc: _Doc) -> dict[str, Any]
         if name in known:
             raise doc.error(path, f"output {name!r} is already a column", "rename it")
         if isinstance(text, bool) or not isinstance(text, str | int | float):
-            raise doc.error(path, f"got {_kind(text)}", "write an expression of the columns")
+            raise doc.error(path, f"got {kind_of(text)}", "write an expression of the columns")
         try:
             expr = parse_expression(str(text))
         except ExpressionError as exc:

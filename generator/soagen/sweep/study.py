@@ -40,13 +40,12 @@ from soagen.model.expressions import (
     FUNCTIONS,
     ExpressionError,
     parse_expression,
-    show,
 )
 from soagen.model.topology import TopologyError
 from soagen.model.yaml_lines import load_yaml
 from soagen.runtime.columns import joint_names, output_columns
 from soagen.runtime.model import GeneratedModel
-from soagen.runtime.scenario_file import Scenario, one_line
+from soagen.runtime.scenario_file import Scenario, kind_of, one_line
 
 
 class StudyError(ValueError):
@@ -210,21 +209,9 @@ class _Doc:
         return error
 
 
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"the boolean {str(value).lower()}"
-    if isinstance(value, int | float):
-        return f"the number {value!r}"
-    if isinstance(value, str):
-        return f"the string {show(value)}"
-    if isinstance(value, list):
-        return "a list"
-    return "a mapping" if isinstance(value, dict) else "nothing"
-
-
 def _number(doc: _Doc, path: tuple[Any, ...], value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise doc.error(path, f"expected a number, got {_kind(value)}", "write a number")
+        raise doc.error(path, f"expected a number, got {kind_of(value)}", "write a number")
     out = float(value)
     if not math.isfinite(out):
         raise doc.error(path, f"{value!r} is not finite", "write a finite number")
@@ -235,7 +222,7 @@ def _whole(doc: _Doc, path: tuple[Any, ...], value: Any, low: int, high: int) ->
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise doc.error(
             path,
-            f"expected a whole number in [{low}, {high}], got {_kind(value)}",
+            f"expected a whole number in [{low}, {high}], got {kind_of(value)}",
             f"write a whole number from {low} to {high}",
         )
     return int(value)
@@ -243,7 +230,7 @@ def _whole(doc: _Doc, path: tuple[Any, ...], value: Any, low: int, high: int) ->
 
 def _mapping(doc: _Doc, path: tuple[Any, ...], value: Any, what: str) -> dict[str, Any]:
     if not isinstance(value, dict):
-        raise doc.error(path, f"expected a mapping, got {_kind(value)}", f"write {what}")
+        raise doc.error(path, f"expected a mapping, got {kind_of(value)}", f"write {what}")
     return value
 
 
@@ -265,7 +252,7 @@ def read_study(path: str | Path) -> Study:
         raise StudyError(str(exc).replace("a topology file", "a study file")) from None
     doc = _Doc(file, located)
     if not isinstance(data, dict):
-        raise doc.error((), f"the study is {_kind(data)}", "write a mapping of keys: values")
+        raise doc.error((), f"the study is {kind_of(data)}", "write a mapping of keys: values")
     errors: list[StudyError] = []
 
     def attempt(check: Any, default: Any) -> Any:
@@ -288,7 +275,7 @@ def read_study(path: str | Path) -> Study:
         batch = attempt(lambda: _whole(doc, ("batch",), data["batch"], 1, MAX_CASES), None)
     description = data.get("description")
     if description is not None and not isinstance(description, str):
-        errors.append(doc.error(("description",), f"got {_kind(description)}", "write text"))
+        errors.append(doc.error(("description",), f"got {kind_of(description)}", "write text"))
     if errors:
         raise min(errors, key=lambda e: e.line or 0)
     return Study(
@@ -346,7 +333,7 @@ def _variables(data: dict[str, Any], doc: _Doc) -> tuple[Variable, ...]:
         if "values" in value:
             listed = value["values"]
             if not isinstance(listed, list) or not listed:
-                raise doc.error((*path, "values"), f"got {_kind(listed)}", "list the values")
+                raise doc.error((*path, "values"), f"got {kind_of(listed)}", "list the values")
             if len(listed) > MAX_GRID_COUNT:
                 raise doc.error(
                     (*path, "values"),
@@ -390,7 +377,7 @@ def _sampling(data: dict[str, Any], doc: _Doc, variables: tuple[Variable, ...]) 
             raise doc.error(path, f"the grid has {cases} cases", f"at most {MAX_CASES}")
         return Sampling()
     if not isinstance(spec, dict):
-        raise doc.error(path, f"got {_kind(spec)}", fix)
+        raise doc.error(path, f"got {kind_of(spec)}", fix)
     methods = [k for k in spec if k in ("random", "latin_hypercube")]
     extra = sorted(set(spec) - {"random", "latin_hypercube", "seed"})
     if len(methods) != 1 or extra:
@@ -475,7 +462,7 @@ def _settings(spec: Any, doc: _Doc, variables: frozenset[str]) -> tuple[Setting,
         else:  # stop
             if not isinstance(value, str):
                 raise doc.error(
-                    path, f"got {_kind(value)}", "write an expression of t and the state"
+                    path, f"got {kind_of(value)}", "write an expression of t and the state"
                 )
             _expression(doc, path, value, None)
             add((key,), value)
@@ -516,7 +503,7 @@ def _columns(doc: _Doc, path: tuple[Any, ...], value: Any) -> tuple[str, ...]:
     for k, item in enumerate(items):
         where = (*path, k) if isinstance(value, list) else path
         if not isinstance(item, str):
-            raise doc.error(where, f"got {_kind(item)}", "name a column or write an expression")
+            raise doc.error(where, f"got {kind_of(item)}", "name a column or write an expression")
         _expression(doc, where, item, None)
         out.append(item)
     return tuple(out)
@@ -557,7 +544,7 @@ def _trajectories(spec: Any, doc: _Doc) -> frozenset[int] | int:
         return _whole(doc, (*path, "every"), spec["every"], 1, MAX_CASES)
     if isinstance(spec, list):
         return frozenset(_whole(doc, (*path, k), v, 0, MAX_CASES) for k, v in enumerate(spec))
-    raise doc.error(path, f"got {_kind(spec)}", "list case indexes [0, 5] or write {every: 50}")
+    raise doc.error(path, f"got {kind_of(spec)}", "list case indexes [0, 5] or write {every: 50}")
 
 
 def _plots(
@@ -566,7 +553,7 @@ def _plots(
     if spec is None:
         return ()
     if not isinstance(spec, list):
-        raise doc.error(("plots",), f"got {_kind(spec)}", "list the plots")
+        raise doc.error(("plots",), f"got {kind_of(spec)}", "list the plots")
     out, names = [], {m.name for m in metrics}
     for k, plot in enumerate(spec):
         path = ("plots", k)
