@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ from soagen.runtime.model import GeneratedModel, load_model
 from soagen.runtime.outputs import airborne_intervals, write_outputs
 from soagen.runtime.scenario import run
 from soagen.runtime.scenario_file import load_scenario
-from tests.checks import worst
+from tests.checks import largest, worst
 
 ROOT = Path(__file__).resolve().parents[1]
 HERE = ROOT / "examples" / "vehicle"
@@ -38,6 +39,7 @@ _spec = importlib.util.spec_from_file_location(
 )
 assert _spec is not None and _spec.loader is not None
 report = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = report  # its dataclasses look their module up
 _spec.loader.exec_module(report)
 TOPOLOGY = HERE / "four_wheel_vehicle_wishbone.yaml"
 SCENARIOS = HERE / "scenarios"
@@ -161,3 +163,223 @@ def run_scenario(model: GeneratedModel, name: str, tmp_path: Path, **changes: ob
     result = run(model, dataclasses.replace(scenario, **changes))
     csv_path, _ = write_outputs(result, tmp_path)
     return result, np.genfromtxt(csv_path, delimiter=",", names=True)
+
+
+def lateral_acceleration(table: np.ndarray) -> np.ndarray:
+    """a_y (m/s^2) of the vehicle's centre of mass across the chassis heading.
+
+    The tires' horizontal forces are the only horizontal external forces, so the sum of
+    the contact forces (world axes) over the total mass is the centre of mass's
+    acceleration; turned into the chassis heading frame by its yaw.
+    """
+    yaw = table["load0_yaw"]
+    return (-np.sin(yaw) * table["contact_total_x"] + np.cos(yaw) * table["contact_total_y"]) / M
+
+
+def centre_speed(table: np.ndarray) -> np.ndarray:
+    """The chassis centre's speed over the ground (m/s), from its path."""
+    t = table["t"]
+    return np.hypot(np.gradient(table["load0_x"], t), np.gradient(table["load0_y"], t))
+
+
+def bicycle_ay(v: float, delta: float) -> float:
+    """The linear bicycle model's steady a_y = v^2 d / (L + K_us v^2 / g) (the spec's)."""
+    return v**2 * delta / (A + B + K_US * v**2 / G)
+
+
+def quasi_static_ltr(a_y: float, roll: float) -> float:
+    """|LTR| by hand: 2 h a_y / (t g) plus the lateral shift of the weight (rolled body, tires).
+
+    h = 0.518 m, the whole vehicle's centre of mass (sprung 1200 kg at 0.55 m, each
+    corner's 40 kg at its wheel centre, 0.281 m); the sprung centre of mass moves outward
+    by h_cg * roll (parallel horizontal wishbones: the roll centre is on the ground), and
+    everything by the tires' mean lateral deflection M a_y / (4 k_xy).
+    """
+    h = (M_SPRUNG * H_CG + 4 * M_CORNER * 0.281) / M
+    shift = M_SPRUNG * H_CG * abs(roll) / M + M * abs(a_y) / (4 * K_TIRE_XY)
+    return 2 * (h * abs(a_y) / G + shift) / TRACK
+
+
+@pytest.fixture(scope="module")
+def v3(model: GeneratedModel, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    return run_scenario(model, "V3", tmp_path_factory.mktemp("V3"))
+
+
+@pytest.fixture(scope="module")
+def built():  # type: ignore[no-untyped-def]
+    from soagen.model.parse import load_topology
+    from soagen.pipeline import build_checked
+
+    topology = load_topology(TOPOLOGY)
+    return topology, build_checked(topology)
+
+
+def test_v3_step_steer_turns_steadily_as_the_bicycle_model(v3) -> None:  # type: ignore[no-untyped-def]
+    """15 m/s, d_ref 0 -> 0.05 rad at 1 s: steady from ~2 s; values over the last 0.5 s.
+
+    Measured: a_y 3.194 m/s^2 against 3.343 by the bicycle model at the model's own
+    v = 14.90 m/s and d = 0.05047 rad (-4.5 %: the Magic Formula's curvature at 35 % of
+    the friction used, more at the front's C = 1.3); LTR -0.2784 against 0.2735 by hand
+    (1.8 %); d within 1 % of d_ref; the lowest load 1958 N.
+    """
+    _, table = v3
+    t = table["t"]
+    last = t >= 3.5
+    a_y, v = lateral_acceleration(table)[last].mean(), centre_speed(table)[last].mean()
+    delta, ltr = table["delta"][last].mean(), table["LTR"][last].mean()
+    roll = table["roll"][last].mean()
+    assert np.ptp(lateral_acceleration(table)[last]) < 0.01 * a_y  # steady
+    assert abs(a_y / bicycle_ay(v, delta) - 1) < 0.05  # reached 4.5 %
+    assert abs(abs(ltr) / quasi_static_ltr(a_y, roll) - 1) < 0.10  # reached 1.8 %
+    assert ltr < 0  # a left turn loads the right wheels
+    assert abs(delta / 0.05 - 1) < 0.10  # reached 0.9 %
+    for w in WHEELS:  # no lift-off
+        assert not airborne_intervals(t, table[f"{w}_normal"]), w
+    loads = np.concatenate([table[f"{w}_normal"] for w in WHEELS])
+    assert -largest(-loads) > 1500  # reached 1958 N
+
+
+def test_energy_balance_with_the_friction_work_over_2_s(model: GeneratedModel) -> None:
+    """15 m/s with a steering and suspension disturbance, 2 s: E + tire work = E(0).
+
+    No input, no dampers and no rolling resistance, so the only losses are the slip
+    tires' (P_slide, the friction work of the sliding patches, >= 0) and their spring
+    power P_deflection (the energy output leaves the slip springs' k d^2 / 2 out), both
+    from the generated tire_slip; the work is Simpson's rule over the 1 ms output states.
+    Held to 1e-7 of E.
+    """
+    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_wishbone_V3.yaml", model)
+    q0 = dict(scenario.q0)
+    q0.update({"tire_z_fl": -0.015, "tire_z_fr": -0.02, "tire_z_rr": -0.01, "rack": 0.01})
+    qd0 = dict(scenario.qd0)
+    qd0["susp_fl"] = 0.3
+    off = {k: 0.0 for k in ("c_front", "c_rear", "c_tire_z", "c_tire_xy", "f_roll")}
+    scenario = dataclasses.replace(scenario, duration=2.0, rtol=1e-10, atol=1e-10,
+                                   output_step=0.001, q0=q0, qd0=qd0, parameters=off,
+                                   inputs={}, outputs={}, stop=None)  # fmt: skip
+    result = run(model, scenario)
+    assert result.trajectory.t[-1] == pytest.approx(2.0)
+    n, p = model.info["sizes"]["q"], result.p
+    F = model.functions
+    E = np.array([sum(float(e) for e in F["energy"](x[:n], x[n:], p)) for x in result.trajectory.x])
+    slips = [F["tire_slip"](x[:n], x[n:], p) for x in result.trajectory.x]
+    slide = np.array([float(np.sum(s[3].full())) for s in slips])
+    power = slide + np.array([float(np.sum(s[4].full())) for s in slips])
+    t = result.trajectory.t
+    h = np.diff(t)
+    assert np.allclose(h, 1e-3)  # Simpson's rule on the uniform output grid (even count)
+    W = np.concatenate([[0.0], np.cumsum((power[:-1] + power[1:]) * h / 2)])
+    even = np.arange(0, len(t), 2)
+    W_s = np.concatenate([[0.0], np.cumsum((power[even[:-1]] + 4 * power[even[:-1] + 1]
+                                             + power[even[1:]]) * 1e-3 / 3)])  # fmt: skip
+    assert slide.min() >= 0.0 and W_s[-1] > 1e-4 * E[0]  # the tires do friction work
+    assert np.abs(W[even] - W_s).max() < 0.1 * 1e-7 * E[0]  # the quadrature is converged
+    balance = np.abs(E[even] + W_s - E[0]).max() / abs(E[0])
+    assert balance < 1e-7, balance
+
+
+def test_validate_agrees_with_the_numpy_reference(built) -> None:  # type: ignore[no-untyped-def]
+    """The validate check: random consistent states and a short trajectory, slip tires in."""
+    from soagen.validate import validate
+
+    topology, model = built
+    result = validate(topology, model, states=3, duration=0.02)
+    assert result.worst() < 1e-9, result.table(1e-9)  # reached WORST_VALIDATE
+
+
+def test_matches_the_numpy_reference_along_v3(model: GeneratedModel, v3, built) -> None:  # type: ignore[no-untyped-def]
+    """States of V3 against the numpy KKT solution of soagen.reference, to 1e-9.
+
+    Every 100th output (0.5 s apart: straight, turning in, steady): accelerations,
+    contact forces, grasp wrenches, tire_slip (compare_state) and xdot.
+    """
+    from soagen.reference.numeric import NumericModel
+    from soagen.reference.numeric_closure import ClosedChainNumeric
+    from soagen.runtime.scenario_file import input_values
+    from soagen.validate import Comparison, compare_state, loads_welded_to_carriers
+
+    result, _ = v3
+    topology, built_model = built
+    tree = NumericModel(loads_welded_to_carriers(topology))
+    closed = ClosedChainNumeric(topology)
+    scenario = result.scenario
+    out, n = Comparison(), model.info["sizes"]["q"]
+    for t, x in list(zip(result.trajectory.t, result.trajectory.x, strict=True))[::100]:
+        tau = input_values(model, scenario, float(t), x)
+        compare_state(built_model, topology, (x[:n], x[n:], tau), tree, closed, out)
+        xdot = model.functions["ode"](x, tau, result.p).full().ravel()
+        reference = np.concatenate([closed.tree.position_rates(x[:n], x[n:]),
+                                    closed.forward_dynamics(x[:n], x[n:], tau)[0]])  # fmt: skip
+        out.add("ode xdot", xdot, reference)
+    assert out.worst() < 1e-9, out.table(1e-9)  # reached WORST_V3
+
+
+def sideslip(table: np.ndarray) -> np.ndarray:
+    """The chassis' sideslip angle (rad): its path's direction less its heading."""
+    t = table["t"]
+    course = np.arctan2(np.gradient(table["load0_y"], t), np.gradient(table["load0_x"], t))
+    return np.unwrap(course) - np.unwrap(table["load0_yaw"])
+
+
+def test_v4_fishhook_saturates_the_tires_and_slides_without_lift_off(
+    model: GeneratedModel, tmp_path: Path
+) -> None:
+    """20 m/s fishhook, its first 2.6 s (the second, rightward peak is at 2.3-2.5 s).
+
+    The tires saturate (the front ones first: understeer) at |a_y| = 0.81 g <= mu g; the
+    car slides rather than rolls: rolling over needs ~1.36 g (t / 2h), which the tires
+    cannot give. Measured: peak |a_y| 7.94 m/s^2 at 2.455 s, peak LTR 0.706 at 2.275 s
+    (hand, quasi-static at that a_y and roll: 0.69), no wheel lifts (lowest load 606 N,
+    rear right, 2.19 s), roll 0.170 rad, sideslip <= 2.1 deg.
+    """
+    _, table = run_scenario(model, "V4", tmp_path, duration=2.6)
+    t = table["t"]
+    a_y = lateral_acceleration(table)
+    peak = largest(np.abs(a_y))
+    assert 0.75 * G < peak <= 1.05 * MU * G  # reached 7.94 m/s^2 (0.81 g)
+    ltr = table["LTR"]
+    assert 0.6 < largest(np.abs(ltr)) < 0.8  # reached 0.706
+    k = int(np.argmax(np.abs(ltr)))
+    assert abs(abs(ltr[k]) / quasi_static_ltr(a_y[k], table["roll"][k]) - 1) < 0.10
+    for w in WHEELS:  # no lift-off
+        assert not airborne_intervals(t, table[f"{w}_normal"]), w
+    assert largest(np.abs(table["roll"])) < 0.25  # reached 0.170 rad: no roll-over
+    assert largest(np.abs(sideslip(table)[t > 0.1])) < np.radians(5)  # no spin: 2.1 deg
+
+
+def test_v2_bumps_keep_every_wheel_on_the_ground(model: GeneratedModel, tmp_path: Path) -> None:
+    """V2's first 1.5 s (the whole 5 s in the report run: docs/four_wheel_vehicle.md)."""
+    _, table = run_scenario(model, "V2", tmp_path, duration=1.5)
+    t = table["t"]
+    loads = np.concatenate([table[f"{w}_normal"] for w in WHEELS])
+    for w in WHEELS:
+        assert not airborne_intervals(t, table[f"{w}_normal"]), w
+    assert -largest(-loads) > 1500 and largest(loads) < 5000  # reached LOADS_V2
+    assert largest(np.abs(table["speed"] - 10.0)) < 0.1
+    assert largest(np.abs(table["LTR"])) < 1e-4  # straight ahead: no side loads the other
+
+
+def understeer_gradient(table: np.ndarray, low: float, high: float) -> float:
+    """K_us (rad/g) from the ramp: d = (L + K_us v^2 / g) a_y / v^2, fitted for low < a_y < high.
+
+    d is the model's mean front road-wheel angle, v the centre's speed.
+    """
+    a_y, v = lateral_acceleration(table), centre_speed(table)
+    k = (a_y > low) & (a_y < high)
+    slope = np.polyfit(a_y[k], table["delta"][k] * v[k] ** 2, 1)[0]  # = L + K_us v^2 / g
+    return float((slope - (A + B)) * G / np.mean(v[k] ** 2))
+
+
+def test_v5_ramp_steer_understeer_gradient_as_the_spec(
+    model: GeneratedModel, tmp_path: Path
+) -> None:
+    """V5's first 7 s (d_ref to 3.5 deg, a_y to ~3.9 m/s^2), the linear range.
+
+    The spec's K_us = 1/12 - 1/20 = 0.0333 rad/g = 1.91 deg/g; within 15 %.
+    Measured: KUS_V5 deg/g over 1 < a_y < 3.5 m/s^2. (The whole ramp, to the limit a_y,
+    runs outside CI: the report script.)
+    """
+    _, table = run_scenario(model, "V5", tmp_path, duration=7.0)
+    assert lateral_acceleration(table)[-1] > 3.5
+    K = understeer_gradient(table, 1.0, 3.5)
+    assert abs(K / K_US - 1) < 0.15, np.degrees(K)
