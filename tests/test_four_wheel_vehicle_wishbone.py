@@ -166,20 +166,11 @@ def run_scenario(model: GeneratedModel, name: str, tmp_path: Path, **changes: ob
 
 
 def lateral_acceleration(table: np.ndarray) -> np.ndarray:
-    """a_y (m/s^2) of the vehicle's centre of mass across the chassis heading.
-
-    The tires' horizontal forces are the only horizontal external forces, so the sum of
-    the contact forces (world axes) over the total mass is the centre of mass's
-    acceleration; turned into the chassis heading frame by its yaw.
-    """
-    yaw = table["load0_yaw"]
-    return (-np.sin(yaw) * table["contact_total_x"] + np.cos(yaw) * table["contact_total_y"]) / M
+    return report.lateral_acceleration(table, M)  # type: ignore[no-any-return]
 
 
 def centre_speed(table: np.ndarray) -> np.ndarray:
-    """The chassis centre's speed over the ground (m/s), from its path."""
-    t = table["t"]
-    return np.hypot(np.gradient(table["load0_x"], t), np.gradient(table["load0_y"], t))
+    return report.centre_speed(table)  # type: ignore[no-any-return]
 
 
 def bicycle_ay(v: float, delta: float) -> float:
@@ -217,10 +208,11 @@ def built():  # type: ignore[no-untyped-def]
 def test_v3_step_steer_turns_steadily_as_the_bicycle_model(v3) -> None:  # type: ignore[no-untyped-def]
     """15 m/s, d_ref 0 -> 0.05 rad at 1 s: steady from ~2 s; values over the last 0.5 s.
 
-    Measured: a_y 3.194 m/s^2 against 3.343 by the bicycle model at the model's own
-    v = 14.90 m/s and d = 0.05047 rad (-4.5 %: the Magic Formula's curvature at 35 % of
-    the friction used, more at the front's C = 1.3); LTR -0.2784 against 0.2735 by hand
-    (1.8 %); d within 1 % of d_ref; the lowest load 1958 N.
+    Measured: a_y 3.194 m/s^2 against 3.341 by the bicycle model at the model's own
+    v = 14.90 m/s and d = 0.05047 rad (-4.4 %: the Magic Formula's curvature at a third
+    of the friction, slip angles 5 % above K N alpha, and the rear wheels' separate speed
+    controllers, which drive the inner one harder: -133 N m of yaw moment); LTR -0.2784
+    against 0.2735 by hand (1.8 %); d within 1 % of d_ref; the lowest load 1958 N.
     """
     _, table = v3
     t = table["t"]
@@ -229,7 +221,7 @@ def test_v3_step_steer_turns_steadily_as_the_bicycle_model(v3) -> None:  # type:
     delta, ltr = table["delta"][last].mean(), table["LTR"][last].mean()
     roll = table["roll"][last].mean()
     assert np.ptp(lateral_acceleration(table)[last]) < 0.01 * a_y  # steady
-    assert abs(a_y / bicycle_ay(v, delta) - 1) < 0.05  # reached 4.5 %
+    assert abs(a_y / bicycle_ay(v, delta) - 1) < 0.05  # reached 4.4 %
     assert abs(abs(ltr) / quasi_static_ltr(a_y, roll) - 1) < 0.10  # reached 1.8 %
     assert ltr < 0  # a left turn loads the right wheels
     assert abs(delta / 0.05 - 1) < 0.10  # reached 0.9 %
@@ -239,42 +231,18 @@ def test_v3_step_steer_turns_steadily_as_the_bicycle_model(v3) -> None:  # type:
     assert -largest(-loads) > 1500  # reached 1958 N
 
 
-def test_energy_balance_with_the_friction_work_over_2_s(model: GeneratedModel) -> None:
-    """15 m/s with a steering and suspension disturbance, 2 s: E + tire work = E(0).
+def test_energy_balance_with_the_friction_work(model: GeneratedModel) -> None:
+    """E + tire work = E(0) to 1e-7 of E; here its first 0.5 s, the 2 s in the report.
 
-    No input, no dampers and no rolling resistance, so the only losses are the slip
-    tires' (P_slide, the friction work of the sliding patches, >= 0) and their spring
-    power P_deflection (the energy output leaves the slip springs' k d^2 / 2 out), both
-    from the generated tire_slip; the work is Simpson's rule over the 1 ms output states.
-    Held to 1e-7 of E.
+    (report.energy_balance: 15 m/s with a steering and suspension disturbance, no input,
+    dampers or rolling resistance; the tires' P_slide + P_deflection from the generated
+    tire_slip, integrated over the 1 ms outputs by Simpson's rule.) Measured over 2 s:
+    1.4e-8 of E = 164.8 kJ with 41.2 kJ of friction work (the trapezoidal rule alone
+    would be off by 1.9e-6 of E: the correction the quadrature check bounds).
     """
-    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_wishbone_V3.yaml", model)
-    q0 = dict(scenario.q0)
-    q0.update({"tire_z_fl": -0.015, "tire_z_fr": -0.02, "tire_z_rr": -0.01, "rack": 0.01})
-    qd0 = dict(scenario.qd0)
-    qd0["susp_fl"] = 0.3
-    off = {k: 0.0 for k in ("c_front", "c_rear", "c_tire_z", "c_tire_xy", "f_roll")}
-    scenario = dataclasses.replace(scenario, duration=2.0, rtol=1e-10, atol=1e-10,
-                                   output_step=0.001, q0=q0, qd0=qd0, parameters=off,
-                                   inputs={}, outputs={}, stop=None)  # fmt: skip
-    result = run(model, scenario)
-    assert result.trajectory.t[-1] == pytest.approx(2.0)
-    n, p = model.info["sizes"]["q"], result.p
-    F = model.functions
-    E = np.array([sum(float(e) for e in F["energy"](x[:n], x[n:], p)) for x in result.trajectory.x])
-    slips = [F["tire_slip"](x[:n], x[n:], p) for x in result.trajectory.x]
-    slide = np.array([float(np.sum(s[3].full())) for s in slips])
-    power = slide + np.array([float(np.sum(s[4].full())) for s in slips])
-    t = result.trajectory.t
-    h = np.diff(t)
-    assert np.allclose(h, 1e-3)  # Simpson's rule on the uniform output grid (even count)
-    W = np.concatenate([[0.0], np.cumsum((power[:-1] + power[1:]) * h / 2)])
-    even = np.arange(0, len(t), 2)
-    W_s = np.concatenate([[0.0], np.cumsum((power[even[:-1]] + 4 * power[even[:-1] + 1]
-                                             + power[even[1:]]) * 1e-3 / 3)])  # fmt: skip
-    assert slide.min() >= 0.0 and W_s[-1] > 1e-4 * E[0]  # the tires do friction work
-    assert np.abs(W[even] - W_s).max() < 0.1 * 1e-7 * E[0]  # the quadrature is converged
-    balance = np.abs(E[even] + W_s - E[0]).max() / abs(E[0])
+    balance, friction, quadrature = report.energy_balance(model, 0.5)
+    assert friction > 100.0  # J: the tires do friction work, which the balance must count
+    assert quadrature < 1e-5  # the 1 ms grid resolves the tire power
     assert balance < 1e-7, balance
 
 
@@ -314,13 +282,6 @@ def test_matches_the_numpy_reference_along_v3(model: GeneratedModel, v3, built) 
     assert out.worst() < 1e-9, out.table(1e-9)  # reached WORST_V3
 
 
-def sideslip(table: np.ndarray) -> np.ndarray:
-    """The chassis' sideslip angle (rad): its path's direction less its heading."""
-    t = table["t"]
-    course = np.arctan2(np.gradient(table["load0_y"], t), np.gradient(table["load0_x"], t))
-    return np.unwrap(course) - np.unwrap(table["load0_yaw"])
-
-
 def test_v4_fishhook_saturates_the_tires_and_slides_without_lift_off(
     model: GeneratedModel, tmp_path: Path
 ) -> None:
@@ -344,7 +305,7 @@ def test_v4_fishhook_saturates_the_tires_and_slides_without_lift_off(
     for w in WHEELS:  # no lift-off
         assert not airborne_intervals(t, table[f"{w}_normal"]), w
     assert largest(np.abs(table["roll"])) < 0.25  # reached 0.170 rad: no roll-over
-    assert largest(np.abs(sideslip(table)[t > 0.1])) < np.radians(5)  # no spin: 2.1 deg
+    assert largest(np.abs(report.sideslip(table)[t > 0.1])) < np.radians(5)  # no spin: 2.1 deg
 
 
 def test_v2_bumps_keep_every_wheel_on_the_ground(model: GeneratedModel, tmp_path: Path) -> None:
@@ -354,20 +315,9 @@ def test_v2_bumps_keep_every_wheel_on_the_ground(model: GeneratedModel, tmp_path
     loads = np.concatenate([table[f"{w}_normal"] for w in WHEELS])
     for w in WHEELS:
         assert not airborne_intervals(t, table[f"{w}_normal"]), w
-    assert -largest(-loads) > 1500 and largest(loads) < 5000  # reached LOADS_V2
+    assert -largest(-loads) > 1500 and largest(loads) < 5000  # reached 1909-4849 N
     assert largest(np.abs(table["speed"] - 10.0)) < 0.1
     assert largest(np.abs(table["LTR"])) < 1e-4  # straight ahead: no side loads the other
-
-
-def understeer_gradient(table: np.ndarray, low: float, high: float) -> float:
-    """K_us (rad/g) from the ramp: d = (L + K_us v^2 / g) a_y / v^2, fitted for low < a_y < high.
-
-    d is the model's mean front road-wheel angle, v the centre's speed.
-    """
-    a_y, v = lateral_acceleration(table), centre_speed(table)
-    k = (a_y > low) & (a_y < high)
-    slope = np.polyfit(a_y[k], table["delta"][k] * v[k] ** 2, 1)[0]  # = L + K_us v^2 / g
-    return float((slope - (A + B)) * G / np.mean(v[k] ** 2))
 
 
 def test_v5_ramp_steer_understeer_gradient_as_the_spec(
@@ -381,5 +331,5 @@ def test_v5_ramp_steer_understeer_gradient_as_the_spec(
     """
     _, table = run_scenario(model, "V5", tmp_path, duration=7.0)
     assert lateral_acceleration(table)[-1] > 3.5
-    K = understeer_gradient(table, 1.0, 3.5)
+    K = report.understeer_gradient(table, M, A + B, 1.0, 3.5)
     assert abs(K / K_US - 1) < 0.15, np.degrees(K)

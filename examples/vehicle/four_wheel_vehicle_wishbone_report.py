@@ -171,6 +171,110 @@ def roll_curve(
     return np.array(roll), {w: np.array(v) for w, v in toe.items()}
 
 
+def lateral_acceleration(table: np.ndarray, mass: float) -> np.ndarray:
+    """a_y (m/s^2) of the vehicle's centre of mass across the chassis heading.
+
+    The tires' horizontal forces are the only horizontal external forces, so the sum of
+    the contact forces (CSV columns contact_total_x, _y: world axes) over the total mass
+    is the centre of mass's acceleration; turned into the chassis heading frame by its yaw.
+    """
+    yaw = table["load0_yaw"]
+    total = -np.sin(yaw) * table["contact_total_x"] + np.cos(yaw) * table["contact_total_y"]
+    return np.asarray(total / mass)
+
+
+def centre_speed(table: np.ndarray) -> np.ndarray:
+    """The chassis centre's speed over the ground (m/s), from its path."""
+    t = table["t"]
+    return np.hypot(np.gradient(table["load0_x"], t), np.gradient(table["load0_y"], t))
+
+
+def sideslip(table: np.ndarray) -> np.ndarray:
+    """The chassis' sideslip angle (rad): its path's direction less its heading."""
+    t = table["t"]
+    course = np.arctan2(np.gradient(table["load0_y"], t), np.gradient(table["load0_x"], t))
+    return np.asarray(np.unwrap(course) - np.unwrap(table["load0_yaw"]))
+
+
+def understeer_gradient(
+    table: np.ndarray, mass: float, wheelbase: float, low: float, high: float, g: float = 9.81
+) -> float:
+    """K_us (rad/g) of a ramp steer: the slope of d - L / R against a_y / g, low < a_y < high.
+
+    d is the model's mean front road-wheel angle (output delta), L / R = L r / v the
+    kinematic (Ackermann) angle of the path's curvature (yaw rate r, the centre's speed v):
+    the linear bicycle model's d = L / R + K_us a_y / g, whatever the speed does.
+    """
+    a_y, v = lateral_acceleration(table, mass), centre_speed(table)
+    r = np.gradient(np.unwrap(table["load0_yaw"]), table["t"])
+    k = (a_y > low) & (a_y < high)
+    return float(np.polyfit(a_y[k] / g, table["delta"][k] - wheelbase * r[k] / v[k], 1)[0])
+
+
+def total_mass(model: GeneratedModel, p: Sequence[float]) -> float:
+    """The vehicle's mass (kg): the sprung mass and four corners (wheel, upright, arms)."""
+    v = dict(zip(names_p(model), p, strict=True))
+    return v["m_chassis"] + 4 * (v["m_wheel"] + v["m_upright"] + v["m_lower"] + v["m_upper"])
+
+
+def scenario_table(model: GeneratedModel, name: str, out: Path) -> np.ndarray:
+    """Run scenario ``name`` (V1 ... V5) in full; its CSV (written under ``out``) as a table."""
+    from soagen.runtime.outputs import describe, write_outputs
+
+    scenario = load_scenario(SCENARIOS / f"four_wheel_vehicle_wishbone_{name}.yaml", model)
+    result = run(model, scenario)
+    csv_path, _ = write_outputs(result, out / name)
+    print(describe(result, {"csv": csv_path}))
+    return np.genfromtxt(csv_path, delimiter=",", names=True)
+
+
+def energy_balance(model: GeneratedModel, duration: float) -> tuple[float, float, float]:
+    """(max |E + W - E_0| / E_0, friction work (J), quadrature check) over ``duration``.
+
+    15 m/s (V3's start) with the tires of the left front and right rear compressed more,
+    the rack moved 10 mm and the left front arm swinging at 0.3 rad/s; no input, no
+    dampers and no rolling resistance, so the only losses are the slip tires': P_slide
+    (the friction work of the sliding patches, >= 0) and P_deflection (their spring power:
+    the energy output leaves the slip springs' k d^2 / 2 out), from the generated
+    tire_slip, integrated over the 1 ms outputs by the trapezoidal rule at steps h and 2h
+    and Richardson's extrapolation (Simpson's rule on a uniform grid) (W); the quadrature
+    check is that extrapolation's size over E_0.
+    """
+    scenario = load_scenario(SCENARIOS / "four_wheel_vehicle_wishbone_V3.yaml", model)
+    q0 = dict(scenario.q0)
+    q0.update({"tire_z_fl": -0.015, "tire_z_fr": -0.02, "tire_z_rr": -0.01, "rack": 0.01})
+    qd0 = dict(scenario.qd0)
+    qd0["susp_fl"] = 0.3
+    off = {k: 0.0 for k in ("c_front", "c_rear", "c_tire_z", "c_tire_xy", "f_roll")}
+    scenario = dataclasses.replace(scenario, duration=duration, rtol=1e-10, atol=1e-10,
+                                   output_step=0.001, q0=q0, qd0=qd0, parameters=off,
+                                   inputs={}, outputs={}, stop=None)  # fmt: skip
+    result = run(model, scenario)
+    t, xs = result.trajectory.t, result.trajectory.x
+    if not np.isclose(t[-1], duration):
+        raise RuntimeError(f"the run ended at {t[-1]} s, not {duration} s")
+    n, p, F = model.info["sizes"]["q"], result.p, model.functions
+    E = np.array([sum(float(e) for e in F["energy"](x[:n], x[n:], p)) for x in xs])
+    slips = [F["tire_slip"](x[:n], x[n:], p) for x in xs]
+    slide = np.array([float(np.sum(s[3].full())) for s in slips])
+    power = slide + np.array([float(np.sum(s[4].full())) for s in slips])
+    if slide.min() < 0:
+        raise RuntimeError(f"negative friction power {slide.min()} W")
+    even = np.arange(0, len(t), 2)
+    fine = cumulative_trapezoid(power, t)[even]  # Richardson on h and 2h: Simpson's rule
+    coarse = cumulative_trapezoid(power[even], t[even])
+    W = fine + (fine - coarse) / 3
+    friction = cumulative_trapezoid(slide, t)[-1]
+    scale = abs(E[0])
+    balance = float(np.abs(E[even] + W - E[0]).max() / scale)
+    return balance, float(friction), float(np.abs(fine - coarse).max() / 3 / scale)
+
+
+def cumulative_trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The integral of y over t from t[0] to every t[k] by the trapezoidal rule."""
+    return np.concatenate([[0.0], np.cumsum((y[:-1] + y[1:]) * np.diff(t) / 2)])
+
+
 def names_p(model: GeneratedModel) -> list[str]:
     """The parameter names in the order of p."""
     return list(model.info["names"]["p"])
@@ -252,7 +356,51 @@ def main(argv: list[str]) -> int:
     for inner, outer, best in ackermann_table(ack, track, wheelbase):
         print(f"| {np.degrees(inner):.0f} | {np.degrees(outer):.3f} | {np.degrees(best):.3f} | "
               f"{np.degrees(outer - best):+.3f} |")  # fmt: skip
+    if "--scenarios" in argv:
+        scenarios(model, p, ROOT / "out" / "wishbone_report")
     return 0
+
+
+def summary(table: np.ndarray, mass: float) -> str:
+    """Peak |a_y|, LTR range, lowest load, largest roll and sideslip of a run."""
+    from soagen.runtime.outputs import airborne_intervals
+
+    t, a_y = table["t"], lateral_acceleration(table, mass)
+    loads = {w: table[f"{w}_normal"] for w in WHEELS}
+    lowest = min(loads, key=lambda w: float(loads[w].min()))
+    off = {w: airborne_intervals(t, loads[w]) for w in WHEELS}
+    return (f"peak |a_y| {np.abs(a_y).max():.3f} m/s^2 at {t[np.abs(a_y).argmax()]:.3f} s; "
+            f"LTR {np.nanmin(table['LTR']):.4f} .. {np.nanmax(table['LTR']):.4f}; lowest load "
+            f"{loads[lowest].min():.0f} N ({lowest}, {t[loads[lowest].argmin()]:.3f} s); "
+            f"|roll| <= {np.abs(table['roll']).max():.4f} rad; |sideslip| <= "
+            f"{np.degrees(np.abs(sideslip(table)[t > 0.1]).max()):.2f} deg; "
+            f"off the ground: {({w: v for w, v in off.items() if v}) or 'none'}")  # fmt: skip
+
+
+def scenarios(model: GeneratedModel, p: Sequence[float], out: Path) -> None:
+    """The long runs outside CI: V2, V4 and V5 in full, the energy balance over 2 s."""
+    mass = total_mass(model, p)
+    wheelbase = sum(p[names_p(model).index(k)] for k in ("a", "b"))
+    for name in ("V2", "V3", "V4"):
+        print(name, summary(scenario_table(model, name, out), mass))
+    table = scenario_table(model, "V5", out)
+    a_y = lateral_acceleration(table, mass)
+    k = int(np.argmax(a_y))
+    print("V5", summary(table, mass))
+    K = np.degrees(understeer_gradient(table, mass, wheelbase, 1.0, 3.5))
+    d_ref, delta = (np.degrees(table[c][k]) for c in ("d_ref", "delta"))
+    print(f"V5 understeer gradient {K:.3f} deg/g (1 < a_y < 3.5 m/s^2); limit a_y "
+          f"{a_y[k]:.3f} m/s^2 at t = {table['t'][k]:.2f} s (d_ref {d_ref:.2f} deg, delta "
+          f"{delta:.2f} deg)")  # fmt: skip
+    print("| a_y (m/s^2) | delta (deg) | t (s) |")
+    print("|---|---|---|")
+    for target in (1, 2, 3, 4, 5, 6, 7, 7.5, 8):
+        i = int(np.argmax(a_y >= target)) if (a_y >= target).any() else None
+        if i is not None and i <= k:
+            print(f"| {a_y[i]:.2f} | {np.degrees(table['delta'][i]):.3f} | {table['t'][i]:.2f} |")
+    balance, friction, quadrature = energy_balance(model, 2.0)
+    print(f"energy over 2 s: {balance:.2e} of E (friction work {friction:.2f} J, "
+          f"quadrature {quadrature:.1e})")  # fmt: skip
 
 
 if __name__ == "__main__":

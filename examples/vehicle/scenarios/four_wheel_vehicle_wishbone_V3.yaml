@@ -2,7 +2,10 @@
 # ground; the spec's servo tau = 2000 (d_ref - d) - 100 d' on d, the mean of the two front
 # road-wheel angles (d = -(lower_ball_fl_1 + lower_ball_fr_1)/2, the model's output
 # delta), acts as the rack force tau / l_steer (l_steer = 0.15 m); d_ref steps from 0 to
-# 0.05 rad at t = 1 s (within 1 ms); the rear drive holds the speed as in V2; 4 s.
+# 0.05 rad at t = 1 s (within 1 ms); the rear drive holds the speed as an open
+# differential would: equal torques 30 + 100 (spin_ref - mean rear spin) N m on both
+# wheels (separate speed controllers per wheel act as a locked differential and add a
+# yaw moment against the turn: -133 N m in this turn); 4 s.
 description: V3 step steer at 15 m/s (wishbone vehicle)
 duration: 4.0
 output_step: 0.005
@@ -17,8 +20,8 @@ initial:
        drive_fl: 50, drive_fr: 50, drive_rl: 50, drive_rr: 50}
 inputs:
   tau_rack: "(2000*(0.05*if_positive(t - 1.001, 1, if_positive(t - 1, (t - 1)/0.001, 0)) + (lower_ball_fl_1 + lower_ball_fr_1)/2) + 100*(lower_ball_fl_1_d + lower_ball_fr_1_d)/2)/0.15"
-  tau_drive_rl: "30 + 50 * (50 - wheel_rl_spin_d)"
-  tau_drive_rr: "30 + 50 * (50 - wheel_rr_spin_d)"
+  tau_drive_rl: "30 + 100 * (50 - (wheel_rl_spin_d + wheel_rr_spin_d) / 2)"   # an open differential: equal torques
+  tau_drive_rr: "30 + 100 * (50 - (wheel_rl_spin_d + wheel_rr_spin_d) / 2)"   # from the mean rear spin (P: 100 N m s)
 outputs:                    # besides the model's own outputs LTR, delta (mean front road-wheel angle), ...
   speed: "0.3 * (wheel_rl_spin_d + wheel_rr_spin_d) / 2"   # rear wheels' rolling speed r s (m/s)
   roll: load0_roll                                          # chassis roll angle (rad)

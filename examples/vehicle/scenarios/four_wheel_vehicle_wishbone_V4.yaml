@@ -1,6 +1,7 @@
 # V4 fishhook (specs/four_wheel_vehicle.md) on the wishbone vehicle: 20 m/s; d_ref ramps
 # from 0 to 0.12 rad in 0.5 s, then to -0.12 rad in 1 s, and holds; the servo as in V3
-# (a rack force); the rear drive holds the speed; 4 s. The output of interest: the LTR,
+# (a rack force); the rear drive holds the speed (equal torques from the mean rear spin, as in V3);
+# 4 s. The output of interest: the LTR,
 # any wheel lift-off (the report lists each wheel's time off the ground), and whether the
 # car rolls over or slides.
 description: V4 fishhook at 20 m/s (wishbone vehicle)
@@ -17,8 +18,8 @@ initial:
        drive_fl: 66.6667, drive_fr: 66.6667, drive_rl: 66.6667, drive_rr: 66.6667}
 inputs:
   tau_rack: "(2000*(if_positive(t - 1.5, -0.12, if_positive(t - 0.5, 0.12 - 0.24*(t - 0.5), 0.24*t)) + (lower_ball_fl_1 + lower_ball_fr_1)/2) + 100*(lower_ball_fl_1_d + lower_ball_fr_1_d)/2)/0.15"
-  tau_drive_rl: "30 + 50 * (66.6667 - wheel_rl_spin_d)"
-  tau_drive_rr: "30 + 50 * (66.6667 - wheel_rr_spin_d)"
+  tau_drive_rl: "30 + 100 * (66.6667 - (wheel_rl_spin_d + wheel_rr_spin_d) / 2)"   # an open differential: equal torques
+  tau_drive_rr: "30 + 100 * (66.6667 - (wheel_rl_spin_d + wheel_rr_spin_d) / 2)"   # from the mean rear spin (P: 100 N m s)
 outputs:                    # besides the model's own outputs LTR, delta (mean front road-wheel angle), ...
   speed: "0.3 * (wheel_rl_spin_d + wheel_rr_spin_d) / 2"   # rear wheels' rolling speed r s (m/s)
   roll: load0_roll                                          # chassis roll angle (rad)

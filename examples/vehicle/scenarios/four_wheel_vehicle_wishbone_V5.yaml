@@ -1,5 +1,6 @@
 # V5 ramp steer (specs/four_wheel_vehicle.md, ISO 4138 style) on the wishbone vehicle:
-# 15 m/s held by the rear drive on flat ground; d_ref rises from 0 at 0.5 deg/s (the servo
+# 15 m/s held by the rear drive (equal torques from the mean rear spin, as in V3) on flat
+# ground; d_ref rises from 0 at 0.5 deg/s (the servo
 # as in V3) until the lateral acceleration stops growing. The understeer curve (road-wheel
 # angle delta against a_y) and the limit a_y are the output
 # (examples/four_wheel_vehicle_wishbone_report.py). 40 s reach d_ref = 20 deg.
@@ -17,8 +18,8 @@ initial:
        drive_fl: 50, drive_fr: 50, drive_rl: 50, drive_rr: 50}
 inputs:
   tau_rack: "(2000*(0.5*pi/180*t + (lower_ball_fl_1 + lower_ball_fr_1)/2) + 100*(lower_ball_fl_1_d + lower_ball_fr_1_d)/2)/0.15"
-  tau_drive_rl: "30 + 50 * (50 - wheel_rl_spin_d)"
-  tau_drive_rr: "30 + 50 * (50 - wheel_rr_spin_d)"
+  tau_drive_rl: "30 + 100 * (50 - (wheel_rl_spin_d + wheel_rr_spin_d) / 2)"   # an open differential: equal torques
+  tau_drive_rr: "30 + 100 * (50 - (wheel_rl_spin_d + wheel_rr_spin_d) / 2)"   # from the mean rear spin (P: 100 N m s)
 outputs:                    # besides the model's own outputs LTR, delta (mean front road-wheel angle), ...
   speed: "0.3 * (wheel_rl_spin_d + wheel_rr_spin_d) / 2"   # rear wheels' rolling speed r s (m/s)
   roll: load0_roll                                          # chassis roll angle (rad)
