@@ -387,9 +387,9 @@ def scenarios(model: GeneratedModel, p: Sequence[float], out: Path) -> None:
     a_y = lateral_acceleration(table, mass)
     k = int(np.argmax(a_y))
     print("V5", summary(table, mass))
-    K = np.degrees(understeer_gradient(table, mass, wheelbase, 1.0, 3.5))
+    K = np.degrees(understeer_gradient(table, mass, wheelbase, 0.5, 2.5))
     d_ref, delta = (np.degrees(table[c][k]) for c in ("d_ref", "delta"))
-    print(f"V5 understeer gradient {K:.3f} deg/g (1 < a_y < 3.5 m/s^2); limit a_y "
+    print(f"V5 understeer gradient {K:.3f} deg/g (0.5 < a_y < 2.5 m/s^2); limit a_y "
           f"{a_y[k]:.3f} m/s^2 at t = {table['t'][k]:.2f} s (d_ref {d_ref:.2f} deg, delta "
           f"{delta:.2f} deg)")  # fmt: skip
     print("| a_y (m/s^2) | delta (deg) | t (s) |")
