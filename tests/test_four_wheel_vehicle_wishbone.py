@@ -235,12 +235,14 @@ def test_energy_balance_with_the_friction_work(model: GeneratedModel) -> None:
 
     (report.energy_balance: 15 m/s with a steering and suspension disturbance, no input,
     dampers or rolling resistance; the tires' P_slide + P_deflection from the generated
-    tire_slip, integrated over the 1 ms outputs by Simpson's rule.) Measured over 2 s:
-    1.4e-8 of E = 164.8 kJ with 41.2 kJ of friction work (the trapezoidal rule alone
-    would be off by 1.9e-6 of E: the correction the quadrature check bounds).
+    tire_slip, integrated over the 1 ms outputs by Simpson's rule.) Measured: over 0.5 s
+    2.3e-12 of E = 164.8 kJ with 0.81 J of friction work; over 2 s 1.4e-8 with 41.2 kJ
+    (the trapezoidal rule alone would be off by 1.9e-6 of E there).
     """
     balance, friction, quadrature = report.energy_balance(model, 0.5)
-    assert friction > 100.0  # J: the tires do friction work, which the balance must count
+    # the friction work is 10x the tolerance at least (0.81 J = 4.9e-6 of E), so a
+    # balance that left it out would fail
+    assert friction > 10 * 1e-7 * 164790.0
     assert quadrature < 1e-5  # the 1 ms grid resolves the tire power
     assert balance < 1e-7, balance
 
@@ -278,7 +280,7 @@ def test_matches_the_numpy_reference_along_v3(model: GeneratedModel, v3, built) 
         reference = np.concatenate([closed.tree.position_rates(x[:n], x[n:]),
                                     closed.forward_dynamics(x[:n], x[n:], tau)[0]])  # fmt: skip
         out.add("ode xdot", xdot, reference)
-    assert out.worst() < 1e-9, out.table(1e-9)  # reached WORST_V3
+    assert out.worst() < 1e-9, out.table(1e-9)  # reached 2.9e-11 (qdd)
 
 
 def test_v4_fishhook_saturates_the_tires_and_slides_without_lift_off(
