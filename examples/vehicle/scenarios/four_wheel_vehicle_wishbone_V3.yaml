@@ -25,11 +25,13 @@ inputs:
 outputs:                    # besides the model's own outputs LTR, delta (mean front road-wheel angle), ...
   speed: "0.3 * (wheel_rl_spin_d + wheel_rr_spin_d) / 2"   # rear wheels' rolling speed r s (m/s)
   roll: load0_roll                                          # chassis roll angle (rad)
+  a_y: "(-sin(load0_yaw)*contact_total_x + cos(load0_yaw)*contact_total_y)/1360"   # m/s^2: tire forces / mass, across the heading
   d_ref: "0.05*if_positive(t - 1.001, 1, if_positive(t - 1, (t - 1)/0.001, 0))"
 plots:
   - [fl_normal, fr_normal, rl_normal, rr_normal]
   - [LTR]
   - [roll]
+  - [a_y]
   - [delta, d_ref]
   - [speed]
   - {x: load0_x, y: [load0_y]}
