@@ -8,11 +8,13 @@ whole-vehicle statics by hand; the linear bicycle model and the quasi-static loa
 transfer by hand for the steady turn V3; the friction limit mu g for V4; the spec's
 understeer gradient for the first seconds of V5.
 
-The model is generated once per run into a temporary folder (about 60-90 s; it is not
+The model is generated once per run into a temporary folder (25 s of CPU; it is not
 committed: its folder is 260 MB) and the scenarios run with the Python runtime at about
-0.05 s of model time per second, so the long runs (V2's 5 s, V5's 40 s) run outside CI
-(``python3 examples/vehicle/four_wheel_vehicle_wishbone_report.py``) and here only their
-first seconds.
+0.05 s of model time per second, so the long runs (V2's 5 s, V5's 40 s, the energy
+balance's 2 s) run outside CI (``python3
+examples/vehicle/four_wheel_vehicle_wishbone_report.py MODEL --scenarios``) and here only
+their first seconds. The module took 35 min on this machine at a load average of ~13 on
+2 cores (generation alone 6 min of wall time for 25 s of CPU); expect ~8-10 min idle.
 """
 
 from __future__ import annotations
