@@ -136,14 +136,15 @@ def targets(runs: list[peers.SystemRun], cars: list[vehicle.VehicleRun]) -> list
     binding = [(r.ns("generated C from Python") or 0) - r.rows[0][1] for r in runs]  # type: ignore[operator]
     whole = next(c for c in cars if not c.split_above)
     cart = by["two_wheeled_cart"].generation_s
+    names = " / ".join(r.name for r in runs)
     return [
         ["closed chains (box / three arms): C at <= 0.2x Pinocchio C++ constraintDynamics",
          ratios("pinocchio::"), met(closed_ok("pinocchio::"))],
         ["closed chains (box / three arms): C at <= 0.2x MuJoCo mj_forward",
          ratios("MuJoCo"), met(closed_ok("MuJoCo"))],
-        ["generated code within 2x of its op-count limit (arm / box / three arms / cart)",
+        [f"generated code within 2x of its op-count limit ({names})",
          " / ".join(f"{v:.2f}x" for v in limit), met(max(limit) <= 2)],
-        ["Python binding overhead <= 1 us (FastFunction.call - C loop; same order)",
+        [f"Python binding overhead <= 1 us (FastFunction.call - C loop; {names})",
          " / ".join(f"{v / 1000:.2f} us" for v in binding), met(max(binding) <= 1000)],
         ["cart generation < 5 s", f"{cart:.2f} s", met(cart < 5)],
         ["vehicle generation < 60 s", f"{whole.generation_s:.2f} s", met(whole.generation_s < 60)],
@@ -245,7 +246,7 @@ def measured_apart(systems: list[peers.SystemRun]) -> str:
     if not apart:
         return ""
     head = ("\nMeasured apart from the rest of this run (`benchmarks/run.py --systems`), each "
-            "column's ratios\nfrom its own run:\n")  # fmt: skip
+            "column's ratios\nand op-count limit from its own run:\n")  # fmt: skip
     return head + "\n".join(apart) + "\n"
 
 
