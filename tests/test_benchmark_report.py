@@ -92,6 +92,7 @@ def test_the_report_renders_every_section(tmp_path: Path) -> None:
             "families": [family],
             "scaling_tables": scaling.markdown([family]),
             "plot": "benchmarks_scaling.png",
+            "measured_apart": run.measured_apart(runs),
         }
     )
     for heading in ("## Against the performance targets", "## Forward dynamics against the peers",
@@ -100,6 +101,17 @@ def test_the_report_renders_every_section(tmp_path: Path) -> None:
     assert "took 1.5 s to derive" in text
     assert "| 8 | 8 | 210 |" in text  # the scaling table, ops as integers
     assert "Exponents (two largest): fd ops 1.07" in text
+    assert "Measured apart" not in text  # every system from the one run
+
+
+def test_a_system_measured_apart_is_named_with_its_run() -> None:
+    """run.py --systems: the document says which columns come from which run."""
+    runs = _runs(5000.0)
+    assert run.measured_apart(runs) == ""
+    runs[1].measured = "2026-12-17 09:43 UTC, commit abc1234"
+    note = run.measured_apart(runs)
+    assert note.startswith("\nMeasured apart") and note.endswith("\n")
+    assert f"- {runs[1].name}: 2026-12-17 09:43 UTC, commit abc1234" in note
 
 
 def test_saved_figures_render_the_same_report(tmp_path: Path) -> None:
