@@ -37,9 +37,9 @@ from tests.conftest import EXAMPLES, GENERATED
 SCENARIOS = {
     p.name: p.read_text(encoding="utf-8") for p in sorted(EXAMPLES.glob("scenarios/*.yaml"))
 }
-MODEL_OF = {name: next(m for m in ("five_bar", "four_wheel_vehicle", "seven_link_arm",
-                                   "two_wheeled_cart") if name.startswith(m))
-            for name in SCENARIOS}  # fmt: skip
+MODELS = sorted((p.name for p in GENERATED.iterdir() if p.is_dir()), key=len, reverse=True)
+MODEL_OF = {name: next(m for m in MODELS if name.startswith(f"{m}_")) for name in SCENARIOS}
+"""A scenario's model: the longest generated model name its file name starts with."""
 RUNNABLE = sorted(n for n in SCENARIOS if MODEL_OF[n] != "four_wheel_vehicle")
 
 SPECIAL_VALUES: list[Any] = [
