@@ -45,6 +45,21 @@ def test_an_error_that_does_not_pickle_arrives_as_its_text() -> None:
         run_isolated(work)
 
 
+class NeedsTwo(Exception):
+    """Pickles by its args (one string) but cannot be rebuilt from them."""
+
+    def __init__(self, problem: str, fix: str) -> None:
+        super().__init__(f"{problem} ({fix})")
+
+
+def test_an_error_that_cannot_be_rebuilt_here_is_a_failure_with_its_text() -> None:
+    def work(_say: Progress) -> None:
+        raise NeedsTwo("deep inside", "do this")
+
+    with pytest.raises(ChildFailed, match="could not be read"):
+        run_isolated(work)
+
+
 def test_a_child_that_dies_is_a_failure_not_a_hang() -> None:
     def work(_say: Progress) -> None:
         os._exit(3)

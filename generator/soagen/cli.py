@@ -250,12 +250,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             csv_path, png = write_outputs(result, folder, False, args.topology)
             written["csv"] = out / csv_path.name
             written["png"] = out / png.name if png else None
-            if args.animate:
-                from soagen.view import write_animation
+            if args.animate and not result.interrupted:  # after Ctrl-C: the CSV, at once
+                from soagen.view import AnimationError, write_animation
 
                 topology = load_topology(args.topology)
-                page = write_animation(folder, topology, scenario.parameters, scenario.plots)
-                written["html"] = out / page.name
+                try:
+                    page = write_animation(folder, topology, scenario.parameters, scenario.plots)
+                except AnimationError as exc:  # the run is written all the same
+                    print(f"soagen: no animation: {exc}", file=sys.stderr)
+                else:
+                    written["html"] = out / page.name
 
         replace_dir_atomically(out, fill, args.force, RUN_FOLDER)
         print(describe(result, written))

@@ -102,6 +102,8 @@ def _receive(
                 raise ChildFailed(
                     f"the generation process ended without a result (exit code {child.exitcode})"
                 ) from None
+            except Exception as exc:  # pickled there, but cannot be rebuilt here
+                raise ChildFailed(f"the child's outcome could not be read: {exc!r}") from None
             if kind != "progress":
                 return kind, value
             progress(value)

@@ -84,3 +84,20 @@ def test_keys_follow_the_study_settings(tmp_path: Path) -> None:
     one = make_cases(read_study(tmp_path / "one.yaml"), "ctx")[0]
     two = make_cases(read_study(tmp_path / "two.yaml"), "ctx")[0]
     assert one.values == two.values and one.key != two.key
+
+
+def test_final_is_each_columns_last_defined_value() -> None:
+    """A NaN last row (an indeterminate force where the run ended) is not the final value."""
+    import math
+
+    import numpy as np
+
+    from soagen.sweep.case_run import metric_value
+    from soagen.sweep.study import Metric
+
+    header = ["t", "a", "b"]
+    table = np.array([[0.0, 1.0, 5.0], [1.0, 2.0, math.nan], [2.0, math.nan, math.nan]])
+    assert metric_value(Metric("m", "final", ("a",)), header, table) == 2.0
+    assert metric_value(Metric("m", "final", ("a", "b")), header, table) == 5.0
+    nothing = np.array([[0.0, math.nan, math.nan]])
+    assert math.isnan(metric_value(Metric("m", "final", ("a", "b")), header, nothing))

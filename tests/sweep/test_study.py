@@ -59,6 +59,8 @@ BAD = [
     (GOOD + "trajectories: {first: 3}\n", 14, "{every: 50}"),
     (GOOD + "plots: [{heatmap: nope, x: a, y: b}]\n", 14, "unknown metric 'nope'"),
     (GOOD + "plots: [{heatmap: heading, x: a, y: a}]\n", 14, "the same variable"),
+    (GOOD + "plots: [{heatmap: [heading], x: a, y: b}]\n", 14, "unknown metric ['heading']"),
+    (GOOD + "plots: [{heatmap: heading, x: {a: 1}, y: b}]\n", 14, "unknown variable {'a': 1}"),
     (GOOD + "batch: 0\n", 14, "batch"),
     ("variables: [1, 2]\nmetrics: {m: {max: t}}\n", 1, "expected a mapping"),
     (

@@ -50,6 +50,9 @@ class Outcome:
     row: dict[str, Any]
     seconds: float
     trajectory: str | None = None
+    final: bool = True
+    """False for a case lost with its worker: its row is kept, never journaled (--resume
+    runs it again)."""
 
 
 def _value(setting: Setting, spec: Any, values: Mapping[str, float]) -> float:
@@ -264,9 +267,9 @@ def metric_value(metric: Metric, header: list[str], table: np.ndarray) -> float:
         times = [_crossing(t, s, metric.value, metric.op == "first_above") for s in series]
         found = [x for x in times if not math.isnan(x)]
         return min(found) if found else math.nan
-    if metric.op == "final":
-        finals = [float(s[-1]) for s in series]
-        return finals[0] if len(finals) == 1 else float(np.nanmax(finals))
+    if metric.op == "final":  # each column's last defined value, the largest of them
+        finals = [float(s[~np.isnan(s)][-1]) for s in series if np.any(~np.isnan(s))]
+        return max(finals) if finals else math.nan
     data = np.concatenate(series)
     data = data[~np.isnan(data)]
     if not data.size:

@@ -239,7 +239,7 @@ def _run(
     progress = Progress(len(cases), len(rows), quiet=args.quiet)
 
     def collect(outcomes: list[Outcome]) -> None:
-        append_journal(out, [o.row for o in outcomes])
+        append_journal(out, [o.row for o in outcomes if o.final])
         for o in outcomes:
             rows[o.row["index"]] = o.row
             if o.trajectory is not None:

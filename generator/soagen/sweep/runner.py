@@ -21,7 +21,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from soagen.sweep.case_run import Outcome, refused
@@ -178,8 +178,12 @@ def run_serial(
 
 
 def _failed_batch(job: Job, batch: list[Task], reason: str) -> list[Outcome]:
-    """Rows for a batch whose worker died or raised: every case failed with the reason."""
-    return [refused(t.case, list(job.variables), job.metrics, reason) for t in batch]
+    """Rows for a batch whose worker died or raised: every case failed with the reason.
+
+    They are not final: the journal leaves them out, so ``--resume`` runs them again.
+    """
+    rows = [refused(t.case, list(job.variables), job.metrics, reason) for t in batch]
+    return [replace(o, final=False) for o in rows]
 
 
 def _local_cluster(workers: int) -> Any:

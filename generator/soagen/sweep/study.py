@@ -564,14 +564,14 @@ def _plots(
                 f"has keys {sorted(plot)}",
                 "write {heatmap: metric, x: variable, y: variable, contour: level}",
             )
-        if plot["heatmap"] not in names:
+        if not isinstance(plot["heatmap"], str) or plot["heatmap"] not in names:
             raise doc.error(
                 (*path, "heatmap"),
                 f"unknown metric {plot['heatmap']!r}",
                 f"metrics: {', '.join(sorted(names))}",
             )
         for axis in ("x", "y"):
-            if plot[axis] not in variables:
+            if not isinstance(plot[axis], str) or plot[axis] not in variables:
                 raise doc.error(
                     (*path, axis),
                     f"unknown variable {plot[axis]!r}",
