@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 from soagen.codegen.build import BuiltModel, build_model
@@ -16,7 +15,7 @@ from soagen.model.topology import Topology, TopologyError
 
 
 def build_checked(
-    topology: Topology, progress: Callable[[str], None] | None = None, split_above: int = 0
+    topology: Topology, progress: Progress | None = None, split_above: int = 0
 ) -> BuiltModel:
     """build_model, with a failed analysis reported as the topology's one-line error."""
     try:
@@ -29,7 +28,7 @@ def generate(
     topology_file: str | Path,
     out_dir: str | Path,
     backend: str = "casadi",
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     target: str = "model",
     split_above: int = 0,
     force: bool = True,
