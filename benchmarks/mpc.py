@@ -46,13 +46,14 @@ O2_FLAGS = tuple("-O2" if f == "-O1" else f for f in COMPILE_FLAGS)
 
 
 def generate(topology: str, folder: Path, step: float) -> float:
-    """``soagen generate ... --mpc-step step`` into ``folder`` unless it is there; seconds."""
-    if (folder / "model.json").exists():
-        return 0.0
+    """``soagen generate ... --mpc-step step`` into ``folder``, replaced; seconds.
+
+    Always generated anew: a folder left by an earlier generator must not be measured.
+    """
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "soagen.cli", "generate",
                     str(ROOT / "examples" / topology), "--out", str(folder), "--mpc-step",
-                    str(step), "--quiet"], check=True)  # fmt: skip
+                    str(step), "--quiet", "--force"], check=True)  # fmt: skip
     return time.perf_counter() - start
 
 
