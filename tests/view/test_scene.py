@@ -151,3 +151,19 @@ def test_the_box_scenario_of_the_docs_squeezes_the_box(tmp_path: Path) -> None:
     header, table, _ = read_trajectory(tmp_path / "run" / "trajectory.csv")
     left, right = (table[-1, header.index(f"grasp{g}_fy")] for g in (0, 1))
     assert left < -1.0 and right > 1.0  # left tip (y > 0) pushes towards -y, right towards +y
+
+
+def test_the_arrows_scale_ignores_an_indeterminate_force() -> None:
+    """A NaN force (a self-stress) neither wins nor hides the largest defined one."""
+    import math
+
+    import numpy as np
+
+    from soagen.view.page import largest_force
+
+    nan_first = {"force": np.array([[math.nan, 0.0, 1.0], [3.0, 4.0, 0.0]])}
+    plain = {"force": np.array([[0.0, 0.0, 2.0]])}
+    assert largest_force([nan_first, plain]) == 5.0
+    assert largest_force([plain, nan_first]) == 5.0
+    assert largest_force([{"force": np.array([[math.nan, 0.0, 0.0]])}]) == 0.0
+    assert largest_force([]) == 0.0

@@ -196,7 +196,7 @@ def scene_data(
     origins = np.vstack([p[:, :3] for p in poses.values()])
     size = model_size(np.array([p[0, :3] for p in poses.values()]), topology, env)
     contacts = _contacts(topology, header, frames, env, csv_path)
-    peak = max((float(np.max(np.linalg.norm(c["force"], axis=1))) for c in contacts), default=0.0)
+    peak = largest_force(contacts)
     shown = {s.body: s for s in solids(topology, env, size)}
     axes = joint_axes(topology)
     grasps = grasp_frames(topology, env)
@@ -371,6 +371,17 @@ def run_sources(run_dir: Path, topology: str | None, scenario: str | None) -> tu
             raise AnimationError(f"{run_dir}: {where}: give {what} of the run")
         found.append(str(path))
     return found[0], found[1]
+
+
+def largest_force(contacts: list[dict[str, Any]]) -> float:
+    """The largest contact force of the run (N) that is defined; 0 for none.
+
+    An indeterminate (NaN) force is left out here, as it is drawn as 0: the arrows' scale
+    must not become NaN (Python's max would keep or drop a NaN by its place).
+    """
+    norms = np.concatenate([np.linalg.norm(c["force"], axis=1) for c in contacts] or [[]])
+    finite = norms[np.isfinite(norms)]
+    return float(finite.max()) if finite.size else 0.0
 
 
 def read_run_signature(run_dir: Path) -> dict[str, Any]:
