@@ -40,7 +40,7 @@ def terrain_lifts(
             lifts[rolling.tire] = (alg.constant(0.0), alg.constant(0.0))
             continue
         point, rate = arm.contact, P_dot
-        if rolling.law is not None and rolling.law.type != "no_slip" and rolling.wheel > 0:
+        if rolling.law is not None and rolling.wheel > 0:
             tire = arm.links[rolling.wheel - 1]  # P' = G + d: the wheel's contact point
             point, rate = tire.p[0:2, :], P_dot[0:2, :] + tire.V[3:5, :]
         xy = {"x": point[0], "y": point[1]}

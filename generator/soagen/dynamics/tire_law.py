@@ -171,7 +171,7 @@ def slip_tires(
     out = []
     for arm_op in tree.arms:
         rolling = arm_op.arm.rolling
-        if rolling is None or rolling.law is None or rolling.law.type == "no_slip":
+        if rolling is None or rolling.law is None:
             continue
         op = next(op for op in arm_op.links if op.link.joint.name == rolling.tire)
         k = op.dofs.start

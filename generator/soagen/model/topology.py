@@ -456,14 +456,8 @@ class Topology:
 
     @property
     def slip_arms(self) -> tuple[Arm, ...]:
-        """The rolling arms whose tire has a slip law (``rolling.law`` not no_slip)."""
-        return tuple(
-            arm
-            for arm in self.arms
-            if arm.rolling is not None
-            and arm.rolling.law is not None
-            and arm.rolling.law.type != "no_slip"
-        )
+        """The rolling arms whose tire has a slip law (``rolling.law`` set; no_slip is None)."""
+        return tuple(arm for arm in self.arms if arm.rolling is not None and arm.rolling.law)
 
     @property
     def slip_springs(self) -> frozenset[str]:

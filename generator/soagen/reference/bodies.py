@@ -281,7 +281,7 @@ class TreeBodies:
     ) -> SlipLaw | None:
         """A rolling arm's :class:`SlipLaw` (None for no slip), its springs checked."""
         law = spec.law
-        if law is None or law.type == "no_slip":
+        if law is None:
             return None
         if tire < 0:
             raise ValueError(f"arm {a}: a slip law needs the vertical tire joint")
