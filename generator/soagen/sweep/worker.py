@@ -26,7 +26,7 @@ from typing import Any, cast
 
 import casadi as ca
 
-from soagen.runtime.model import GeneratedModel, compile_shared_library
+from soagen.runtime.model import GeneratedModel, compile_shared_library, load_compiled
 from soagen.runtime.scenario_file import Scenario, load_scenario
 from soagen.sweep.case_run import Outcome, run_case
 from soagen.sweep.cases import Case
@@ -70,12 +70,9 @@ def load_case_model(folder: str | Path, library: str | Path) -> GeneratedModel:
     """A model whose functions are the compiled C (``closure`` interpreted, see INTERPRETED)."""
     folder = Path(folder)
     info = json.loads((folder / "model.json").read_text(encoding="utf-8"))
-    functions: dict[str, ca.Function] = {}
-    for name, spec in info["functions"].items():
-        if name in INTERPRETED:
-            functions[name] = ca.Function.load(str(folder / spec["file"]))
-        else:
-            functions[name] = ca.external(spec["c_name"], str(Path(library).resolve()))
+    functions = load_compiled(folder, Path(library).resolve())
+    for name in set(INTERPRETED) & set(functions):
+        functions[name] = ca.Function.load(str(folder / info["functions"][name]["file"]))
     return GeneratedModel(folder, info, functions)
 
 
