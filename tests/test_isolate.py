@@ -45,16 +45,29 @@ def test_an_error_that_does_not_pickle_arrives_as_its_text() -> None:
         run_isolated(work)
 
 
-class NeedsTwo(Exception):
-    """Pickles by its args (one string) but cannot be rebuilt from them."""
+def _rebuild_in(pid: int) -> object:
+    """Unpickling hook: only the process ``pid`` can rebuild the object."""
+    if os.getpid() != pid:
+        raise RuntimeError("this object lives in its own process only")
+    return _Fragile()
 
-    def __init__(self, problem: str, fix: str) -> None:
-        super().__init__(f"{problem} ({fix})")
+
+class _Fragile:
+    """Pickles anywhere, unpickles only in the process that made it."""
+
+    def __reduce__(self) -> tuple[object, tuple[int]]:
+        return _rebuild_in, (os.getpid(),)
 
 
 def test_an_error_that_cannot_be_rebuilt_here_is_a_failure_with_its_text() -> None:
+    """An outcome that fails to unpickle whatever pickling rules are installed.
+
+    distributed's tblib registers every exception class, so an exception's own
+    signature cannot be what fails.
+    """
+
     def work(_say: Progress) -> None:
-        raise NeedsTwo("deep inside", "do this")
+        raise ValueError("deep inside", _Fragile())
 
     with pytest.raises(ChildFailed, match="could not be read"):
         run_isolated(work)
