@@ -4,9 +4,9 @@ Reference: ../shared/specs/four_wheel_vehicle.md, "Beyond the paper". Checked ag
 things not derived from the generated code: the suspension's design properties (caster,
 camber and toe of a parallelogram linkage do not change with travel; the Ackermann
 condition to first order), each check also run on a broken geometry to see it fail;
-whole-vehicle statics by hand; the linear bicycle model and the quasi-static load
-transfer by hand for the steady turn V3; the friction limit mu g for V4; the spec's
-understeer gradient for the first seconds of V5.
+whole-vehicle statics and the modal frequencies by hand; the linear bicycle model and
+the quasi-static load transfer by hand for the steady turn V3; the friction limit mu g
+for V4; the spec's understeer gradient for the first seconds of V5.
 
 The model is generated once per run into a temporary folder (25 s of CPU; it is not
 committed: its folder is 260 MB) and the scenarios run with the Python runtime at about
@@ -53,6 +53,8 @@ M_SPRUNG, M_CORNER = 1200.0, 15.0 + 15.0 + 5.0 + 5.0  # wheel, upright, two wish
 M = M_SPRUNG + 4 * M_CORNER
 A, B, TRACK, H_CG, L_WB = 1.1, 1.5, 1.5, 0.55, 0.35
 K_TIRE_XY, MU = 150000.0, 0.9
+K_FRONT, K_REAR = 25000.0, 22000.0  # N/m: wheel rates
+IXX, IYY = 400.0, 1800.0  # kg m^2: the sprung mass's roll and pitch inertias
 K_US = 1 / 12 - 1 / 20  # rad/g: the spec's understeer gradient (front 12 N/rad/N, rear 20)
 
 
@@ -102,6 +104,58 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
     assert np.abs(forces[:2]).max() < 1e-3 * front  # no tangential load at rest
     names = model.info["names"]["q"]  # the design: wishbones horizontal at the static load
     assert worst([abs(x[names.index(f"susp_{w}")]) for w in WHEELS]) < 1e-3  # reached 3.2e-4
+
+
+def hand_frequencies() -> dict[str, float]:
+    """Natural frequencies (Hz) from the spring rates: the hand models of the paper's vehicle.
+
+    Bounce and pitch: the 1200 kg sprung mass (I_yy 1800 kg m^2) on four corners, each
+    the wheel rate (k L^2 at the pivot: k at the wheel) and the tire in series (2 x 2 in
+    heave and pitch). Roll and sway: the sprung mass on the series rates about a roll
+    centre on the ground (parallel horizontal wishbones), roll stiffness 2 (t/2)^2 (k_f +
+    k_r) - m g h, and on the lateral tire springs (2 x 2 in sway and roll). Wheel hop:
+    wheel and upright (30 kg) and each wishbone pivoting at the chassis (I_arm / L^2 + m /
+    4: 1.66 kg) on the wheel rate + the tire's, the chassis held.
+    """
+    kz = 200000.0
+    kf, kr = (k * kz / (k + kz) for k in (K_FRONT, K_REAR))
+    K = np.array([[2 * (kf + kr), 2 * (kr * B - kf * A)], [2 * (kr * B - kf * A),
+                  2 * (kf * A**2 + kr * B**2)]])  # fmt: skip
+    bounce, pitch = np.sqrt(np.linalg.eigvals(np.linalg.solve(np.diag([M_SPRUNG, IYY]), K)))
+    m, h = M_SPRUNG, H_CG
+    K_roll = np.diag([4 * K_TIRE_XY, 2 * (TRACK / 2) ** 2 * (kf + kr) - m * G * h])
+    M_roll = np.array([[m, -m * h], [-m * h, IXX + m * h**2]])
+    roll = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M_roll, K_roll)).real))
+    m_hop = 15.0 + 15.0 + 2 * (0.05 / L_WB**2 + 5.0 / 4)
+    hz = {
+        "bounce": min(bounce, pitch),
+        "pitch": max(bounce, pitch),
+        "roll": roll[0],
+        "sway": roll[1],
+        "hop front": np.sqrt((K_FRONT + kz) / m_hop),
+        "hop rear": np.sqrt((K_REAR + kz) / m_hop),
+    }
+    return {k: float(v) / (2 * np.pi) for k, v in hz.items()}
+
+
+def test_modes_at_static_equilibrium_match_the_hand_estimates(
+    model: GeneratedModel, static: tuple[np.ndarray, list[float]]
+) -> None:
+    """Linearised with CasADi Jacobians of ode_ind (28 s of CPU); modes told apart by shape.
+
+    Measured (Hz, model / hand): roll 1.121 / 1.134, bounce 1.310 / 1.295, pitch 1.464 /
+    1.453, sway 4.879 / 5.046, hop front 12.563 / 13.079 (-3.9 %; the symmetric front
+    hop is 12.774, -2.3 %), hop rear 12.640 / 12.992. Not compared: yaw on the horizontal
+    tire springs 3.26 Hz, wheel spin against the longitudinal springs 20.7 Hz, and the
+    steering, a real pair at +-0.016 rad/s: without its servo (a scenario input) the rack
+    has no stiffness.
+    """
+    x, p = static
+    found = report.identified_modes(model, x, p)
+    hand = hand_frequencies()
+    assert set(found) == set(hand), found
+    for key, f in hand.items():  # reached: body 0.8-3.3 %, hop 2.7-3.9 %
+        assert found[key] == pytest.approx(f, rel=0.05), (key, found[key], f)
 
 
 def travel_curve(model: GeneratedModel, q: np.ndarray, p: list[float]) -> dict[str, np.ndarray]:

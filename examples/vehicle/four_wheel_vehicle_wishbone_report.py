@@ -1,4 +1,4 @@
-"""The wishbone vehicle's geometry: static state, bump steer, roll steer, Ackermann curve.
+"""The wishbone vehicle's geometry: static state, modes, bump steer, roll steer, Ackermann curve.
 
 Run ``python examples/vehicle/four_wheel_vehicle_wishbone_report.py MODEL_FOLDER`` after
 ``soagen generate examples/vehicle/four_wheel_vehicle_wishbone.yaml --out MODEL_FOLDER``
@@ -33,6 +33,9 @@ from soagen.runtime.scenario_file import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # the paper's vehicle's report: the same mode shapes
+from four_wheel_vehicle_report import identified_modes  # noqa: E402
+
 SCENARIOS = HERE / "scenarios"
 TOPOLOGY = HERE / "four_wheel_vehicle_wishbone.yaml"
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -356,6 +359,8 @@ def main(argv: list[str]) -> int:
     for inner, outer, best in ackermann_table(ack, track, wheelbase):
         print(f"| {np.degrees(inner):.0f} | {np.degrees(outer):.3f} | {np.degrees(best):.3f} | "
               f"{np.degrees(outer - best):+.3f} |")  # fmt: skip
+    found = identified_modes(model, x, p)
+    print("modes at the static state (Hz):", {k: round(f, 3) for k, f in found.items()})
     if "--scenarios" in argv:
         scenarios(model, p, ROOT / "out" / "wishbone_report")
     return 0
