@@ -33,9 +33,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "generator"))
 
 from soagen.runtime.model import load_model  # noqa: E402
+from soagen.runtime.outputs import trajectory_table  # noqa: E402
 from soagen.runtime.scenario import run  # noqa: E402
 from soagen.runtime.scenario_file import load_scenario  # noqa: E402
-from soagen.sweep.case_run import case_scenario, metric_value, trajectory_table  # noqa: E402
+from soagen.sweep.case_run import case_scenario, metric_value  # noqa: E402
 from soagen.sweep.cases import make_cases  # noqa: E402
 from soagen.sweep.command import compiled_library  # noqa: E402
 from soagen.sweep.runner import batch_size, run_dask, run_serial  # noqa: E402

@@ -108,7 +108,7 @@ def run(
         log["t"].append(t)
         log["pose"].append([float(pose[5][2]) - centre[2], float(np.arctan2(R[2, 1], R[2, 2]))])
         log["ref"].append(reference(t)[0])
-        log["closure"].append(float(np.max(np.abs(closure(x[: model.nq], p)[0]))))
+        log["closure"].append(float(np.max(np.abs(np.asarray(closure(x[: model.nq], p)[0])))))
         if k == steps:
             break
         res.reference[:] = reference(t + model.h * np.arange(horizon + 1))

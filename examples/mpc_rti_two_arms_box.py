@@ -107,7 +107,7 @@ def run(
         log["box"].append(np.asarray(pose[5]).ravel() - centre)
         log["tilt"].append(float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
         log["ref"].append(reference(t)[0])
-        log["closure"].append(float(np.max(np.abs(closure(x[: model.nq], p)[0]))))
+        log["closure"].append(float(np.max(np.abs(np.asarray(closure(x[: model.nq], p)[0])))))
         if k == steps:
             break
         res.reference[:] = reference(t + model.h * np.arange(horizon + 1))

@@ -178,6 +178,22 @@ def signals_deferred() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+@contextlib.contextmanager
+def replaced_at_the_end(path: Path) -> Iterator[Path]:
+    """A temporary name beside ``path``, renamed onto it when the block ends normally.
+
+    A file is never half-written: an interruption leaves the previous one (or none), and
+    the temporary file is removed. The rename itself holds the signals.
+    """
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        yield tmp
+        with signals_deferred():
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def _move_entries(source: Path, target: Path) -> None:
     """Move every entry of ``source`` into the folder ``target`` (same file system)."""
     for entry in sorted(source.iterdir()):

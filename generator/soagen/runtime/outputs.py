@@ -11,14 +11,14 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from soagen import __version__
+from soagen.folders import replaced_at_the_end
 from soagen.runtime.columns import bodies, output_columns, output_row
 from soagen.runtime.integrate import IntegrationStop
 from soagen.runtime.scenario import Run
@@ -42,31 +42,9 @@ def write_outputs(
     ends as interrupted (exit 130) with what was computed on disk.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    traj = run_.trajectory
-    header = ["t", *output_columns(run_.model)]
-    rows = []
-    for t, x in zip(traj.t_out, traj.x_out, strict=True):
-        try:
-            u = input_values(run_.model, run_.scenario, float(t), x).tolist()
-        except IntegrationStop:  # the input failing where the run ended
-            u = [math.nan] * len(run_.model.info["names"]["tau"])
-        rows.append([float(t), *output_row(run_.model, x, u, run_.p)])
-    table = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}
-    for k, name in enumerate(header):  # continuous Euler angles
-        if name in angles and len(table):
-            finite = np.isfinite(table[:, k])
-            table[finite, k] = np.unwrap(table[finite, k])
-    derived = []
-    for row in table:  # the scenario's columns, from the unwrapped ones
-        values = dict(zip(header, row.tolist(), strict=True))
-        for name, expr in run_.scenario.outputs.items():
-            values[name] = _derived(expr, values)
-        derived.append([values[name] for name in run_.scenario.outputs])
-    header += list(run_.scenario.outputs)
-    table = np.column_stack([table, np.array(derived).reshape(len(table), -1)])
+    header, table = trajectory_table(run_)
     csv_path = out_dir / "trajectory.csv"
-    with _replaced_at_the_end(csv_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
+    with replaced_at_the_end(csv_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         if run_.incomplete:
             fh.write(f"# incomplete: {one_line(run_.incomplete)}\n")
         writer = csv.writer(fh)
@@ -88,19 +66,35 @@ def write_outputs(
     return csv_path, png
 
 
-@contextmanager
-def _replaced_at_the_end(path: Path) -> Iterator[Path]:
-    """A temporary name next to ``path``, renamed onto it when the block ends normally.
+def trajectory_table(run_: Run) -> tuple[list[str], np.ndarray]:
+    """The run's columns as (header, rows): what ``trajectory.csv`` holds (see write_outputs).
 
-    A file is never half-written: an interruption leaves the previous one (or none), and
-    the temporary file is removed.
+    The model's columns at the output times with yaw and roll unwrapped (continuous
+    Euler angles), then the scenario's outputs computed from those (NaN where undefined).
     """
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    traj = run_.trajectory
+    header = ["t", *output_columns(run_.model)]
+    rows = []
+    for t, x in zip(traj.t_out, traj.x_out, strict=True):
+        try:
+            u = input_values(run_.model, run_.scenario, float(t), x).tolist()
+        except IntegrationStop:  # the input failing where the run ended
+            u = [math.nan] * len(run_.model.info["names"]["tau"])
+        rows.append([float(t), *output_row(run_.model, x, u, run_.p)])
+    table = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    angles = {f"{b}_{a}" for b in bodies(run_.model) for a in ("yaw", "roll")}
+    for k, name in enumerate(header):
+        if name in angles and len(table):
+            finite = np.isfinite(table[:, k])
+            table[finite, k] = np.unwrap(table[finite, k])
+    derived = []
+    for row in table:  # the scenario's columns, from the unwrapped ones
+        values = dict(zip(header, row.tolist(), strict=True))
+        for name, expr in run_.scenario.outputs.items():
+            values[name] = derived_value(expr, values)
+        derived.append([values[name] for name in run_.scenario.outputs])
+    header += list(run_.scenario.outputs)
+    return header, np.column_stack([table, np.array(derived).reshape(len(table), -1)])
 
 
 def read_trajectory(csv_path: str | Path) -> tuple[list[str], np.ndarray, str | None]:
@@ -172,7 +166,7 @@ def _plot(
         fig.suptitle(title if len(title) <= 110 else title[:107] + "...", color="red",
                      fontsize=8)  # fmt: skip
     fig.tight_layout()
-    with _replaced_at_the_end(path) as tmp:
+    with replaced_at_the_end(path) as tmp:
         fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
     return path
@@ -246,7 +240,7 @@ def events(csv_path: Path, derived: list[str]) -> list[str]:
     return lines
 
 
-def _derived(expr: Any, values: Mapping[str, float]) -> float:
+def derived_value(expr: Any, values: Mapping[str, float]) -> float:
     """A derived column's value; NaN where it has none (e.g. a division by zero)."""
     try:
         return evaluate_expression(expr, values)

@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -78,19 +78,36 @@ class Scenario:
         return OutputGrid(self.output_step, self.duration).array()
 
 
-class _Doc:
-    """Error reports located in a scenario file: ``file:line: problem (fix)``."""
+LocatedError = TypeVar("LocatedError", bound=ValueError)
 
-    def __init__(self, file: str, located: Any) -> None:
-        self.file, self.located = file, located
 
-    def error(self, path: tuple[Any, ...], problem: str, fix: str) -> ScenarioError:
-        line = self.located.line(path) if self.located is not None else None
-        where = f"{self.file}:{line}" if line else self.file
+class LocatedDoc(Generic[LocatedError]):
+    """Error reports located in one YAML file: ``file:line: key: problem (fix)``.
+
+    ``located`` answers ``line(path)`` for a key path (None: no lines known); the errors
+    are ``error_type`` with the line as their ``line`` attribute.
+    """
+
+    def __init__(self, file: str, located: Any, error_type: type[LocatedError]) -> None:
+        self.file, self.located, self.error_type = file, located, error_type
+
+    def line(self, path: tuple[Any, ...]) -> int | None:
+        return self.located.line(path) if self.located is not None else None
+
+    def where(self, path: tuple[Any, ...]) -> str:
+        line = self.line(path)
+        return f"{self.file}:{line}" if line else self.file
+
+    def error(self, path: tuple[Any, ...], problem: str, fix: str) -> LocatedError:
         key = ".".join(str(k) for k in path)
-        error = ScenarioError(one_line(f"{where}: {key + ': ' if key else ''}{problem} ({fix})"))
-        error.line = line
+        error = self.error_type(
+            one_line(f"{self.where(path)}: {key + ': ' if key else ''}{problem} ({fix})")
+        )
+        error.line = self.line(path)  # type: ignore[attr-defined]
         return error
+
+
+_Doc = LocatedDoc[ScenarioError]
 
 
 def one_line(text: str) -> str:
@@ -144,6 +161,32 @@ def evaluate_expression(expr: Any, env: Mapping[str, float]) -> float:
     return float(value)
 
 
+def expression_input(
+    expr: Any,
+    spec: str,
+    failure: Callable[[str], IntegrationStop],
+    fixed: Mapping[str, float] | None = None,
+) -> InputFunction:
+    """The input (t, x) -> value of a parsed expression, with ``fixed`` names substituted.
+
+    A value that cannot be computed (division by zero, a math domain error, an overflow)
+    or is not finite raises ``failure(problem)``, the problem naming ``spec`` and t.
+    """
+    constants = dict(fixed or {})
+
+    def value(t: float, x: Mapping[str, float]) -> float:
+        try:
+            out = evaluate_expression(expr, {**x, **constants, "t": t})
+        except (ArithmeticError, ValueError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise failure(f"{show(spec)} cannot be computed at t = {t:.9g} s: {reason}") from None
+        if not math.isfinite(out):
+            raise failure(f"{show(spec)} is {out} at t = {t:.9g} s")
+        return out
+
+    return value
+
+
 def _input_function(
     doc: _Doc, path: tuple[Any, ...], spec: Any, state: frozenset[str]
 ) -> InputFunction:
@@ -154,8 +197,7 @@ def _input_function(
     file, the key and the time.
     """
     label = ".".join(map(str, path))
-    line = doc.located.line(path) if doc.located is not None else None
-    where = f"{doc.file}:{line}" if line else doc.file
+    where = doc.where(path)
 
     def _failure(problem: str) -> IntegrationStop:
         stop = IntegrationStop(
@@ -182,19 +224,7 @@ def _input_function(
                 "scenario expressions know t, the coordinates names.q and rates names.qd",
             )
 
-        def value(t: float, x: Mapping[str, float]) -> float:
-            try:
-                out = evaluate_expression(expr, {**x, "t": t})
-            except (ArithmeticError, ValueError) as exc:
-                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-                raise _failure(
-                    f"{show(spec)} cannot be computed at t = {t:.9g} s: {reason}"
-                ) from None
-            if not math.isfinite(out):
-                raise _failure(f"{show(spec)} is {out} at t = {t:.9g} s")
-            return out
-
-        return value
+        return expression_input(expr, spec, _failure)
     if isinstance(spec, dict) and set(spec) == {"table"} and isinstance(spec["table"], list):
         rows = spec["table"]
         if not rows or not all(isinstance(r, list) and len(r) == 2 for r in rows):
@@ -242,12 +272,12 @@ def _read(path: str | Path) -> tuple[Any, _Doc]:
             one_line(f"{file}: cannot read the scenario: {exc} (check the path)")
         ) from None
     if not text.strip():
-        return {}, _Doc(file, None)
+        return {}, _Doc(file, None, ScenarioError)
     try:
         data, located = load_yaml(text, file)
     except TopologyError as exc:  # YAML syntax, tags, nesting: the topology loader's words
         raise ScenarioError(str(exc).replace("a topology file", "a scenario file")) from None
-    return data, _Doc(file, located)
+    return data, _Doc(file, located, ScenarioError)
 
 
 def load_scenario(

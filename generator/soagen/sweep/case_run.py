@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 
 from soagen.model.expressions import ExpressionError, parse_expression, show
-from soagen.runtime.columns import bodies, joint_names, output_columns, output_row
+from soagen.runtime.columns import joint_names
 from soagen.runtime.integrate import IntegrationStop
 from soagen.runtime.model import GeneratedModel
-from soagen.runtime.scenario import Run, run
+from soagen.runtime.outputs import derived_value, trajectory_table
+from soagen.runtime.scenario import run
 from soagen.runtime.scenario_file import (
     ATOL_RANGE,
     MAX_INITIAL,
@@ -28,7 +29,7 @@ from soagen.runtime.scenario_file import (
     InputFunction,
     Scenario,
     evaluate_expression,
-    input_values,
+    expression_input,
     one_line,
 )
 from soagen.sweep.cases import Case
@@ -100,25 +101,11 @@ def _input(setting: Setting, values: Mapping[str, float]) -> InputFunction:
     if not isinstance(spec, str):
         constant = float(spec)
         return lambda _t, _x: constant
-    expr = parse_expression(spec)
-    fixed = dict(values)
 
-    def value(t: float, x: Mapping[str, float]) -> float:
-        try:
-            out = evaluate_expression(expr, {**x, **fixed, "t": t})
-        except (ArithmeticError, ValueError) as exc:
-            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise IntegrationStop(
-                f"{setting.where}: {setting.label} = {show(spec)} cannot be "
-                f"computed at t = {t:.9g} s: {reason}"
-            ) from None
-        if not math.isfinite(out):
-            raise IntegrationStop(
-                f"{setting.where}: {setting.label} = {show(spec)} is {out} at t = {t:.9g} s"
-            )
-        return out
+    def failure(problem: str) -> IntegrationStop:
+        return IntegrationStop(f"{setting.where}: {setting.label} = {problem}")
 
-    return value
+    return expression_input(parse_expression(spec), spec, failure, values)
 
 
 def case_scenario(
@@ -196,52 +183,13 @@ def mass_matrix_problem(model: GeneratedModel, scenario: Scenario) -> str | None
     )
 
 
-def trajectory_table(run_: Run) -> tuple[list[str], np.ndarray]:
-    """The run's CSV as (header, rows): the columns of ``soagen simulate``'s trajectory.csv.
-
-    The same values as soagen.runtime.outputs.write_outputs: the model's columns at the
-    output times, yaw and roll unwrapped, then the scenario's outputs (NaN where undefined).
-    """
-    model, traj = run_.model, run_.trajectory
-    header = ["t", *output_columns(model)]
-    rows = []
-    for t, x in zip(traj.t_out, traj.x_out, strict=True):
-        try:
-            u = input_values(model, run_.scenario, float(t), x).tolist()
-        except IntegrationStop:
-            u = [math.nan] * len(model.info["names"]["tau"])
-        rows.append([float(t), *output_row(model, x, u, run_.p)])
-    table = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    angles = {f"{b}_{a}" for b in bodies(model) for a in ("yaw", "roll")}
-    for k, name in enumerate(header):
-        if name in angles and len(table):
-            finite = np.isfinite(table[:, k])
-            table[finite, k] = np.unwrap(table[finite, k])
-    if run_.scenario.outputs:
-        derived = np.empty((len(table), len(run_.scenario.outputs)))
-        for i, row in enumerate(table):
-            values = dict(zip(header, row.tolist(), strict=True))
-            for j, (name, expr) in enumerate(run_.scenario.outputs.items()):
-                values[name] = _defined(expr, values)
-                derived[i, j] = values[name]
-        header += list(run_.scenario.outputs)
-        table = np.column_stack([table, derived])
-    return header, table
-
-
-def _defined(expr: Any, values: Mapping[str, float]) -> float:
-    try:
-        return evaluate_expression(expr, values)
-    except (ArithmeticError, ValueError):
-        return math.nan
-
-
 def _series(text: str, header: list[str], table: np.ndarray) -> np.ndarray:
     """A column of the table, or an expression of its columns row by row (NaN if undefined)."""
     if text in header:
         return table[:, header.index(text)]
     expr = parse_expression(text)
-    return np.array([_defined(expr, dict(zip(header, row.tolist(), strict=True))) for row in table])
+    rows = (dict(zip(header, row.tolist(), strict=True)) for row in table)
+    return np.array([derived_value(expr, values) for values in rows])
 
 
 def _crossing(t: np.ndarray, column: np.ndarray, level: float, above: bool) -> float:

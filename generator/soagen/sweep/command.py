@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from soagen.folders import OutputError, check_output_dir, temporary_folder
+from soagen.folders import OutputError, check_output_dir, replaced_at_the_end, temporary_folder
 from soagen.model.parse import check_parameter_values, load_topology
 from soagen.model.topology import Topology
 from soagen.runtime.model import compile_shared_library, load_model
@@ -141,15 +141,12 @@ def compiled_library(folder: Path, name: str, say: Callable[[str], None]) -> Pat
         return cached
     say("compiling the model's C once (gcc -O2; the largest models take minutes)")
     library = compile_shared_library(folder, folder / f"lib{name}.so")
-    tmp = cached.with_name(f".{cached.name}.tmp-{os.getpid()}")
     try:
         cached.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(library, tmp)
-        os.replace(tmp, cached)
+        with replaced_at_the_end(cached) as tmp:
+            shutil.copyfile(library, tmp)
     except OSError:
         return library
-    finally:
-        tmp.unlink(missing_ok=True)
     return cached
 
 

@@ -16,15 +16,14 @@ import io
 import json
 import math
 import os
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from soagen import __version__
-from soagen.folders import OutputKind, signals_deferred
+from soagen.folders import OutputKind, replaced_at_the_end, signals_deferred
 from soagen.sweep.case_run import STATUS
 from soagen.sweep.study import Plot, Study
 
@@ -39,21 +38,9 @@ SWEEP_FOLDER = OutputKind(
 """A sweep folder of ``soagen sweep`` (its own files: see the module docstring)."""
 
 
-@contextmanager
-def _replaced_at_the_end(path: Path) -> Iterator[Path]:
-    """A temporary name beside ``path``, renamed onto it when the block ends normally."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        yield tmp
-        with signals_deferred():
-            os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def write_text(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` whole (a temporary file renamed)."""
-    with _replaced_at_the_end(path) as tmp:
+    with replaced_at_the_end(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
 
@@ -236,7 +223,7 @@ def heatmap(study: Study, plot: Plot, rows: Sequence[dict[str, Any]], path: Path
         fontsize=9,
     )
     fig.tight_layout()
-    with _replaced_at_the_end(path) as tmp:
+    with replaced_at_the_end(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
     return path

@@ -45,7 +45,7 @@ from soagen.model.topology import TopologyError
 from soagen.model.yaml_lines import load_yaml
 from soagen.runtime.columns import joint_names, output_columns
 from soagen.runtime.model import GeneratedModel
-from soagen.runtime.scenario_file import Scenario, kind_of, one_line
+from soagen.runtime.scenario_file import LocatedDoc, Scenario, kind_of, one_line
 
 
 class StudyError(ValueError):
@@ -187,26 +187,7 @@ class Study:
         return index in self.trajectories
 
 
-class _Doc:
-    """Located reports ``file:line: key: problem (fix)`` for one study file."""
-
-    def __init__(self, file: str, located: Any) -> None:
-        self.file, self.located = file, located
-
-    def line(self, path: tuple[Any, ...]) -> int | None:
-        return self.located.line(path) if self.located is not None else None
-
-    def where(self, path: tuple[Any, ...]) -> str:
-        line = self.line(path)
-        return f"{self.file}:{line}" if line else self.file
-
-    def error(self, path: tuple[Any, ...], problem: str, fix: str) -> StudyError:
-        key = ".".join(str(k) for k in path)
-        error = StudyError(
-            one_line(f"{self.where(path)}: {key + ': ' if key else ''}{problem} ({fix})")
-        )
-        error.line = self.line(path)
-        return error
+_Doc = LocatedDoc[StudyError]
 
 
 def _number(doc: _Doc, path: tuple[Any, ...], value: Any) -> float:
@@ -250,7 +231,7 @@ def read_study(path: str | Path) -> Study:
         data, located = load_yaml(text, file) if text.strip() else ({}, None)
     except TopologyError as exc:
         raise StudyError(str(exc).replace("a topology file", "a study file")) from None
-    doc = _Doc(file, located)
+    doc = _Doc(file, located, StudyError)
     if not isinstance(data, dict):
         raise doc.error((), f"the study is {kind_of(data)}", "write a mapping of keys: values")
     errors: list[StudyError] = []
@@ -593,7 +574,7 @@ def check_study(study: Study, model: GeneratedModel, scenario: Scenario) -> None
     inputs (names.tau); input and stop expressions may use t, names.q, names.qd and the
     variables; metrics name the run's CSV columns (or expressions of them).
     """
-    doc = _Doc(study.file, _Lines(study.lines))
+    doc = _Doc(study.file, _Lines(study.lines), StudyError)
     names = model.info["names"]
     variables = frozenset(v.name for v in study.variables)
     state = frozenset(names["q"]) | frozenset(names["qd"])

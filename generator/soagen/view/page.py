@@ -17,7 +17,6 @@ from __future__ import annotations
 import html
 import json
 import math
-import os
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from soagen.folders import replaced_at_the_end
 from soagen.model.expressions import evaluate_float
 from soagen.model.topology import Topology
 from soagen.runtime.outputs import read_trajectory
@@ -331,12 +331,8 @@ def write_animation(
     info = check_run(run_dir, topology)
     data = scene_data(run_dir, topology, overrides, plots, frame_budget)
     path = run_dir / "animation.html"
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
+    with replaced_at_the_end(path) as tmp:
         tmp.write_text(render_page(data, str(info["scenario"])), encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
