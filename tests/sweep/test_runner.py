@@ -197,3 +197,43 @@ def test_the_command_end_to_end(tmp_path: Path) -> None:
                     cwd=tmp_path)  # fmt: skip
     assert wrong.returncode == 2 and not (tmp_path / "b").exists()
     assert wrong.stderr.count("\n") == 1 and f"{bad}:11: metrics.max_pitch" in wrong.stderr
+
+
+DYING_LIBRARY = """\
+#include <unistd.h>
+__attribute__((constructor)) static void die_when_loaded(void) { _exit(7); }
+"""
+
+
+def test_a_worker_that_dies_fails_its_cases_and_leaves_them_for_a_resume(tmp_path: Path) -> None:
+    """A worker process that dies (its model library ends the process when loaded).
+
+    Dask gives up on the batch (KilledWorker, no retries allowed here), so every case of
+    it is a failed row naming the worker, not final: the journal leaves such rows out and
+    ``--resume`` runs them again. The sweep itself goes on to the end.
+    """
+    import dask
+
+    from soagen.sweep.cases import make_cases
+    from soagen.sweep.runner import run_dask
+    from soagen.sweep.study import read_study
+    from soagen.sweep.worker import Job, ModelBundle, Task
+
+    source = tmp_path / "dies.c"
+    source.write_text(DYING_LIBRARY, encoding="utf-8")
+    library = tmp_path / "libdies.so"
+    subprocess.run(["gcc", "-shared", "-fPIC", str(source), "-o", str(library)], check=True)
+    study = read_study(write(tmp_path, "cart_study.yaml", CART_STUDY))
+    cases = make_cases(study, "cart_study")
+    job = Job(CART_A, Path(CART_A).read_text(encoding="utf-8"), study.settings, study.metrics,
+              tuple(v.name for v in study.variables))  # fmt: skip
+    model = ROOT / "generated" / "two_wheeled_cart"
+    bundle = ModelBundle("dies-when-loaded", str(model), str(library))
+    got: list = []
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        stats = run_dask(bundle, job, [Task(c) for c in cases], got.extend, workers=1, batch=3)
+    assert len(got) == len(cases) == 6 and not stats.interrupted
+    assert len(stats.lost) == 2  # both batches of 3
+    assert all(not o.final for o in got)
+    assert all(o.row["status"] == "failed" for o in got)
+    assert all("the worker running this case failed: KilledWorker" in o.row["error"] for o in got)
