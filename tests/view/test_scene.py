@@ -17,7 +17,7 @@ import pytest
 from soagen.model.expressions import evaluate_float
 from soagen.model.parse import load_topology
 from soagen.runtime.model import load_model
-from soagen.runtime.outputs import read_trajectory, write_outputs
+from soagen.runtime.outputs import default_panels, read_trajectory, write_outputs
 from soagen.runtime.scenario import run
 from soagen.runtime.scenario_file import load_scenario
 from soagen.view.page import POSE, frame_rows, scene_data
@@ -136,6 +136,11 @@ def test_page_data_holds_the_csv_poses_and_world_contact_forces(short_fishhook: 
     total = sum(np.array(c["force"]) for c in data["contacts"])
     expected = np.array([table[:, header.index(f"contact_total_{c}")] for c in "xyz"])
     assert_close(total, expected, 1e-12, "sum of the arrows' world forces")
+    names = load_model(GENERATED / "four_wheel_vehicle").info["names"]
+    png = default_panels(header, names["q"], names["qd"])  # what trajectory.png draws
+    assert data["panels"] == [{"x": p["x"], "y": p["y"]} for p in png]
+    assert [p["label"] for p in png] == ["pose (m, rad)", "speeds qd (rad/s, m/s)",
+                                         "contact force (N)", "energy (J)"]  # fmt: skip
 
 
 def test_the_box_scenario_of_the_docs_squeezes_the_box(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +110,28 @@ def read_trajectory(csv_path: str | Path) -> tuple[list[str], np.ndarray, str | 
     return header, rows, reason
 
 
+def default_panels(
+    header: Sequence[str], q: Sequence[str], qd: Sequence[str]
+) -> list[dict[str, Any]]:
+    """The default panels of a run's plot: poses of the loads (or q), speeds, forces, energy.
+
+    Each ``{"x": "t", "y": columns, "label": axis label}``; a panel without columns in
+    ``header`` is left out. ``q`` and ``qd`` are the model's names (model.json ``names``).
+    The PNG of ``soagen simulate`` and the animation page (soagen.view) both use them.
+    """
+    present = set(header)
+    pose = [h for h in header if h.startswith("load") and h[-2:] in ("_x", "_y", "_z", "aw", "ch")]
+    contact = [h for h in header if h.endswith(("_normal", "_longitudinal", "_lateral"))]
+    grasp = [h for h in header if h.startswith("grasp") and h[-2:] in ("fx", "fy", "fz")]
+    panels = [
+        (pose or [n for n in q if n in present], "pose (m, rad)"),
+        ([n for n in qd if n in present], "speeds qd (rad/s, m/s)"),
+        (contact or grasp, "contact force (N)" if contact else "grasp force (N)"),
+        ([e for e in ("E_kin", "E_pot", "E_total") if e in present], "energy (J)"),
+    ]
+    return [{"x": "t", "y": cols, "label": label} for cols, label in panels if cols]
+
+
 def _plot(
     rows: np.ndarray,
     header: list[str],
@@ -126,24 +148,7 @@ def _plot(
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    names = info["names"]
-
-    def cols(pred: Callable[[str], bool]) -> list[str]:
-        return [h for h in header[1:] if pred(h)]
-
-    pose = cols(lambda h: h.startswith("load") and h[-2:] in ("_x", "_y", "_z", "aw", "ch"))
-    forces = cols(lambda h: h.endswith(("_normal", "_longitudinal", "_lateral")))
-    forces = forces or cols(lambda h: h.startswith("grasp") and h[-2:] in ("fx", "fy", "fz"))
-    panels = [
-        (pose or list(names["q"]), "pose (m, rad)"),
-        (list(names["qd"]), "speeds qd (rad/s, m/s)"),
-        (
-            forces,
-            "contact force (N)" if "contact_forces" in info["functions"] else "grasp force (N)",
-        ),
-        (["E_kin", "E_pot", "E_total"], "energy (J)"),
-    ]
-    layout: list[dict[str, Any]] = [{"x": "t", "y": c, "label": label} for c, label in panels if c]
+    layout = default_panels(header, info["names"]["q"], info["names"]["qd"])
     if chosen:
         layout = [{**panel, "label": ", ".join(panel["y"])} for panel in chosen]
     against_t = all(panel["x"] == "t" for panel in layout)

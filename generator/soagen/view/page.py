@@ -27,7 +27,7 @@ import numpy as np
 from soagen.folders import replaced_at_the_end
 from soagen.model.expressions import evaluate_float
 from soagen.model.topology import Topology
-from soagen.runtime.outputs import read_trajectory
+from soagen.runtime.outputs import default_panels, read_trajectory
 from soagen.view.scene import grasp_frames, joint_axes, parameter_values, solids
 
 FRAME_BUDGET = 2500
@@ -158,18 +158,6 @@ def _ground(
     return {"x": xs.tolist(), "y": ys.tolist(), "z": grid, "label": "terrain"}
 
 
-def default_panels(header: list[str], topology: Topology) -> list[dict[str, Any]]:
-    """The PNG's default panels: load poses (or q), speeds, forces, energy against t."""
-    names = set(header)
-    pose = [h for h in header if h.startswith("load") and h.endswith(("_x", "_y", "_z"))]
-    q = [n for arm in topology.arms for link in arm.links for n in link.joint.dof_names]
-    speeds = [f"{n}_d" for n in q if f"{n}_d" in names]
-    forces = [h for h in header if h.endswith(("_normal", "_longitudinal", "_lateral"))]
-    forces = forces or [h for h in header if h.startswith("grasp") and h[-2:] in ("fx", "fy", "fz")]
-    panels = [pose or [n for n in q if n in names], speeds, forces, ["E_kin", "E_pot", "E_total"]]
-    return [{"x": "t", "y": p} for p in panels if p]
-
-
 def _numbers(values: Sequence[float] | np.ndarray) -> list[float | None]:
     """Floats for the page, round-trip exact; a non-finite value becomes null (a gap)."""
     return [float(v) if math.isfinite(v) else None for v in np.asarray(values, float).tolist()]
@@ -202,7 +190,9 @@ def scene_data(
     grasps = grasp_frames(topology, env)
     drawn = sorted({*shown, *(a.body for a in axes), *(g.body for g in grasps)}, key=bodies.index)
     arm_of = {link.name: k for k, arm in enumerate(topology.arms) for link in arm.links}
-    panels = plots or default_panels(header, topology)
+    panels = plots or default_panels(
+        header, topology.position_names, [f"{n}_d" for n in topology.state_names]
+    )
     used = sorted({c for p in panels for c in [p["x"], *p["y"]]} | {"t"}, key=header.index)
     return {
         "model": topology.name,
