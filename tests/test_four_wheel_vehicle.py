@@ -23,6 +23,7 @@ from soagen.runtime.model import GeneratedModel, load_model
 from soagen.runtime.scenario import run
 from soagen.runtime.scenario_file import input_values, load_scenario
 from soagen.validate import Comparison, compare_state, loads_welded_to_carriers, validate
+from tests import vehicle_hand
 from tests.checks import largest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,33 +139,14 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
 
 
 def hand_frequencies() -> dict[str, float]:
-    """Natural frequencies (Hz) from the spring rates (the quarter- and half-car models).
+    """Natural frequencies (Hz) by the hand models of tests.vehicle_hand.
 
-    Bounce and pitch: the chassis on four corners, each the suspension and tire rates in
-    series (2 x 2 eigenproblem in heave and pitch). Roll: the chassis on the series rates
-    (roll stiffness 2 (t/2)^2 (k_f + k_r), less m g h) and the lateral tire springs at the
-    ground (2 x 2 in lateral sway and roll). Wheel hop: carrier and wheel on suspension +
-    tire rates, the carrier pitching with its arm (+ I_carrier / L^2).
+    Wheel hop: carrier and wheel, the carrier pitching with its arm (+ I_carrier / L^2).
     """
-    kf = K_FRONT * K_TIRE_Z / (K_FRONT + K_TIRE_Z)
-    kr = K_REAR * K_TIRE_Z / (K_REAR + K_TIRE_Z)
-    K = np.array([[2 * (kf + kr), 2 * (kr * B - kf * A)], [2 * (kr * B - kf * A),
-                  2 * (kf * A**2 + kr * B**2)]])  # fmt: skip
-    bounce, pitch = np.sqrt(np.linalg.eigvals(np.linalg.solve(np.diag([M_CHASSIS, IYY]), K)))
-    m, h = M_CHASSIS, H_CG
-    K_roll = np.diag([4 * K_TIRE_XY, 2 * (TRACK / 2) ** 2 * (kf + kr) - m * G * h])
-    M_roll = np.array([[m, -m * h], [-m * h, IXX + m * h**2]])
-    roll = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M_roll, K_roll)).real))
-    m_hop = M_UNSPRUNG + 0.5 / L_ARM**2
-    hz = {
-        "bounce": min(bounce, pitch),
-        "pitch": max(bounce, pitch),
-        "roll": roll[0],
-        "sway": roll[1],
-        "hop front": np.sqrt((K_FRONT + K_TIRE_Z) / m_hop),
-        "hop rear": np.sqrt((K_REAR + K_TIRE_Z) / m_hop),
-    }
-    return {k: float(v) / (2 * np.pi) for k, v in hz.items()}
+    return vehicle_hand.hand_frequencies(vehicle_hand.Vehicle(
+        sprung=M_CHASSIS, Ixx=IXX, Iyy=IYY, h=H_CG, a=A, b=B, track=TRACK, k_front=K_FRONT,
+        k_rear=K_REAR, k_tire_z=K_TIRE_Z, k_tire_xy=K_TIRE_XY,
+        m_hop=M_UNSPRUNG + 0.5 / L_ARM**2))  # fmt: skip
 
 
 def test_modes_at_static_equilibrium_match_the_hand_estimates(

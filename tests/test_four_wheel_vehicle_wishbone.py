@@ -32,6 +32,7 @@ from soagen.runtime.model import GeneratedModel, load_model
 from soagen.runtime.outputs import airborne_intervals, write_outputs
 from soagen.runtime.scenario import run
 from soagen.runtime.scenario_file import load_scenario
+from tests import vehicle_hand
 from tests.checks import largest, worst
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,35 +108,17 @@ def test_static_wheel_loads_after_v1_equal_the_hand_calculation(
 
 
 def hand_frequencies() -> dict[str, float]:
-    """Natural frequencies (Hz) from the spring rates: the hand models of the paper's vehicle.
+    """The paper's vehicle's hand models (tests.vehicle_hand) with this vehicle's masses.
 
-    Bounce and pitch: the 1200 kg sprung mass (I_yy 1800 kg m^2) on four corners, each
-    the wheel rate (k L^2 at the pivot: k at the wheel) and the tire in series (2 x 2 in
-    heave and pitch). Roll and sway: the sprung mass on the series rates about a roll
-    centre on the ground (parallel horizontal wishbones), roll stiffness 2 (t/2)^2 (k_f +
-    k_r) - m g h, and on the lateral tire springs (2 x 2 in sway and roll). Wheel hop:
-    wheel and upright (30 kg) and each wishbone pivoting at the chassis (I_arm / L^2 + m /
-    4: 1.66 kg) on the wheel rate + the tire's, the chassis held.
+    The 1200 kg sprung mass on the wheel rates (k L^2 at the pivot: k at the wheel) in
+    series with the tires, the roll centre on the ground (parallel horizontal wishbones);
+    wheel hop: wheel and upright (30 kg) and each wishbone pivoting at the chassis (I_arm /
+    L^2 + m / 4: 1.66 kg), the chassis held.
     """
-    kz = 200000.0
-    kf, kr = (k * kz / (k + kz) for k in (K_FRONT, K_REAR))
-    K = np.array([[2 * (kf + kr), 2 * (kr * B - kf * A)], [2 * (kr * B - kf * A),
-                  2 * (kf * A**2 + kr * B**2)]])  # fmt: skip
-    bounce, pitch = np.sqrt(np.linalg.eigvals(np.linalg.solve(np.diag([M_SPRUNG, IYY]), K)))
-    m, h = M_SPRUNG, H_CG
-    K_roll = np.diag([4 * K_TIRE_XY, 2 * (TRACK / 2) ** 2 * (kf + kr) - m * G * h])
-    M_roll = np.array([[m, -m * h], [-m * h, IXX + m * h**2]])
-    roll = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M_roll, K_roll)).real))
-    m_hop = 15.0 + 15.0 + 2 * (0.05 / L_WB**2 + 5.0 / 4)
-    hz = {
-        "bounce": min(bounce, pitch),
-        "pitch": max(bounce, pitch),
-        "roll": roll[0],
-        "sway": roll[1],
-        "hop front": np.sqrt((K_FRONT + kz) / m_hop),
-        "hop rear": np.sqrt((K_REAR + kz) / m_hop),
-    }
-    return {k: float(v) / (2 * np.pi) for k, v in hz.items()}
+    return vehicle_hand.hand_frequencies(vehicle_hand.Vehicle(
+        sprung=M_SPRUNG, Ixx=IXX, Iyy=IYY, h=H_CG, a=A, b=B, track=TRACK, k_front=K_FRONT,
+        k_rear=K_REAR, k_tire_z=200000.0, k_tire_xy=K_TIRE_XY,
+        m_hop=15.0 + 15.0 + 2 * (0.05 / L_WB**2 + 5.0 / 4)))  # fmt: skip
 
 
 def test_modes_at_static_equilibrium_match_the_hand_estimates(
