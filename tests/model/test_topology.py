@@ -222,6 +222,8 @@ CASES: list[Bad] = [
         "duplicate arm name 'arm' (first used on line 6)", "give every arm its own name"),
     Bad("duplicate link across arms", BASE + SECOND_ARM.format(name="arm2", link="l1") + "\n",
         22, "duplicate link name 'l1'", "own name"),
+    Bad("link named as a load", edit(L13="      - name: load0"), 13,
+        "link name 'load0' is the name the outputs give a load", "rename the link"),
     Bad("coordinate name clash", edit(L8="      - name: l2_1"), 13,
         "joints 'l2_1' and 'l2' both have a coordinate named 'l2_1'", "rename one joint"),
     Bad("unicode link name", edit(L8="      - name: lïnk"), 8,

@@ -236,6 +236,9 @@ def test_the_cart_page_loads_offline_and_shows_the_csv_poses(browser: Any, cart_
     frames = [0, 97, 150]  # the start, a frame after the cart has turned, the end
     assert sorted(page.evaluate("Object.keys(window.soagenView.ranges)")) == [
         "load0", "wheel_left", "wheel_right"]  # fmt: skip
+    traces = page.evaluate("Object.fromEntries(Object.entries(window.soagenView.ranges)"
+                           ".map(([b, r]) => [b, r.trace]))")  # fmt: skip
+    assert traces == {"load0": 1, "wheel_left": 0, "wheel_right": 0}  # loads see-through
     worst_error = worst(pose_errors(page, cart_run, frames, frames))
     assert worst_error <= 1e-9, f"displayed pose off the CSV by {worst_error:.2e} m"
     worst_error = worst(arrow_errors(page, cart_run, frames))

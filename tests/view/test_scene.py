@@ -137,8 +137,10 @@ def test_page_data_holds_the_csv_poses_and_world_contact_forces(short_fishhook: 
     expected = np.array([table[:, header.index(f"contact_total_{c}")] for c in "xyz"])
     assert_close(total, expected, 1e-12, "sum of the arrows' world forces")
     names = load_model(GENERATED / "four_wheel_vehicle").info["names"]
-    png = default_panels(header, names["q"], names["qd"])  # what trajectory.png draws
+    png = default_panels(header, names["q"], names["qd"], ["load0", "load1"])  # the PNG's
     assert data["panels"] == [{"x": p["x"], "y": p["y"]} for p in png]
+    assert png[0]["y"][:5] == ["load0_x", "load0_y", "load0_z", "load0_yaw", "load0_pitch"]
+    assert [b["name"] for b in data["bodies"] if b["load"]] == ["load0", "load1"]
     assert [p["label"] for p in png] == ["pose (m, rad)", "speeds qd (rad/s, m/s)",
                                          "contact force (N)", "energy (J)"]  # fmt: skip
 

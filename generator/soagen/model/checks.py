@@ -27,6 +27,7 @@ from soagen.model.expressions import (
     value_and_gradient,
 )
 from soagen.model.topology import (
+    LOAD_BODY,
     MAX_MAGNITUDE,
     Arm,
     Inertia,
@@ -59,6 +60,14 @@ def _check_unique_names(topology: Topology, doc: _Located) -> None:
                 f"give every {kind} its own name",
             )
         seen[(kind, name)] = line
+        if kind == "link" and LOAD_BODY.fullmatch(name):
+            raise TopologyError(
+                doc.file,
+                line,
+                f"link name {name!r} is the name the outputs give a load (load0, load1, ...: "
+                "their pose columns and animation)",
+                "rename the link",
+            )
     owner: dict[str, Joint] = {}
     for joint in topology.joints:
         for name in joint.dof_names:

@@ -46,6 +46,15 @@ OUTPUT_NAMES_HELP = (
 MAX_MAGNITUDE = 1e12
 """Largest magnitude of any length, mass, inertia, rate or angle at the default values."""
 NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def load_body(j: int) -> str:
+    """The name the outputs give load j (CSV pose columns ``load0_x``, ..., the animation)."""
+    return f"load{j}"
+
+
+LOAD_BODY = re.compile(r"load[0-9]+")
+"""Body names taken by the loads (:func:`load_body`): no link may use one."""
 RESERVED_NAMES: frozenset[str] = frozenset((*FUNCTIONS, *CONSTANTS, *keyword.kwlist))
 """Names a parameter may not have: expression functions, constants and Python keywords."""
 

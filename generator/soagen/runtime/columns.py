@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from soagen.model.topology import load_body
 from soagen.runtime.model import GeneratedModel
 
 
@@ -23,11 +24,15 @@ def euler_zyx(R: np.ndarray) -> tuple[float, float, float]:
     return float(np.arctan2(R[1, 0], R[0, 0])), pitch, float(np.arctan2(R[2, 1], R[2, 2]))
 
 
+def load_bodies(model: GeneratedModel) -> list[str]:
+    """The loads as the outputs name them: load0, load1, ..."""
+    return [load_body(k) for k in range(model.functions["kinematics"].size2_out("p_loads"))]
+
+
 def bodies(model: GeneratedModel) -> list[str]:
     """Every link (arm by arm, base to tip), then load0, load1, ...: the posed bodies."""
     links = [link for arm in model.info["arms"] for link in arm["links"]]
-    n_loads = model.functions["kinematics"].size2_out("p_loads")
-    return [*links, *(f"load{k}" for k in range(n_loads))]
+    return [*links, *load_bodies(model)]
 
 
 def output_columns(model: GeneratedModel) -> list[str]:

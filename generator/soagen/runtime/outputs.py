@@ -19,7 +19,7 @@ import numpy as np
 
 from soagen import __version__
 from soagen.folders import replaced_at_the_end
-from soagen.runtime.columns import bodies, output_columns, output_row
+from soagen.runtime.columns import bodies, load_bodies, output_columns, output_row
 from soagen.runtime.integrate import IntegrationStop
 from soagen.runtime.scenario import Run
 from soagen.runtime.scenario_file import evaluate_expression, input_values, one_line
@@ -53,11 +53,10 @@ def write_outputs(
     panels = run_.scenario.plots
     title = f"INCOMPLETE: {run_.incomplete}" if run_.incomplete else None
     # no plot after Ctrl-C: drawing it takes seconds on a loaded machine, the stop must not
-    png = (
-        None
-        if run_.interrupted
-        else _plot(table, header, run_.model.info, out_dir / "trajectory.png", panels, title)
-    )
+    png = None
+    if not run_.interrupted:
+        png_path, loads = out_dir / "trajectory.png", load_bodies(run_.model)
+        png = _plot(table, header, run_.model.info, png_path, loads, panels, title)
     write_run_signature(run_, out_dir, [csv_path, *([png] if png else [])], topology_file)
     if run_.interrupted and reraise_interrupt:
         print(f"soagen simulate: {run_.incomplete}; wrote {csv_path} up to there (marked "
@@ -111,16 +110,18 @@ def read_trajectory(csv_path: str | Path) -> tuple[list[str], np.ndarray, str | 
 
 
 def default_panels(
-    header: Sequence[str], q: Sequence[str], qd: Sequence[str]
+    header: Sequence[str], q: Sequence[str], qd: Sequence[str], loads: Sequence[str]
 ) -> list[dict[str, Any]]:
     """The default panels of a run's plot: poses of the loads (or q), speeds, forces, energy.
 
     Each ``{"x": "t", "y": columns, "label": axis label}``; a panel without columns in
-    ``header`` is left out. ``q`` and ``qd`` are the model's names (model.json ``names``).
-    The PNG of ``soagen simulate`` and the animation page (soagen.view) both use them.
+    ``header`` is left out. ``q`` and ``qd`` are the model's names (model.json ``names``),
+    ``loads`` the loads' body names (load0, ...). The PNG of ``soagen simulate`` and the
+    animation page (soagen.view) both use them.
     """
     present = set(header)
-    pose = [h for h in header if h.startswith("load") and h[-2:] in ("_x", "_y", "_z", "aw", "ch")]
+    pose = [f"{b}_{c}" for b in loads for c in ("x", "y", "z", "yaw", "pitch")]
+    pose = [c for c in pose if c in present]
     contact = [h for h in header if h.endswith(("_normal", "_longitudinal", "_lateral"))]
     grasp = [h for h in header if h.startswith("grasp") and h[-2:] in ("fx", "fy", "fz")]
     panels = [
@@ -137,6 +138,7 @@ def _plot(
     header: list[str],
     info: Mapping[str, Any],
     path: Path,
+    loads: Sequence[str],
     chosen: list[dict[str, Any]] | None = None,
     title: str | None = None,
 ) -> Path | None:
@@ -148,7 +150,7 @@ def _plot(
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    layout = default_panels(header, info["names"]["q"], info["names"]["qd"])
+    layout = default_panels(header, info["names"]["q"], info["names"]["qd"], loads)
     if chosen:
         layout = [{**panel, "label": ", ".join(panel["y"])} for panel in chosen]
     against_t = all(panel["x"] == "t" for panel in layout)

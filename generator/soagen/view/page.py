@@ -26,7 +26,7 @@ import numpy as np
 
 from soagen.folders import replaced_at_the_end
 from soagen.model.expressions import evaluate_float
-from soagen.model.topology import Topology
+from soagen.model.topology import Topology, load_body
 from soagen.runtime.outputs import default_panels, read_trajectory
 from soagen.view.scene import grasp_frames, joint_axes, parameter_values, solids
 
@@ -83,7 +83,7 @@ def _column(header: list[str], table: np.ndarray, name: str, where: Path) -> np.
 def body_names(topology: Topology) -> list[str]:
     """The posed bodies as the CSV names them: links arm by arm, then load0, load1, ..."""
     links = [link.name for arm in topology.arms for link in arm.links]
-    return [*links, *(f"load{j}" for j in range(len(topology.loads)))]
+    return [*links, *(load_body(j) for j in range(len(topology.loads)))]
 
 
 def model_size(origins: np.ndarray, topology: Topology, env: Mapping[str, float]) -> float:
@@ -190,9 +190,9 @@ def scene_data(
     grasps = grasp_frames(topology, env)
     drawn = sorted({*shown, *(a.body for a in axes), *(g.body for g in grasps)}, key=bodies.index)
     arm_of = {link.name: k for k, arm in enumerate(topology.arms) for link in arm.links}
-    panels = plots or default_panels(
-        header, topology.position_names, [f"{n}_d" for n in topology.state_names]
-    )
+    qd = [f"{n}_d" for n in topology.state_names]
+    loads = [load_body(j) for j in range(len(topology.loads))]
+    panels = plots or default_panels(header, topology.position_names, qd, loads)
     used = sorted({c for p in panels for c in [p["x"], *p["y"]]} | {"t"}, key=header.index)
     return {
         "model": topology.name,
@@ -205,6 +205,7 @@ def scene_data(
         "bodies": [
             {
                 "name": b,
+                "load": b in loads,
                 "arm": arm_of.get(b, -1),
                 "pose": [_numbers(frames_col) for frames_col in poses[b].T],
                 **(

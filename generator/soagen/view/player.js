@@ -40,7 +40,7 @@
   const ranges = {};
   D.bodies.forEach(function (b) {
     if (!b.vertices) { return; }
-    const isLoad = b.name.startsWith("load"), mesh = meshes[isLoad ? 1 : 0];
+    const isLoad = b.load, mesh = meshes[isLoad ? 1 : 0];
     const first = mesh.x.length;
     ranges[b.name] = {trace: isLoad ? 1 : 0, first: first, count: b.vertices.length,
                       local: b.vertices};
@@ -150,7 +150,7 @@
   const lo = D.bounds[0], hi = D.bounds[1], S = D.size;
   const gz = D.ground.z.flat();
   const zlo = Math.min(lo[2] - 0.3 * S, Math.min.apply(null, gz)), zhi = hi[2] + 0.4 * S;
-  const tracked = D.bodies.find(function (b) { return b.name.startsWith("load"); }) ||
+  const tracked = D.bodies.find(function (b) { return b.load; }) ||
                   D.bodies.find(function (b) { return b.vertices; }) || D.bodies[0];
   const travel = Math.hypot(hi[0] - lo[0], hi[1] - lo[1]);
   follow.checked = travel > 3 * S;

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from soagen.model.expressions import Scalar, evaluate_float
-from soagen.model.topology import Arm, Inertia, Link, Topology
+from soagen.model.topology import Arm, Inertia, Link, Topology, load_body
 
 FLOOR_FRACTION = 0.02
 """Smallest edge of a solid, as a fraction of the model's size (m/m): a point mass or a
@@ -185,7 +185,7 @@ def solids(topology: Topology, env: Mapping[str, float], size: float) -> list[So
         mass = evaluate_float(load.mass, env)
         edges, axes = equivalent_box(mass, _inertia(load.inertia, env), floor)
         vertices, triangles = box_mesh(_vec(load.com, env), axes, edges)
-        out.append(Solid(f"load{j}", load.name, "box", vertices, triangles))
+        out.append(Solid(load_body(j), load.name, "box", vertices, triangles))
     return out
 
 
@@ -215,5 +215,5 @@ def grasp_frames(topology: Topology, env: Mapping[str, float]) -> list[GraspFram
             rotation = rpy_matrix(_triple(_vec(grasp.rpy, env)))
             rows = tuple(_triple(row) for row in rotation)
             position = _triple(_vec(grasp.position, env))
-            out.append(GraspFrame(f"load{j}", grasp.arm, grasp.kind, position, rows))
+            out.append(GraspFrame(load_body(j), grasp.arm, grasp.kind, position, rows))
     return out
