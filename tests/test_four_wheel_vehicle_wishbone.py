@@ -346,6 +346,20 @@ def test_v4_fishhook_saturates_the_tires_and_slides_without_lift_off(
         assert not airborne_intervals(t, table[f"{w}_normal"]), w
     assert largest(np.abs(table["roll"])) < 0.25  # reached 0.171 rad: no roll-over
     assert largest(np.abs(report.sideslip(table)[t > 0.1])) < np.radians(5)  # no spin: 2.2 deg
+    # the held steering falls 11 % short of d_ref = -0.12 rad: the servo's 2000 N m/rad x
+    # error balances the lateral forces at the trail that camber and steer make together
+    # (the contact point P' on the rim behind the kingpin, ~ r tan(camber) sin(d))
+    held = np.flatnonzero((t > 2.0) & (t < 2.6))[::20]
+    names = model.info["names"]
+    for i in held:
+        q = np.array([table[n][i] for n in names["q"]])
+        qd = np.array([table[n][i] for n in names["qd"]])
+        tau = np.array([table[n][i] for n in names["tau"]])
+        moments = report.kingpin_moments(model, q, qd, tau, model.parameter_defaults)
+        servo = 2000 * (table["delta"][i] - (-0.12))  # N m, the spec's servo gain
+        assert all(3e-3 < trail < 6e-3 for trail, _ in moments.values())  # reached 3.9-5.0 mm
+        tire = sum(m for _, m in moments.values())
+        assert 0.9 < tire / servo < 1.4, (t[i], tire, servo)  # reached 1.01-1.34
 
 
 def test_v2_bumps_keep_every_wheel_on_the_ground(model: GeneratedModel, tmp_path: Path) -> None:

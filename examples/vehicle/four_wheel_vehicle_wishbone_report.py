@@ -199,6 +199,30 @@ def sideslip(table: np.ndarray) -> np.ndarray:
     return np.asarray(np.unwrap(course) - np.unwrap(table["load0_yaw"]))
 
 
+def kingpin_moments(
+    model: GeneratedModel, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, p: Sequence[float]
+) -> dict[str, tuple[float, float]]:
+    """Per front wheel: (trail (m), moment of its tire force about the kingpin (N m)).
+
+    The kingpin is the upright's z axis through the wheel centre C; the tire force acts
+    at the wheel's contact point P' (the lowest point of the rim: the tire_z link's
+    origin). Trail = -(P' - C) . x_upright (> 0: P' behind the kingpin); moment > 0 turns
+    the wheel to the left, about +z_upright.
+    """
+    k = model.functions["kinematics"](q=q, qd=qd, p=p)
+    P, R = np.asarray(k["p_links"]), np.asarray(k["R_links"])
+    forces = np.asarray(model.functions["contact_forces"](q, qd, tau, p)[0])
+    links = [ln for arm in model.info["arms"] for ln in arm["links"]]
+    out = {}
+    for j, w in enumerate(WHEELS[:2]):
+        i = links.index(f"upright_{w}")
+        centre, upright = P[:, i], R[:, 3 * i : 3 * i + 3]
+        arm = P[:, links.index(f"tire_z_{w}")] - centre
+        moment = float(upright[:, 2] @ np.cross(arm, forces[:, j]))
+        out[w] = (float(-upright[:, 0] @ arm), moment)
+    return out
+
+
 def understeer_gradient(
     table: np.ndarray, mass: float, wheelbase: float, low: float, high: float, g: float = 9.81
 ) -> float:
