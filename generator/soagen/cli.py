@@ -138,6 +138,17 @@ def _progress(start: float | None) -> Callable[[str], None]:
     return say
 
 
+def _generate_silently(topology: str | Path, folder: Path) -> None:
+    """The model of ``topology`` into ``folder``, in a child process, without progress lines.
+
+    For the commands that generate a model on the way (simulate, view, sweep); the signal
+    checkpoints of :func:`_progress` still stop them.
+    """
+    from soagen.pipeline import generate
+
+    generate(topology, folder, progress=_progress(None), isolated=True)
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     from soagen.pipeline import generate  # heavy imports only when generating
 
@@ -225,7 +236,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         replace_dir_atomically,
         temporary_folder,
     )
-    from soagen.pipeline import generate
     from soagen.runtime.model import load_model
     from soagen.runtime.outputs import describe, write_outputs
     from soagen.runtime.scenario import run
@@ -236,7 +246,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tempfile.TemporaryDirectory(prefix="soagen-simulate-") as tmp,
         temporary_folder(Path(tmp)),
     ):
-        generate(args.topology, Path(tmp) / "model", progress=_progress(None), isolated=True)
+        _generate_silently(args.topology, Path(tmp) / "model")
         model = load_model(Path(tmp) / "model")
         try:
             scenario = load_scenario(args.scenario, model, load_topology(args.topology))
@@ -303,11 +313,7 @@ def cmd_view(args: argparse.Namespace) -> int:
             if args.model:
                 model = load_model(args.model)
             else:
-                from soagen.pipeline import generate
-
-                generate(
-                    args.topology, Path(tmp) / "model", progress=_progress(None), isolated=True
-                )
+                _generate_silently(args.topology, Path(tmp) / "model")
                 model = load_model(Path(tmp) / "model")
             scenario = load_scenario(args.scenario, model, topology)
         written = write_animation(run_dir, topology, scenario.parameters, scenario.plots)
@@ -320,17 +326,11 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """A study: the scenario over many cases, serially or on Dask (soagen.sweep, docs/sweeps.md)."""
-    from soagen.pipeline import generate
     from soagen.sweep.command import SweepArguments, run_sweep
 
     arguments = SweepArguments(args.topology, args.scenario, args.study, args.out, args.workers,
                                args.scheduler, args.resume, args.force, args.quiet)  # fmt: skip
-    return run_sweep(
-        arguments,
-        lambda topology, folder: generate(
-            topology, folder, progress=_progress(None), isolated=True
-        ),
-    )
+    return run_sweep(arguments, _generate_silently)
 
 
 def _workers(text: str) -> int:

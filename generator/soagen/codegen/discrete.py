@@ -46,9 +46,8 @@ import casadi as ca
 from soagen.codegen.build import BuiltModel
 from soagen.codegen.specs import FunctionSpec
 from soagen.codegen.split import MAX_PIECE_INSTRUCTIONS, separate_input, split_function
+from soagen.codegen.symbolic import Progress
 from soagen.model.topology import Topology
-
-Progress = Callable[[str], None]
 
 RK4_NODES = (0.5, 0.5, 1.0)
 """Where the RK4 stages 2-4 evaluate the dynamics, as fractions of h."""

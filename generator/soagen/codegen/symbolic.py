@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from soagen.dynamics import joint_forces as jf
 from soagen.dynamics import kinematics as kin
 from soagen.dynamics import tree as td
-from soagen.dynamics.algebra import Algebra, Mat, pick
+from soagen.dynamics.algebra import Algebra, Mat, Sym, pick
 from soagen.dynamics.forces import element_joint_forces, element_potential
 from soagen.dynamics.tire_law import SlipTire, slip_tires
 from soagen.model.topology import Topology
@@ -39,6 +39,8 @@ class SymbolicModel:
     qd_tree: Mat
     qdd_tree: Mat
     exprs: dict[str, Mat] = field(default_factory=dict)
+    lifts: dict[str, tuple[Sym, Sym]] = field(default_factory=dict)
+    """Tire joint -> (h, h_dot), the terrain under its contact (joint_forces.terrain_lifts)."""
     tires: list[SlipTire] = field(default_factory=list)
     """The slip-tired contacts' laws at this state (empty without a slip law)."""
 
@@ -69,11 +71,10 @@ def symbolic_model(topology: Topology, alg: Algebra) -> SymbolicModel:
     q_t, qd_t, qdd_t = (tree_coordinates(alg, topology, x) for x in (q, qd, qdd))
     contacts = pick(alg, q, rows=range(n, q.shape[0])) if topology.contact_names else None
     tree = kin.tree_operators(alg, topology, q_t, qd_t, env, contacts)
-    model = SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t)
-    if topology.slip_arms:
-        lifts = jf.terrain_lifts(alg, tree, env)
-        model.tires = slip_tires(alg, topology, tree, q_t, qd_t, env, lifts)
-    return model
+    lifts = jf.terrain_lifts(alg, tree, env)
+    tires = slip_tires(alg, topology, tree, q_t, qd_t, env, lifts) if topology.slip_arms else []
+    return SymbolicModel(topology, alg, q, qd, qdd, tau, p, env, tree, q_t, qd_t, qdd_t,
+                         lifts=lifts, tires=tires)  # fmt: skip
 
 
 def position_rates(model: SymbolicModel) -> Mat:
@@ -121,9 +122,9 @@ def tire_slip_expressions(model: SymbolicModel) -> dict[str, Mat]:
 def applied_forces(model: SymbolicModel) -> Mat:
     """T (tree coordinates): joint inputs, springs and dampers, and force elements."""
     alg, t = model.alg, model.topology
-    lifts = jf.terrain_lifts(alg, model.tree, model.env)
     slip = {dof: tire.T[j] for tire in model.tires for j, dof in enumerate(tire.dofs)}
-    T = jf.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, lifts, slip)
+    T = jf.joint_forces(alg, t, model.q_tree, model.qd_tree, model.tau, model.env, model.lifts,
+                        slip)  # fmt: skip
     return T + element_joint_forces(alg, t, model.tree, model.tau, model.env)
 
 
