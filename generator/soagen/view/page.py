@@ -83,7 +83,12 @@ def _column(header: list[str], table: np.ndarray, name: str, where: Path) -> np.
 def body_names(topology: Topology) -> list[str]:
     """The posed bodies as the CSV names them: links arm by arm, then load0, load1, ..."""
     links = [link.name for arm in topology.arms for link in arm.links]
-    return [*links, *(load_body(j) for j in range(len(topology.loads)))]
+    return [*links, *load_names(topology)]
+
+
+def load_names(topology: Topology) -> list[str]:
+    """The loads as the CSV names them: load0, load1, ..."""
+    return [load_body(j) for j in range(len(topology.loads))]
 
 
 def model_size(origins: np.ndarray, topology: Topology, env: Mapping[str, float]) -> float:
@@ -191,7 +196,7 @@ def scene_data(
     drawn = sorted({*shown, *(a.body for a in axes), *(g.body for g in grasps)}, key=bodies.index)
     arm_of = {link.name: k for k, arm in enumerate(topology.arms) for link in arm.links}
     qd = [f"{n}_d" for n in topology.state_names]
-    loads = [load_body(j) for j in range(len(topology.loads))]
+    loads = load_names(topology)
     panels = plots or default_panels(header, topology.position_names, qd, loads)
     used = sorted({c for p in panels for c in [p["x"], *p["y"]]} | {"t"}, key=header.index)
     return {
